@@ -1,0 +1,45 @@
+"""Argument checks shared by every constructor: one clear ``ValueError`` naming the field."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_batch(value: float | np.ndarray, name: str) -> np.ndarray:
+    """``value`` as a float64 array (scalar or ``(n,)``), finite, else ``ValueError``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or an array of numbers, got {value!r}") from None
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D batch array, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+def check_range(
+    value: float | np.ndarray,
+    name: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> np.ndarray:
+    """Check ``low <(=) value <(=) high`` elementwise; return the value as an array."""
+    arr = as_batch(value, name)
+    bad = np.zeros(arr.shape, dtype=bool)
+    if low is not None:
+        bad |= (arr <= low) if low_open else (arr < low)
+    if high is not None:
+        bad |= (arr >= high) if high_open else (arr > high)
+    if np.any(bad):
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        left = "(" if low_open or low is None else "["
+        right = ")" if high_open or high is None else "]"
+        interval = f"{left}{lo}, {hi}{right}"
+        shown = arr if arr.ndim == 0 else arr[bad][:3]
+        raise ValueError(f"{name} must lie in {interval}, got {shown}")
+    return arr

@@ -1,0 +1,194 @@
+"""The ``smcsim`` command line: ``list``, ``run`` and ``compare``.
+
+Errors are one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from smcsim import scenarios as sc
+from smcsim.controllers import CONTROLLERS
+from smcsim.io import atomic_write_json
+
+__all__ = ["main"]
+
+TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
+
+
+class CliError(Exception):
+    """A user error, reported as one line."""
+
+
+def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise CliError(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _progress(label: str):
+    if not sys.stderr.isatty():
+        return None
+
+    def report(fraction: float) -> None:
+        print(
+            f"\r{label}: {fraction:5.0%}",
+            end="" if fraction < 1 else "\n",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return report
+
+
+def _units_note(result) -> str:
+    out = result.output_units or "model units"
+    ctrl = result.control_units or "model units"
+    return f"output in {out}, control in {ctrl}"
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    print("scenarios:")
+    for name, scen in sc.SCENARIOS.items():
+        print(f"  {name:20s} {scen.description}")
+    print("controllers:")
+    for name, doc in CONTROLLERS.items():
+        print(f"  {name:20s} {doc}")
+    if args.params:
+        config = sc.load(args.params)
+        print(f"parameters of {args.params} (--set key=value):")
+        for key, param in sorted(config.scenario.schema().items()):
+            print(f"  {key:18s} = {_fmt(config[key]):>10s}  {param.describe()}")
+    return 0
+
+
+def _run_one(config: sc.ScenarioConfig, controller: str) -> dict[str, Any]:
+    result = sc.run(config, controller, progress=_progress(f"{config.name} {controller}"))
+    metrics = sc.metrics(config, result)
+    return {"result": result, "metrics": metrics, "status": result.status[0].value}
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    config = sc.load(args.scenario, _parse_sets(args.set))
+    if args.controller not in CONTROLLERS:
+        raise CliError(
+            f"unknown controller {args.controller!r}; controllers: {', '.join(CONTROLLERS)}"
+        )
+    out = _run_one(config, args.controller)
+    result, metrics = out["result"], out["metrics"]
+    print(f"scenario {config.name}, controller {args.controller}: status {out['status']}")
+    print(f"({_units_note(result)})")
+    width = max(len(k) for k in metrics)
+    for key, value in metrics.items():
+        print(f"  {key:{width}s}  {_fmt(value)}")
+    if args.json:
+        atomic_write_json(
+            args.json,
+            {
+                "scenario": config.name,
+                "controller": args.controller,
+                "parameters": dict(config.values),
+                "status": out["status"],
+                "units": {"output": result.output_units, "control": result.control_units},
+                "metrics": metrics,
+            },
+        )
+        print(f"wrote {args.json}")
+    return 0 if out["status"] == "ok" else 1
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    config = sc.load(args.scenario, _parse_sets(args.set))
+    paper = config.scenario.paper_table or {}
+    rows: dict[str, dict[str, Any]] = {}
+    for controller in CONTROLLERS:
+        out = _run_one(config, controller)
+        rows[controller] = {
+            "status": out["status"],
+            "metrics": out["metrics"],
+            "paper": paper.get(controller),
+        }
+    header = ["controller", "status", *TABLE_KEYS]
+    if paper:
+        header += ["paper rise_time_s", "paper settling_time_s"]
+    lines = [header]
+    for controller, row in rows.items():
+        line = [controller, row["status"], *(_fmt(row["metrics"][k]) for k in TABLE_KEYS)]
+        if paper:
+            p = row["paper"] or {}
+            line += [_fmt(p.get("rise_time_s")), _fmt(p.get("settling_time_s"))]
+        lines.append(line)
+    widths = [max(len(str(r[i])) for r in lines) for i in range(len(header))]
+    print(f"scenario {config.name}")
+    for r in lines:
+        print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+    if args.json:
+        atomic_write_json(
+            args.json,
+            {"scenario": config.name, "parameters": dict(config.values), "controllers": rows},
+        )
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="smcsim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("list", help="list scenarios and controllers")
+    p.add_argument("--params", metavar="SCENARIO", help="also list a scenario's parameters")
+    p.set_defaults(func=cmd_list)
+    for name, func, helptext in (
+        ("run", cmd_run, "simulate one scenario with one controller"),
+        ("compare", cmd_compare, "all controllers on one scenario"),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument("scenario")
+        if name == "run":
+            p.add_argument(
+                "--controller", default="pid-smc", help="controller name (default pid-smc)"
+            )
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="override a scenario parameter (repeatable); see 'smcsim list --params'",
+        )
+        p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
+        p.set_defaults(func=func)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CliError, ValueError, OSError, KeyError) as err:
+        msg = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"smcsim: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("smcsim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,232 @@
+"""Control laws composed of a sliding surface, a reaching law and a nominal model.
+
+State is explicit: ``init(n) -> state`` and ``step(state, t, y, y_dot, ref) ->
+(ControlOutput, state)``; every array has the batch axis first. The laws never import a
+plant: they receive a :class:`NominalModel`.
+
+The paper prints a leading minus sign in eqs. 29, 50 and 64; with ``e = y_r - y`` that
+sign drives ``s`` away from 0. Here ``u = (a - R(s)) / b`` with ``s' = a - b u`` on the
+nominal model (see :meth:`SlidingSurface.rate_split`), so the closed loop realises
+``s' = R(s)`` (eq. 23) exactly when model and plant agree and ``d = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from smcsim._validate import check_range
+from smcsim.laws import (
+    ConstantRate,
+    PowerRateExponential,
+    ReachingLaw,
+    Saturation,
+    Sign,
+    SlidingSurface,
+    make_reaching_law,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "ControlOutput",
+    "ControllerState",
+    "NominalModel",
+    "PIDController",
+    "SlidingModeController",
+    "build_controller",
+]
+
+
+class NominalModel(Protocol):
+    """What a model-based law believes: ``y^(r) = f(t, y, y') + g(t, y, y') u``."""
+
+    relative_degree: int
+
+    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray: ...
+
+    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray: ...
+
+
+class ControllerState(NamedTuple):
+    """Integral of the error ``z = int e dt`` (units of y times s), ``(n,)``."""
+
+    integral: np.ndarray
+
+
+class ControlOutput(NamedTuple):
+    """Control ``u = u_eq + u_sw`` and the sliding variable, each ``(n,)``.
+
+    For the plain PID, ``u_eq`` is the whole control, ``u_sw`` is 0 and ``s`` is NaN.
+    """
+
+    u: np.ndarray
+    u_eq: np.ndarray
+    u_sw: np.ndarray
+    s: np.ndarray
+
+
+def _error(
+    y: np.ndarray, y_dot: np.ndarray, ref: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    return ref[0] - y, ref[1] - y_dot
+
+
+@dataclass(frozen=True)
+class SlidingModeController:
+    """``u = u_eq + u_sw`` with ``u_eq = a / b`` (eq. 20) and ``u_sw = -R(s) / b``.
+
+    ``a`` and ``b`` come from the surface and the nominal model (``s' = a - b u``), ``R``
+    is the reaching law. ``boundary_layer`` is the ``phi`` used to report reaching and
+    Lyapunov metrics, whether or not the reaching law saturates. ``control_period`` in s
+    integrates ``z`` with the rectangle rule, as a sampled controller does.
+    """
+
+    surface: SlidingSurface
+    reaching_law: ReachingLaw
+    model: NominalModel
+    control_period: float
+    boundary_layer: float | np.ndarray = 0.5
+
+    def __post_init__(self) -> None:
+        if self.surface.relative_degree != self.model.relative_degree:
+            raise ValueError(
+                f"surface relative_degree {self.surface.relative_degree} does not match the "
+                f"model's {self.model.relative_degree}"
+            )
+        check_range(self.control_period, "control_period", low=0.0, low_open=True)
+        check_range(self.boundary_layer, "phi", low=0.0, low_open=True)
+
+    def init(self, n: int) -> ControllerState:
+        return ControllerState(integral=np.zeros(n))
+
+    def step(
+        self,
+        state: ControllerState,
+        t: float,
+        y: np.ndarray,
+        y_dot: np.ndarray,
+        ref: tuple[float, float, float],
+    ) -> tuple[ControlOutput, ControllerState]:
+        e, e_dot = _error(y, y_dot, ref)
+        s = self.surface.value(e, e_dot, state.integral)
+        ref_top = ref[2] if self.surface.relative_degree == 2 else ref[1]
+        a, b = self.surface.rate_split(
+            e,
+            e_dot,
+            ref_top,
+            self.model.drift(t, y, y_dot),
+            self.model.input_gain(t, y, y_dot),
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u_eq = a / b
+            u_sw = -self.reaching_law(s) / b
+        new = ControllerState(integral=state.integral + e * self.control_period)
+        return ControlOutput(u_eq + u_sw, u_eq, u_sw, s), new
+
+
+@dataclass(frozen=True)
+class PIDController:
+    """Plain PID on ``e``: ``u = sgn(g0) (Kp e + Ki z + Kd e')``.
+
+    ``input_sign`` is the sign of the plant's input gain at the operating point (for the
+    cart-pole near upright ``g < 0``: pushing the cart forward tips the pole back).
+    """
+
+    kp: float | np.ndarray
+    ki: float | np.ndarray
+    kd: float | np.ndarray
+    input_sign: float
+    control_period: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp", check_range(self.kp, "pid_kp", low=0.0))
+        object.__setattr__(self, "ki", check_range(self.ki, "pid_ki", low=0.0))
+        object.__setattr__(self, "kd", check_range(self.kd, "pid_kd", low=0.0))
+        if self.input_sign not in (-1.0, 1.0):
+            raise ValueError(f"input_sign must be -1 or +1, got {self.input_sign!r}")
+        check_range(self.control_period, "control_period", low=0.0, low_open=True)
+
+    def init(self, n: int) -> ControllerState:
+        return ControllerState(integral=np.zeros(n))
+
+    def step(
+        self,
+        state: ControllerState,
+        t: float,
+        y: np.ndarray,
+        y_dot: np.ndarray,
+        ref: tuple[float, float, float],
+    ) -> tuple[ControlOutput, ControllerState]:
+        e, e_dot = _error(y, y_dot, ref)
+        u = self.input_sign * (self.kp * e + self.ki * state.integral + self.kd * e_dot)
+        u = np.broadcast_to(u, y.shape).astype(np.float64)
+        new = ControllerState(integral=state.integral + e * self.control_period)
+        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), new
+
+
+CONTROLLERS: dict[str, str] = {
+    "pid": "plain PID on the error (model-free baseline)",
+    "smc": "1-SMC: first-order surface s = lambda e + e', constant switching ksc sign(s)",
+    "pid-smc-eq": "PID surface, equivalent control (eq. 20) + constant switching (eqs. 24-25)",
+    "pid-smc": "the paper's law: PID surface, power-rate exponential reaching law, sat(s/phi)"
+    " (eq. 29, sign corrected)",
+}
+
+
+def build_controller(
+    name: str,
+    *,
+    model: NominalModel,
+    gains: dict[str, float | np.ndarray | str],
+    control_period: float,
+    input_sign: float,
+) -> SlidingModeController | PIDController:
+    """A controller by CLI name (one of ``CONTROLLERS``) from a flat gain dictionary.
+
+    Keys used: ``kp, ki, kd, k, ksc, alpha, phi, lam, switching, reaching_law`` for the
+    sliding-mode laws and ``pid_kp, pid_ki, pid_kd`` for the PID.
+    """
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    period = control_period
+    if name == "pid":
+        return PIDController(
+            kp=gains["pid_kp"],
+            ki=gains["pid_ki"],
+            kd=gains["pid_kd"],
+            input_sign=input_sign,
+            control_period=period,
+        )
+    phi = gains["phi"]
+    rd = model.relative_degree
+    if name == "smc":
+        # lambda e + e' is the PID surface with Kp = lambda, Kd = 1, Ki = 0; for a
+        # relative-degree-one plant the first-order surface is s = e.
+        surface = SlidingSurface(
+            kp=gains["lam"] if rd == 2 else 1.0, ki=0.0, kd=1.0, relative_degree=rd
+        )
+        law: ReachingLaw = ConstantRate(eps=gains["ksc"], switching=Sign())
+    elif name == "pid-smc-eq":
+        surface = SlidingSurface(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], relative_degree=rd)
+        law = ConstantRate(eps=gains["ksc"], switching=Sign())
+    else:
+        surface = SlidingSurface(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], relative_degree=rd)
+        switching = Saturation(phi) if gains.get("switching", "sat") == "sat" else Sign()
+        law_name = str(gains.get("reaching_law", "power-exponential"))
+        if law_name == "power-exponential":
+            law = PowerRateExponential(
+                k=gains["k"], ksc=gains["ksc"], alpha=gains["alpha"], switching=switching
+            )
+        else:
+            law = make_reaching_law(
+                law_name, k=gains["k"], ksc=gains["ksc"], alpha=gains["alpha"], switching=switching
+            )
+    return SlidingModeController(
+        surface=surface,
+        reaching_law=law,
+        model=model,
+        control_period=period,
+        boundary_layer=np.asarray(phi, dtype=np.float64),
+    )

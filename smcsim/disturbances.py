@@ -1,0 +1,161 @@
+"""Disturbances ``d(t)``, evaluated as exact means over integration sub-steps.
+
+The engines hold ``d`` constant over each physics sub-step of length ``h`` at its mean
+``(1/h) int d dt``, so an impulse keeps its literal area whatever the step, a pulse of
+any width integrates exactly, and a sine is sampled without aliasing. Every class offers
+``means(k0, h, nsub, n) -> (n, nsub)``, where sub-step ``j`` spans
+``[(k0 + j) h, (k0 + j + 1) h)``: integer step indices keep the steps contiguous.
+
+The paper's ``1000 delta(10 t)`` equals ``100 delta(t)`` (``delta(a t) = delta(t) / a``): an
+:class:`Impulse` of area 100. It is realised on the first sub-step at or after its time
+(height ``area / h``); :class:`Pulse` is the realistic finite version.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from smcsim._validate import check_range
+
+__all__ = [
+    "Disturbance",
+    "Impulse",
+    "NoDisturbance",
+    "Noise",
+    "Pulse",
+    "SineDisturbance",
+    "StepDisturbance",
+    "Sum",
+]
+
+
+class Disturbance(Protocol):
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        """Mean of ``d`` over ``[(k0 + j) h, (k0 + j + 1) h)`` for ``j < nsub``, ``(n, nsub)``."""
+        ...
+
+
+def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:
+    k = k0 + np.arange(nsub)
+    return k * h, (k + 1) * h
+
+
+@dataclass(frozen=True)
+class NoDisturbance:
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        return np.zeros((n, nsub))
+
+
+@dataclass(frozen=True)
+class SineDisturbance:
+    """``amplitude sin(omega t + phase)``, omega in rad/s (the paper's ``10 sin t``)."""
+
+    amplitude: float
+    omega: float = 1.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_range(self.omega, "dist_omega", low=0.0, low_open=True)
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        a, b = _edges(k0, h, nsub)
+        w, p = self.omega, self.phase
+        mean = self.amplitude * (np.cos(w * a + p) - np.cos(w * b + p)) / (w * h)
+        return np.broadcast_to(mean, (n, nsub)).copy()
+
+
+def _overlap(a: np.ndarray, b: np.ndarray, start: float, stop: float) -> np.ndarray:
+    return np.clip(np.minimum(b, stop) - np.maximum(a, start), 0.0, None)
+
+
+@dataclass(frozen=True)
+class StepDisturbance:
+    """``amplitude`` from ``time`` on (0 before)."""
+
+    amplitude: float
+    time: float = 0.0
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        a, b = _edges(k0, h, nsub)
+        mean = self.amplitude * _overlap(a, b, self.time, np.inf) / h
+        return np.broadcast_to(mean, (n, nsub)).copy()
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """Rectangular pulse of total ``area`` (units of d times s) over ``[time, time + width)``."""
+
+    area: float
+    time: float
+    width: float
+
+    def __post_init__(self) -> None:
+        check_range(self.width, "dist_width", low=0.0, low_open=True)
+        check_range(self.time, "dist_time", low=0.0)
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        a, b = _edges(k0, h, nsub)
+        mean = self.area / self.width * _overlap(a, b, self.time, self.time + self.width) / h
+        return np.broadcast_to(mean, (n, nsub)).copy()
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """Dirac impulse ``area delta(t - time)``: all of ``area`` on the sub-step holding ``time``."""
+
+    area: float
+    time: float
+
+    def __post_init__(self) -> None:
+        check_range(self.time, "dist_time", low=0.0)
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        # the sub-step whose span holds ``time`` (a time on an edge opens the later step)
+        index = int(np.floor(self.time / h + 1e-9))
+        hit = (k0 + np.arange(nsub)) == index
+        return np.broadcast_to(np.where(hit, self.area / h, 0.0), (n, nsub)).copy()
+
+
+@dataclass
+class Noise:
+    """Additive white noise: i.i.d. normal with std ``std`` held over each sub-step.
+
+    Run ``i`` draws from its own stream seeded with ``(seed, i)``, so a run's noise does
+    not depend on the batch it is in. Stateful: :meth:`reset` restarts the streams.
+    """
+
+    std: float
+    seed: int = 0
+    _rngs: list[np.random.Generator] = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        check_range(self.std, "noise_std", low=0.0)
+
+    def reset(self, n: int, first_index: int = 0) -> None:
+        self._rngs = [np.random.default_rng([self.seed, first_index + i]) for i in range(n)]
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        if len(self._rngs) != n:
+            self.reset(n)
+        return self.std * np.stack([rng.standard_normal(nsub) for rng in self._rngs])
+
+
+@dataclass(frozen=True)
+class Sum:
+    """Sum of disturbances."""
+
+    parts: tuple[Disturbance, ...]
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        out = np.zeros((n, nsub))
+        for part in self.parts:
+            out += part.means(k0, h, nsub, n)
+        return out
+
+    def reset(self, n: int) -> None:
+        for part in self.parts:
+            if isinstance(part, Noise):
+                part.reset(n)

@@ -1,0 +1,211 @@
+"""Sliding surfaces, switching functions and reaching laws (Singh & Padhy, Sections II and IV).
+
+Every piece is a small frozen class that works on batches: gains may be scalars or
+``(n,)`` arrays and every method takes and returns ``(n,)`` arrays.
+
+Sign convention (PAPER-NOTES section 1): the plant is ``y^(r) = f + g u + d`` with
+relative degree ``r`` in {1, 2}, the error is ``e = y_r - y`` (eq. 5) and a reaching law
+``R(s)`` is the *target* of ``s'``, negative for positive ``s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smcsim._validate import check_range
+
+__all__ = [
+    "ConstantRate",
+    "Exponential",
+    "PowerRate",
+    "PowerRateExponential",
+    "ReachingLaw",
+    "Saturation",
+    "Sign",
+    "SlidingSurface",
+    "make_reaching_law",
+]
+
+
+@dataclass(frozen=True)
+class Sign:
+    """The discontinuous switching function ``sign(s)`` (eq. 26)."""
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return np.sign(s)
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """Boundary layer ``sat(s / phi)`` of width ``phi > 0`` (eqs. 27-28)."""
+
+    phi: float | np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "phi", check_range(self.phi, "phi", low=0.0, low_open=True))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(s / self.phi, -1.0, 1.0)
+
+
+Switching = Sign | Saturation
+
+
+@dataclass(frozen=True)
+class ConstantRate:
+    """Constant-rate reaching law ``s' = -eps sw(s)`` (switching part of eq. 21, eq. 25)."""
+
+    eps: float | np.ndarray
+    switching: Switching = field(default_factory=Sign)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eps", check_range(self.eps, "ksc", low=0.0))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -self.eps * self.switching(s)
+
+
+@dataclass(frozen=True)
+class Exponential:
+    """Exponential reaching law ``s' = -k s - eps sw(s)`` (eq. 21)."""
+
+    k: float | np.ndarray
+    eps: float | np.ndarray
+    switching: Switching = field(default_factory=Sign)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
+        object.__setattr__(self, "eps", check_range(self.eps, "ksc", low=0.0))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -self.k * s - self.eps * self.switching(s)
+
+
+@dataclass(frozen=True)
+class PowerRate:
+    """Power-rate reaching law ``s' = -ksc |s|^alpha sw(s)``.
+
+    Reaching is in finite time only for ``0 < alpha < 1``; the paper's range
+    ``0 <= alpha <= 2`` is accepted (``alpha >= 1`` reaches asymptotically).
+    """
+
+    ksc: float | np.ndarray
+    alpha: float | np.ndarray
+    switching: Switching = field(default_factory=Sign)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ksc", check_range(self.ksc, "ksc", low=0.0))
+        object.__setattr__(self, "alpha", check_range(self.alpha, "alpha", low=0.0, high=2.0))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -self.ksc * np.abs(s) ** self.alpha * self.switching(s)
+
+
+@dataclass(frozen=True)
+class PowerRateExponential:
+    """The paper's power-rate exponential law ``s' = -k s - ksc |s|^alpha sw(s)`` (eq. 22).
+
+    With ``sw = sat(s/phi)`` this is the law behind eq. 29.
+    """
+
+    k: float | np.ndarray
+    ksc: float | np.ndarray
+    alpha: float | np.ndarray
+    switching: Switching = field(default_factory=Sign)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
+        object.__setattr__(self, "ksc", check_range(self.ksc, "ksc", low=0.0))
+        object.__setattr__(self, "alpha", check_range(self.alpha, "alpha", low=0.0, high=2.0))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -self.k * s - self.ksc * np.abs(s) ** self.alpha * self.switching(s)
+
+
+ReachingLaw = ConstantRate | Exponential | PowerRate | PowerRateExponential
+
+REACHING_LAWS = ("constant", "exponential", "power", "power-exponential")
+
+
+def make_reaching_law(
+    name: str,
+    *,
+    k: float | np.ndarray,
+    ksc: float | np.ndarray,
+    alpha: float | np.ndarray,
+    switching: Switching,
+) -> ReachingLaw:
+    """Reaching law by name (one of ``REACHING_LAWS``) from the paper's gain names."""
+    if name == "constant":
+        return ConstantRate(eps=ksc, switching=switching)
+    if name == "exponential":
+        return Exponential(k=k, eps=ksc, switching=switching)
+    if name == "power":
+        return PowerRate(ksc=ksc, alpha=alpha, switching=switching)
+    if name == "power-exponential":
+        return PowerRateExponential(k=k, ksc=ksc, alpha=alpha, switching=switching)
+    raise ValueError(f"reaching_law must be one of {', '.join(REACHING_LAWS)}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class SlidingSurface:
+    """PID-type sliding surface (eq. 6) for a plant of relative degree 1 or 2.
+
+    Relative degree 2: ``s = Kp e + Kd e' + Ki z`` with ``z = int e dt``; on ``s = 0`` the
+    error obeys ``Kd z'' + Kp z' + Ki z = 0``, Hurwitz iff ``Kd, Kp > 0`` and ``Ki >= 0``
+    (``Ki = 0`` gives the classic first-order surface ``lambda e + e'`` with
+    ``lambda = Kp / Kd``). Relative degree 1 (the tank, PAPER-NOTES section 1):
+    ``s = Kp e + Ki z``, Hurwitz iff ``Kp > 0`` and ``Ki >= 0``; ``Kd`` is unused.
+    """
+
+    kp: float | np.ndarray
+    ki: float | np.ndarray
+    kd: float | np.ndarray
+    relative_degree: int = 2
+
+    def __post_init__(self) -> None:
+        if self.relative_degree not in (1, 2):
+            raise ValueError(f"relative_degree must be 1 or 2, got {self.relative_degree!r}")
+        kp = check_range(self.kp, "kp", low=0.0, low_open=True)
+        ki = check_range(self.ki, "ki", low=0.0)
+        if self.relative_degree == 2:
+            kd = check_range(self.kd, "kd", low=0.0, low_open=True)
+        else:
+            kd = check_range(self.kd, "kd")
+        object.__setattr__(self, "kp", kp)
+        object.__setattr__(self, "ki", ki)
+        object.__setattr__(self, "kd", kd)
+
+    def value(self, e: np.ndarray, e_dot: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The sliding variable ``s``, ``(n,)``."""
+        if self.relative_degree == 2:
+            return self.kp * e + self.kd * e_dot + self.ki * z
+        return self.kp * e + self.ki * z
+
+    def rate_split(
+        self,
+        e: np.ndarray,
+        e_dot: np.ndarray,
+        ref_top: np.ndarray,
+        drift: np.ndarray,
+        input_gain: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``s' = a - b u`` on the nominal model with ``d = 0``: return ``(a, b)``.
+
+        ``ref_top`` is the reference's r-th derivative (``y_r''`` for degree 2). For degree
+        2, ``a = Ki e + Kp e' + Kd (y_r'' - f)`` and ``b = Kd g`` (eq. 19); for degree 1,
+        ``a = Ki e + Kp (y_r' - f)`` and ``b = Kp g``.
+        """
+        if self.relative_degree == 2:
+            return self.ki * e + self.kp * e_dot + self.kd * (ref_top - drift), self.kd * input_gain
+        return self.ki * e + self.kp * (ref_top - drift), self.kp * input_gain
+
+    def poles(self) -> np.ndarray:
+        """Poles of the sliding dynamics of ``z = int e`` in 1/s, ``(..., 2)`` or ``(..., 1)``."""
+        kp, ki, kd = np.broadcast_arrays(self.kp, self.ki, self.kd)
+        if self.relative_degree == 1:
+            return (-ki / kp)[..., None]
+        disc = np.sqrt((kp**2 - 4 * kd * ki).astype(complex))
+        return np.stack([(-kp + disc) / (2 * kd), (-kp - disc) / (2 * kd)], axis=-1)

@@ -1,0 +1,141 @@
+"""Per-run metrics from a :class:`SimResult`. The JSON keys are a stable contract.
+
+A metric that does not apply (no initial error, no surface, no actuator limit, not a
+cart-pole, never reached) is ``None`` (JSON ``null``), never 0. Integrals use the
+rectangle rule over the control samples (the signals are held between samples).
+
+=============================  =======================================================
+key                            meaning (units)
+=============================  =======================================================
+rise_time_s                    10 % to 90 % of the way from the initial error to 0 (s)
+settling_time_s                first time after which ``|e| <= 2 %`` of ``|e(0)|`` (s)
+overshoot_pct                  largest excursion past 0, in % of ``|e(0)|``
+steady_state_error             mean ``e`` over the last 10 % of the run (output units)
+ise, iae, itae                 ``int e^2 dt`` (eq. 17), ``int |e| dt``, ``int t |e| dt``
+rmse, max_abs_error            RMS and max ``|e|`` after ``transient_s`` (output units)
+control_tv                     total variation ``sum |u[k+1] - u[k]|`` (control units)
+max_abs_u                      largest applied ``|u|`` (control units)
+saturated_fraction             share of samples with ``u`` at an actuator limit
+reaching_time_s                first time with ``|s| <= phi`` (s)
+lyapunov_decrease_fraction     share of samples with ``|s| > phi`` where ``V' = s s' <= 0``
+max_abs_cart_position_m        largest ``|x|`` of the cart (m)
+=============================  =======================================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smcsim.result import SimResult
+
+__all__ = ["METRIC_KEYS", "compute_metrics"]
+
+METRIC_KEYS = (
+    "rise_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "steady_state_error",
+    "ise",
+    "iae",
+    "itae",
+    "rmse",
+    "max_abs_error",
+    "control_tv",
+    "max_abs_u",
+    "saturated_fraction",
+    "reaching_time_s",
+    "lyapunov_decrease_fraction",
+    "max_abs_cart_position_m",
+)
+
+
+def _num(x: float | np.floating | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _first_at_or_below(t: np.ndarray, a: np.ndarray, level: float) -> float | None:
+    hit = np.flatnonzero(a <= level)
+    return float(t[hit[0]]) if hit.size else None
+
+
+def step_metrics(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
+    """Rise time, settling time and overshoot of an error signal driven to 0."""
+    out: dict[str, float | None] = dict.fromkeys(
+        ("rise_time_s", "settling_time_s", "overshoot_pct")
+    )
+    e0 = float(e[0])
+    if e0 == 0.0 or not np.isfinite(e0):
+        return out
+    a = np.abs(e) / abs(e0)
+    signed = e / e0  # 1 at start, 0 at target, negative past it
+    t10 = _first_at_or_below(t, a, 0.9)
+    t90 = _first_at_or_below(t, a, 0.1)
+    if t10 is not None and t90 is not None:
+        out["rise_time_s"] = t90 - t10
+    outside = np.flatnonzero(a > 0.02)
+    if outside.size == 0:
+        out["settling_time_s"] = 0.0
+    elif outside[-1] + 1 < t.size:
+        out["settling_time_s"] = float(t[outside[-1] + 1])
+    out["overshoot_pct"] = float(max(0.0, -signed.min()) * 100.0)
+    return out
+
+
+def compute_metrics(
+    result: SimResult,
+    i: int = 0,
+    *,
+    transient_s: float = 1.0,
+    step_response: bool = True,
+) -> dict[str, float | None]:
+    """The metrics of run ``i`` over its valid samples.
+
+    ``step_response=False`` (sinusoidal references) leaves rise, settling time and
+    overshoot ``None``; they mean little there (PAPER-NOTES section 4).
+    """
+    nv = int(result.valid_samples[i])
+    m: dict[str, float | None] = dict.fromkeys(METRIC_KEYS)
+    if nv == 0:
+        return m
+    dt = result.control_period
+    t = result.time[:nv]
+    e = result.error[i, :nv]
+    u = result.applied[i, :nv]
+    if step_response:
+        m.update(step_metrics(t, e))
+    tail = max(1, nv // 10)
+    m["steady_state_error"] = _num(np.mean(e[-tail:]))
+    m["ise"] = _num(np.sum(e**2) * dt)
+    m["iae"] = _num(np.sum(np.abs(e)) * dt)
+    m["itae"] = _num(np.sum(t * np.abs(e)) * dt)
+    late = t >= transient_s
+    if late.any():
+        m["rmse"] = _num(np.sqrt(np.mean(e[late] ** 2)))
+        m["max_abs_error"] = _num(np.max(np.abs(e[late])))
+    m["control_tv"] = _num(np.sum(np.abs(np.diff(u)))) if nv > 1 else 0.0
+    m["max_abs_u"] = _num(np.max(np.abs(u)))
+    if result.control_limits is not None and np.all(np.isfinite(result.control_limits)):
+        lo, hi = result.control_limits
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+        m["saturated_fraction"] = _num(np.mean((u <= lo + tol) | (u >= hi - tol)))
+    s = result.sliding[i, :nv]
+    phi = float(result.boundary_layer[i])
+    if np.all(np.isfinite(s)) and np.isfinite(phi):
+        m["reaching_time_s"] = _first_at_or_below(t, np.abs(s), phi)
+        if nv > 1:
+            s_dot = np.diff(s) / dt
+            outside = np.abs(s[:-1]) > phi
+            if outside.any():
+                m["lyapunov_decrease_fraction"] = _num(
+                    np.mean(s[:-1][outside] * s_dot[outside] <= 0)
+                )
+    if "cart_position_m" in result.state_names:
+        m["max_abs_cart_position_m"] = _num(
+            np.max(np.abs(result.state_of("cart_position_m")[i, :nv]))
+        )
+    return m

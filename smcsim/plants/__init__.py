@@ -1,0 +1,1 @@
+"""Plants: parameter dataclasses, nominal models for the controllers, and "true" plants."""

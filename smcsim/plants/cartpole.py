@@ -1,0 +1,146 @@
+"""Cart-pole: parameters, the analytic nominal model, and the MuJoCo model builder.
+
+Angle ``theta`` is measured from upright, positive tipping the pole towards +x; the
+force ``F`` (N) pushes the cart along +x. The correct equations (PAPER-NOTES section 2;
+the paper's eq. 48 drops the ``(M + m)`` factors and flips gravity) are::
+
+    D      = (M + m)(I + m l^2) - (m l cos theta)^2
+    theta'' = [(M + m) m g l sin theta - (m l)^2 theta'^2 sin theta cos theta
+               - m l cos theta F] / D
+    x''     = [(I + m l^2)(F + m l theta'^2 sin theta) - m^2 l^2 g sin theta cos theta] / D
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from smcsim._validate import check_range
+from smcsim.models import model_path
+
+__all__ = ["CartPoleNominal", "CartPoleParams", "build_model", "pole_torque_for_theta_accel"]
+
+
+@dataclass(frozen=True)
+class CartPoleParams:
+    """Physical parameters in SI units; defaults are the paper's Table 1.
+
+    ``pole_com`` is the hinge to pole centre-of-mass distance ``l`` (m), ``pole_inertia``
+    the pole's inertia about its centre of mass (kg m^2). Each may be a ``(n,)`` array.
+    """
+
+    cart_mass: float | np.ndarray = 1.0
+    pole_mass: float | np.ndarray = 0.1
+    pole_inertia: float | np.ndarray = 0.006
+    pole_com: float | np.ndarray = 0.3
+    gravity: float | np.ndarray = 9.8
+
+    def __post_init__(self) -> None:
+        for name in ("cart_mass", "pole_mass", "pole_com", "gravity"):
+            object.__setattr__(
+                self, name, check_range(getattr(self, name), name, low=0.0, low_open=True)
+            )
+        object.__setattr__(
+            self, "pole_inertia", check_range(self.pole_inertia, "pole_inertia", low=0.0)
+        )
+
+
+@dataclass(frozen=True)
+class CartPoleNominal:
+    """The analytic cart-pole as a controller sees it: output ``theta``, ``theta'' = f + g F``."""
+
+    params: CartPoleParams = CartPoleParams()
+    relative_degree: int = 2
+
+    def denominator(self, theta: np.ndarray) -> np.ndarray:
+        p = self.params
+        ml = p.pole_mass * p.pole_com
+        return (p.cart_mass + p.pole_mass) * (p.pole_inertia + p.pole_mass * p.pole_com**2) - (
+            ml * np.cos(theta)
+        ) ** 2
+
+    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
+        """``f(theta, theta')`` in rad/s^2."""
+        p = self.params
+        ml = p.pole_mass * p.pole_com
+        s, c = np.sin(y), np.cos(y)
+        num = (p.cart_mass + p.pole_mass) * ml * p.gravity * s - ml**2 * y_dot**2 * s * c
+        return num / self.denominator(y)
+
+    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
+        """``g(theta)`` in rad/s^2 per N; zero at ``theta = +-pi/2``."""
+        p = self.params
+        return -p.pole_mass * p.pole_com * np.cos(y) / self.denominator(y)
+
+    def accelerations(
+        self, theta: np.ndarray, theta_dot: np.ndarray, force: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(x'', theta'')`` for cart force ``force`` (N)."""
+        p = self.params
+        m, com, g = p.pole_mass, p.pole_com, p.gravity
+        s, c = np.sin(theta), np.cos(theta)
+        den = self.denominator(theta)
+        x_acc = (
+            (p.pole_inertia + m * com**2) * (force + m * com * theta_dot**2 * s)
+            - m**2 * com**2 * g * s * c
+        ) / den
+        theta_acc = (
+            self.drift(0.0, theta, theta_dot) + self.input_gain(0.0, theta, theta_dot) * force
+        )
+        return x_acc, theta_acc
+
+
+def pole_torque_for_theta_accel(
+    params: CartPoleParams, theta: np.ndarray, d: np.ndarray
+) -> np.ndarray:
+    """Hinge torque (N m) that adds exactly ``d`` to ``theta''``: ``tau = d D / (M + m)``.
+
+    This realises the paper's disturbance channel (eq. 4, ``d`` in the ``theta''``
+    equation) in MuJoCo. It also moves the cart (``Delta x'' = -m l cos theta tau / D``).
+    """
+    nominal = CartPoleNominal(params)
+    return d * nominal.denominator(theta) / (params.cart_mass + params.pole_mass)
+
+
+def build_model(
+    *,
+    track_limit: float | None = None,
+    force_limit: float | None = None,
+    physics_step: float = 0.001,
+    integrator: str = "Euler",
+    path: str | None = None,
+) -> mujoco.MjModel:
+    """Compile the shipped MJCF with a hard slider range and an actuator force limit.
+
+    ``track_limit`` (m) makes the slider joint limited to ``[-track_limit, track_limit]``;
+    ``force_limit`` (N) clamps the motor to ``[-force_limit, force_limit]``; ``None`` leaves
+    each unlimited, as in the paper. Applied with :class:`mujoco.MjSpec`.
+    """
+    if track_limit is not None:
+        check_range(track_limit, "track_limit", low=0.0, low_open=True)
+    if force_limit is not None:
+        check_range(force_limit, "force_limit", low=0.0, low_open=True)
+    check_range(physics_step, "physics_step", low=0.0, low_open=True, high=0.05)
+    integrators = {
+        "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    }
+    if integrator not in integrators:
+        raise ValueError(f"integrator must be one of {', '.join(integrators)}, got {integrator!r}")
+    spec = mujoco.MjSpec.from_file(str(path or model_path("cartpole.xml")))
+    spec.option.timestep = physics_step
+    spec.option.integrator = integrators[integrator]
+    slider = spec.joint("slider")
+    if track_limit is not None:
+        slider.range = [-track_limit, track_limit]
+        slider.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        rail = spec.geom("rail")
+        rail.fromto = [-track_limit - 0.2, 0, 0, track_limit + 0.2, 0, 0]
+    if force_limit is not None:
+        motor = spec.actuator("force")
+        motor.ctrlrange = [-force_limit, force_limit]
+        motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    return spec.compile()

@@ -1,0 +1,202 @@
+"""The "true" cart-pole: the MJCF model stepped in MuJoCo with :class:`mujoco.batch.Batch`.
+
+Each control period is one ``Batch.rollout`` call: the control is held (zero-order hold)
+and the disturbance enters as ``qfrc_applied`` per physics sub-step, so no Python runs per
+run per physics step. Disturbance channels (PAPER-NOTES section 2):
+
+- ``pole``: hinge torque ``tau = d D(theta) / (M + m)``, exactly ``Delta theta'' = d`` in the
+  nominal model (the paper's eq. 4 channel), ``d`` in rad/s^2;
+- ``cart``: force ``d`` (N) on the cart;
+- ``tip``: horizontal force ``d`` (N) at the pole tip, as generalised forces
+  ``(d, d L cos theta)`` with ``L`` the hinge-to-tip distance.
+
+``D(theta)`` and ``cos theta`` are taken at the start of the control period.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch, SimulationError
+
+from smcsim.plants.cartpole import CartPoleParams, pole_torque_for_theta_accel
+
+__all__ = ["CHANNELS", "MujocoCartPole"]
+
+CHANNELS = ("pole", "cart", "tip")
+_SPEC = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+
+
+@dataclass(frozen=True)
+class MujocoCartPole:
+    """A compiled cart-pole model with joints ``slider`` and ``hinge`` and one motor.
+
+    ``params`` (optional) overrides the model's masses, inertia, centre of mass and gravity
+    per run (the "true" plant of a mismatch study); ``None`` keeps the model's own.
+    State ``(n, 4)``: cart position (m), pole angle (rad), their velocities.
+    """
+
+    model: mujoco.MjModel
+    params: CartPoleParams | None = None
+    channel: str = "pole"
+    nthread: int = 0
+
+    state_names = ("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps")
+    output_index = 1
+    velocity_index = 3
+
+    def __post_init__(self) -> None:
+        if self.channel not in CHANNELS:
+            raise ValueError(
+                f"dist_channel must be one of {', '.join(CHANNELS)}, got {self.channel!r}"
+            )
+        for name, kind in (
+            ("slider", mujoco.mjtJoint.mjJNT_SLIDE),
+            ("hinge", mujoco.mjtJoint.mjJNT_HINGE),
+        ):
+            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0 or self.model.jnt_type[jid] != kind:
+                raise ValueError(
+                    f"the cart-pole model needs a {kind.name[6:].lower()} joint named {name!r}"
+                )
+        if self.model.nu != 1:
+            raise ValueError(f"the cart-pole model needs exactly one actuator, has {self.model.nu}")
+
+    def effective_params(self) -> CartPoleParams:
+        """The physical parameters the simulation runs with (model's, or ``params``)."""
+        if self.params is not None:
+            return self.params
+        return params_of_model(self.model)
+
+    def start(self, x0: np.ndarray, physics_step: float) -> _Stepper:
+        if abs(physics_step - self.model.opt.timestep) > 1e-12:
+            raise ValueError(
+                f"physics_step {physics_step} s differs from the model's timestep "
+                f"{self.model.opt.timestep} s"
+            )
+        return _Stepper(self, x0)
+
+
+def params_of_model(model: mujoco.MjModel) -> CartPoleParams:
+    """Cart-pole parameters read from a compiled model (bodies ``cart`` and ``pole``)."""
+    pole = model.body("pole")
+    cart = model.body("cart")
+    return CartPoleParams(
+        cart_mass=float(cart.mass[0]),
+        pole_mass=float(pole.mass[0]),
+        pole_inertia=float(pole.inertia[0]),
+        pole_com=float(np.linalg.norm(pole.ipos)),
+        gravity=float(-model.opt.gravity[2]),
+    )
+
+
+class _Stepper:
+    """One batch of simulations in flight."""
+
+    def __init__(self, plant: MujocoCartPole, x0: np.ndarray) -> None:
+        model = plant.model
+        n = x0.shape[0]
+        self.plant = plant
+        self.n = n
+        nthread = plant.nthread or min(n, os.cpu_count() or 1)
+        self.batch = Batch(model, n, nthread=nthread)
+        self.slider = model.joint("slider")
+        self.hinge = model.joint("hinge")
+        self.qpos_slider = int(self.slider.qposadr[0])
+        self.qpos_hinge = int(self.hinge.qposadr[0])
+        self.dof_slider = int(self.slider.dofadr[0])
+        self.dof_hinge = int(self.hinge.dofadr[0])
+        params = plant.effective_params()
+        self.params = params
+        if plant.params is not None:
+            self._apply_params(params)
+        tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        self.tip_length = (
+            float(np.linalg.norm(model.site_pos[tip]))
+            if tip >= 0
+            else 2.0 * float(np.mean(params.pole_com))
+        )
+        qpos = self.batch.bind("qpos")
+        qvel = self.batch.bind("qvel")
+        qpos[:, self.qpos_slider] = x0[:, 0]
+        qpos[:, self.qpos_hinge] = x0[:, 1]
+        qvel[:, self.dof_slider] = x0[:, 2]
+        qvel[:, self.dof_hinge] = x0[:, 3]
+        self.batch.forward()
+        self._qpos, self._qvel = qpos, qvel
+        self._control = np.zeros((n, 0, model.nu + model.nv))
+
+    def _apply_params(self, p: CartPoleParams) -> None:
+        model, b, n = self.plant.model, self.batch, self.n
+        cart, pole = model.body("cart").id, model.body("pole").id
+        mass = b.expand("body_mass")
+        mass[:, cart] = p.cart_mass
+        mass[:, pole] = p.pole_mass
+        inertia = b.expand("body_inertia")
+        inertia[:, pole, :] = np.broadcast_to(p.pole_inertia, (n,))[:, None]
+        ipos = b.expand("body_ipos")
+        direction = model.body_ipos[pole] / max(np.linalg.norm(model.body_ipos[pole]), 1e-12)
+        ipos[:, pole, :] = np.broadcast_to(p.pole_com, (n,))[:, None] * direction[None, :]
+        gravity = b.expand("opt.gravity")
+        gravity[:, 2] = -np.broadcast_to(p.gravity, (n,))
+        b.set_const()
+
+    def state(self, ids: np.ndarray | None = None) -> np.ndarray:
+        sel = slice(None) if ids is None else ids
+        q, v = self._qpos[sel], self._qvel[sel]
+        return np.stack(
+            [
+                q[:, self.qpos_slider],
+                q[:, self.qpos_hinge],
+                v[:, self.dof_slider],
+                v[:, self.dof_hinge],
+            ],
+            axis=1,
+        )
+
+    def advance(
+        self, ids: np.ndarray | None, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``d.shape[1]`` physics steps for runs ``ids`` (``None``: all) with ``ctrl = u``.
+
+        Returns the new states ``(m, 4)`` and a ``(m,)`` flag of runs MuJoCo gave up on
+        (a warning such as a bad ``qacc`` or an error).
+        """
+        model = self.plant.model
+        m, nsub = d.shape
+        control = np.zeros((m, nsub, model.nu + model.nv))
+        control[:, :, 0] = u[:, None]
+        nu = model.nu
+        theta = x[:, 1]
+        ch = self.plant.channel
+        if ch == "pole":
+            params = self.params if ids is None else _rows(self.params, ids, self.n)
+            scale = pole_torque_for_theta_accel(params, theta, np.ones_like(theta))
+            control[:, :, nu + self.dof_hinge] = d * scale[:, None]
+        elif ch == "cart":
+            control[:, :, nu + self.dof_slider] = d
+        else:
+            control[:, :, nu + self.dof_slider] = d
+            control[:, :, nu + self.dof_hinge] = d * (self.tip_length * np.cos(theta))[:, None]
+        before = self.batch.warning[:, :, 0].sum(axis=1).copy()
+        failed = np.zeros(m, dtype=bool)
+        try:
+            self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids)
+        except SimulationError as err:
+            sel = np.arange(self.n) if ids is None else ids
+            failed |= np.isin(sel, err.ids)
+        after = self.batch.warning[:, :, 0].sum(axis=1)
+        rise = after > before
+        failed |= rise if ids is None else rise[ids]
+        return self.state(ids), failed
+
+
+def _rows(p: CartPoleParams, ids: np.ndarray, n: int) -> CartPoleParams:
+    pick = {
+        k: (np.broadcast_to(getattr(p, k), (n,))[ids])
+        for k in ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity")
+    }
+    return CartPoleParams(**pick)
