@@ -6,7 +6,7 @@ import numpy as np
 
 
 def as_batch(value: float | np.ndarray, name: str) -> np.ndarray:
-    """``value`` as a float64 array (scalar or ``(n,)``), finite, else ``ValueError``."""
+    """``value`` as a float64 ``(n,)`` array or a plain float, finite, else ``ValueError``."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -15,7 +15,8 @@ def as_batch(value: float | np.ndarray, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be a scalar or a 1-D batch array, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")
-    return arr
+    # plain floats keep scalar arithmetic cheap in the per-step laws
+    return float(arr) if arr.ndim == 0 else arr
 
 
 def check_range(
@@ -27,8 +28,9 @@ def check_range(
     low_open: bool = False,
     high_open: bool = False,
 ) -> np.ndarray:
-    """Check ``low <(=) value <(=) high`` elementwise; return the value as an array."""
-    arr = as_batch(value, name)
+    """Check ``low <(=) value <(=) high`` elementwise; return it as a float or array."""
+    out = as_batch(value, name)
+    arr = np.asarray(out)
     bad = np.zeros(arr.shape, dtype=bool)
     if low is not None:
         bad |= (arr <= low) if low_open else (arr < low)
@@ -42,4 +44,4 @@ def check_range(
         interval = f"{left}{lo}, {hi}{right}"
         shown = arr if arr.ndim == 0 else arr[bad][:3]
         raise ValueError(f"{name} must lie in {interval}, got {shown}")
-    return arr
+    return out

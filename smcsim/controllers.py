@@ -44,9 +44,9 @@ class NominalModel(Protocol):
 
     relative_degree: int
 
-    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray: ...
-
-    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray: ...
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f, g)``, each ``(n,)``."""
+        ...
 
 
 class ControllerState(NamedTuple):
@@ -112,13 +112,8 @@ class SlidingModeController:
         e, e_dot = _error(y, y_dot, ref)
         s = self.surface.value(e, e_dot, state.integral)
         ref_top = ref[2] if self.surface.relative_degree == 2 else ref[1]
-        a, b = self.surface.rate_split(
-            e,
-            e_dot,
-            ref_top,
-            self.model.drift(t, y, y_dot),
-            self.model.input_gain(t, y, y_dot),
-        )
+        drift, gain = self.model.affine(t, y, y_dot)
+        a, b = self.surface.rate_split(e, e_dot, ref_top, drift, gain)
         with np.errstate(divide="ignore", invalid="ignore"):
             u_eq = a / b
             u_sw = -self.reaching_law(s) / b

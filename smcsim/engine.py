@@ -14,9 +14,11 @@ from collections.abc import Callable
 from dataclasses import fields, replace
 from typing import Protocol
 
+import numba
 import numpy as np
 
-from smcsim.controllers import ControllerState, ControlOutput
+from smcsim import fused
+from smcsim.controllers import ControllerState, ControlOutput, PIDController
 from smcsim.disturbances import Disturbance, NoDisturbance
 from smcsim.references import Reference
 from smcsim.result import SimResult, Status
@@ -80,6 +82,19 @@ def _select_params(plant, ids: np.ndarray):
     return replace(plant, params=replace(params, **picked))
 
 
+SIGNALS = (
+    "output",
+    "reference",
+    "error",
+    "sliding",
+    "control",
+    "control_eq",
+    "control_sw",
+    "applied",
+    "disturbance",
+)
+
+
 def simulate(
     plant,
     controller: Controller,
@@ -97,12 +112,15 @@ def simulate(
     control_units: str = "",
     mode_names: tuple[str, ...] = ("control",),
     meta: dict | None = None,
+    compiled: bool | None = None,
 ) -> SimResult:
     """Simulate ``x0.shape[0]`` closed-loop runs for ``duration`` s.
 
     ``x0`` is ``(n, nx)`` in the plant's state order. ``control_limits`` (lo, hi) clips the
     command; ``track_limit`` (m) marks a cart-pole run ``left_track`` once ``|x|`` comes
     within 1 mm of it. ``progress`` is called with the fraction done, about 20 times.
+    ``compiled``: run an analytic plant with a library law in one compiled loop
+    (:mod:`smcsim.fused`); ``None`` does so where supported, ``False`` never.
     """
     x0 = np.atleast_2d(np.asarray(x0, dtype=np.float64))
     if not np.all(np.isfinite(x0)):
@@ -117,90 +135,46 @@ def simulate(
     disturbance = disturbance or NoDisturbance()
     if hasattr(disturbance, "reset"):
         disturbance.reset(n)
-    stepper = (
-        plant.start(x0, physics_step)
-        if hasattr(plant, "start")
-        else _AnalyticStepper(plant, x0, physics_step)
-    )
-    oi, vi = plant.output_index, plant.velocity_index
-
     time = np.arange(nt) * control_period
-    state = np.full((n, nt, nx), np.nan)
-    rec = {
-        k: np.full((n, nt), np.nan)
-        for k in (
-            "output",
-            "reference",
-            "error",
-            "sliding",
-            "control",
-            "control_eq",
-            "control_sw",
-            "applied",
-            "disturbance",
-        )
-    }
-    mode = np.zeros((n, nt), dtype=np.int8)
+    state_t = np.empty((nt, n, nx))
+    signals_t = np.empty((len(SIGNALS), nt, n))
+    mode_t = np.zeros((nt, n), dtype=np.int8)
     status = [Status.OK] * n
     valid = np.full(n, nt, dtype=np.int64)
-    alive = np.ones(n, dtype=bool)
+    use_compiled = (
+        compiled is not False and track_limit is None and fused.supported(plant, controller)
+    )
+    if compiled and not use_compiled:
+        raise ValueError("this plant and controller have no compiled closed loop")
+    run = _run_compiled if use_compiled else _run_python
+    run(
+        plant,
+        controller,
+        x0,
+        time,
+        nsub,
+        physics_step,
+        reference,
+        disturbance,
+        control_limits,
+        track_limit,
+        progress,
+        state_t,
+        signals_t,
+        mode_t,
+        status,
+        valid,
+    )
 
-    x = x0.copy()
-    cstate = controller.init(n)
-    lo, hi = control_limits if control_limits is not None else (-np.inf, np.inf)
-    report_every = max(1, nt // 20)
-
-    def end(runs: np.ndarray, k: int, why: Status) -> None:
-        for i in np.flatnonzero(runs):
-            status[i] = why
-            valid[i] = k
-        alive[runs] = False
-
-    for k in range(nt):
-        t = time[k]
-        y = x[:, oi]
-        y_dot = x[:, vi] if vi is not None else np.zeros(n)
-        ref = reference.sample(t)
-        out, cstate = controller.step(cstate, t, y, y_dot, ref)
-        applied = np.clip(out.u, lo, hi)
-        dmeans = disturbance.means(k * nsub, physics_step, nsub, n)
-
-        state[alive, k] = x[alive]
-        rec["output"][alive, k] = y[alive]
-        rec["reference"][alive, k] = ref[0]
-        rec["error"][alive, k] = ref[0] - y[alive]
-        rec["sliding"][alive, k] = out.s[alive]
-        rec["control"][alive, k] = out.u[alive]
-        rec["control_eq"][alive, k] = out.u_eq[alive]
-        rec["control_sw"][alive, k] = out.u_sw[alive]
-        rec["applied"][alive, k] = applied[alive]
-        rec["disturbance"][alive, k] = dmeans[alive].mean(axis=1)
-        if getattr(out, "mode", None) is not None:
-            mode[alive, k] = out.mode[alive]
-        bad_u = alive & ~(np.abs(applied) < RUNAWAY)
-        if bad_u.any():
-            end(bad_u, k + 1, Status.DIVERGED)
-        if not alive.any():
-            break
-        if alive.all():
-            x_new, failed = stepper.advance(None, x, applied, dmeans, k * nsub)
-            x = x_new
-        else:
-            ids = np.flatnonzero(alive)
-            x_new, failed_sub = stepper.advance(ids, x[ids], applied[ids], dmeans[ids], k * nsub)
-            x[ids] = x_new
-            failed = np.zeros(n, dtype=bool)
-            failed[ids] = failed_sub
-        runaway = alive & (failed | ~np.all(np.abs(x) < RUNAWAY, axis=1))
-        if runaway.any():
-            end(runaway, k + 1, Status.DIVERGED)
-        if track_limit is not None:
-            off = alive & (np.abs(x[:, 0]) >= track_limit - 1e-3)
-            if off.any():
-                end(off, k + 1, Status.LEFT_TRACK)
-        if progress is not None and (k + 1) % report_every == 0:
-            progress((k + 1) / nt)
-
+    # runs that ended early keep their samples up to the end, NaN after
+    state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
+    rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
+    mode = np.ascontiguousarray(mode_t.T)
+    for i in np.flatnonzero(valid < nt):
+        state[i, valid[i] :] = np.nan
+        for buf in rec.values():
+            buf[i, valid[i] :] = np.nan
+        mode[i, valid[i] :] = 0
     boundary = getattr(controller, "boundary_layer", np.nan)
     return SimResult(
         time=time,
@@ -220,3 +194,173 @@ def simulate(
         meta=dict(meta or {}),
         **rec,
     )
+
+
+def _run_compiled(
+    plant,
+    controller,
+    x0,
+    time,
+    nsub,
+    h,
+    reference,
+    disturbance,
+    control_limits,
+    track_limit,
+    progress,
+    state_t,
+    signals_t,
+    mode_t,
+    status,
+    valid,
+) -> None:
+    nt, n = time.size, x0.shape[0]
+    laws, relative_degree = fused.law_table(controller, n)
+    if isinstance(controller, PIDController):
+        nominal = np.zeros((n, 1))
+        affine_row = _no_affine
+    else:
+        nominal = controller.model.row_params(n)
+        affine_row = controller.model.affine_row
+    input_sign = float(getattr(controller, "input_sign", 1.0))
+    lo, hi = control_limits if control_limits is not None else (-np.inf, np.inf)
+    ref = np.array([reference.sample(t) for t in time], dtype=np.float64)
+    truth = plant.row_params(n, h)
+    vi = -1 if plant.velocity_index is None else plant.velocity_index
+    x = x0.copy()
+    z = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    chunk = max(1, min(-(-nt // 20), 2_000_000 // max(1, n * nsub)))
+    for k0 in range(0, nt, chunk):
+        k1 = min(nt, k0 + chunk)
+        dist = np.ascontiguousarray(disturbance.means(k0 * nsub, h, (k1 - k0) * nsub, n))
+        fused.run_chunk(
+            plant.advance_row,
+            affine_row,
+            x,
+            z,
+            k0,
+            k1,
+            nsub,
+            h,
+            time[1] - time[0] if nt > 1 else h * nsub,
+            ref,
+            dist,
+            truth,
+            nominal,
+            laws,
+            relative_degree,
+            input_sign,
+            plant.output_index,
+            vi,
+            float(lo),
+            float(hi),
+            state_t,
+            signals_t,
+            valid,
+            alive,
+        )
+        if progress is not None:
+            progress(k1 / nt)
+    for i in np.flatnonzero(~alive):
+        status[i] = Status.DIVERGED
+
+
+def _run_python(
+    plant,
+    controller,
+    x0,
+    time,
+    nsub,
+    physics_step,
+    reference,
+    disturbance,
+    control_limits,
+    track_limit,
+    progress,
+    state_t,
+    signals_t,
+    mode_t,
+    status,
+    valid,
+) -> None:
+    nt, (n, _nx) = time.size, x0.shape
+    stepper = (
+        plant.start(x0, physics_step)
+        if hasattr(plant, "start")
+        else _AnalyticStepper(plant, x0, physics_step)
+    )
+    oi, vi = plant.output_index, plant.velocity_index
+    rec_t = {name: signals_t[j] for j, name in enumerate(SIGNALS)}
+    alive = np.ones(n, dtype=bool)
+    everyone = True
+    x = x0.copy()
+    cstate = controller.init(n)
+    limited = control_limits is not None
+    lo, hi = control_limits if limited else (-np.inf, np.inf)
+    report_every = max(1, nt // 20)
+    zeros = np.zeros(n)
+    chunk = max(1, min(nt, 20_000 // nsub))
+    dchunk = np.empty((n, 0, nsub))
+
+    def end(runs: np.ndarray, k: int, why: Status) -> None:
+        for i in np.flatnonzero(runs):
+            status[i] = why
+            valid[i] = k
+        alive[runs] = False
+
+    for k in range(nt):
+        if k % chunk == 0:
+            steps = min(chunk, nt - k) * nsub
+            dchunk = disturbance.means(k * nsub, physics_step, steps, n).reshape(n, -1, nsub)
+        dmeans = dchunk[:, k % chunk]
+        t = time[k]
+        y = x[:, oi]
+        y_dot = x[:, vi] if vi is not None else zeros
+        ref = reference.sample(t)
+        out, cstate = controller.step(cstate, t, y, y_dot, ref)
+        applied = np.clip(out.u, lo, hi) if limited else out.u
+
+        state_t[k] = x
+        rec_t["output"][k] = y
+        rec_t["reference"][k] = ref[0]
+        rec_t["error"][k] = ref[0] - y
+        rec_t["sliding"][k] = out.s
+        rec_t["control"][k] = out.u
+        rec_t["control_eq"][k] = out.u_eq
+        rec_t["control_sw"][k] = out.u_sw
+        rec_t["applied"][k] = applied
+        rec_t["disturbance"][k] = dmeans.mean(axis=1)
+        if getattr(out, "mode", None) is not None:
+            mode_t[k] = out.mode
+        bad_u = ~(np.abs(applied) < RUNAWAY)
+        if bad_u.any():
+            end(bad_u & alive, k + 1, Status.DIVERGED)
+            everyone = bool(alive.all())
+        if not everyone and not alive.any():
+            break
+        if everyone:
+            x, failed = stepper.advance(None, x, applied, dmeans, k * nsub)
+        else:
+            ids = np.flatnonzero(alive)
+            x_new, failed_sub = stepper.advance(ids, x[ids], applied[ids], dmeans[ids], k * nsub)
+            x = x.copy()
+            x[ids] = x_new
+            failed = np.zeros(n, dtype=bool)
+            failed[ids] = failed_sub
+        runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
+        if track_limit is not None:
+            off = np.abs(x[:, 0]) >= track_limit - 1e-3
+            if off.any():
+                end(off & alive & ~runaway, k + 1, Status.LEFT_TRACK)
+                everyone = bool(alive.all())
+        if runaway.any():
+            end(runaway & alive, k + 1, Status.DIVERGED)
+            everyone = bool(alive.all())
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / nt)
+
+
+@numba.njit(cache=True)
+def _no_affine(y, y_dot, q):
+    return 0.0, 1.0

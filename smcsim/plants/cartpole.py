@@ -61,18 +61,18 @@ class CartPoleNominal:
             ml * np.cos(theta)
         ) ** 2
 
-    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
-        """``f(theta, theta')`` in rad/s^2."""
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``f(theta, theta')`` in rad/s^2 and ``g(theta)`` in rad/s^2 per N.
+
+        ``g`` vanishes at ``theta = +-pi/2``: the model-based laws are singular there.
+        """
         p = self.params
         ml = p.pole_mass * p.pole_com
         s, c = np.sin(y), np.cos(y)
-        num = (p.cart_mass + p.pole_mass) * ml * p.gravity * s - ml**2 * y_dot**2 * s * c
-        return num / self.denominator(y)
-
-    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
-        """``g(theta)`` in rad/s^2 per N; zero at ``theta = +-pi/2``."""
-        p = self.params
-        return -p.pole_mass * p.pole_com * np.cos(y) / self.denominator(y)
+        mlc = ml * c
+        den = (p.cart_mass + p.pole_mass) * (p.pole_inertia + p.pole_mass * p.pole_com**2) - mlc**2
+        num = (p.cart_mass + p.pole_mass) * ml * p.gravity * s - mlc * ml * y_dot**2 * s
+        return num / den, -mlc / den
 
     def accelerations(
         self, theta: np.ndarray, theta_dot: np.ndarray, force: np.ndarray
@@ -86,9 +86,8 @@ class CartPoleNominal:
             (p.pole_inertia + m * com**2) * (force + m * com * theta_dot**2 * s)
             - m**2 * com**2 * g * s * c
         ) / den
-        theta_acc = (
-            self.drift(0.0, theta, theta_dot) + self.input_gain(0.0, theta, theta_dot) * force
-        )
+        drift, gain = self.affine(0.0, theta, theta_dot)
+        theta_acc = drift + gain * force
         return x_acc, theta_acc
 
 

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from smcsim.plants.cartpole import CartPoleParams, pole_torque_for_theta_accel
+from smcsim.plants.cartpole import CartPoleParams
 
 __all__ = ["CHANNELS", "MujocoCartPole"]
 
@@ -43,6 +43,7 @@ class MujocoCartPole:
     params: CartPoleParams | None = None
     channel: str = "pole"
     nthread: int = 0
+    hold_shortcut: bool = True  # a period without disturbance steps with Batch.step
 
     state_names = ("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps")
     output_index = 1
@@ -127,7 +128,21 @@ class _Stepper:
         qvel[:, self.dof_hinge] = x0[:, 3]
         self.batch.forward()
         self._qpos, self._qvel = qpos, qvel
+        self._qidx = np.array([self.qpos_slider, self.qpos_hinge])
+        self._vidx = np.array([self.dof_slider, self.dof_hinge])
+        self._slider_col = model.nu + self.dof_slider
+        self._hinge_col = model.nu + self.dof_hinge
         self._control = np.zeros((n, 0, model.nu + model.nv))
+        self._warnings = self.batch.warning[:, :, 0]
+        self._ctrl = self.batch.bind("ctrl")
+        self._qfrc = self.batch.bind("qfrc_applied")
+        self._qfrc_dirty = True
+        total = params.cart_mass + params.pole_mass
+        self._pole_constants = (
+            params.pole_inertia + params.pole_mass * params.pole_com**2,
+            params.pole_mass * params.pole_com,
+            total,
+        )
 
     def _apply_params(self, p: CartPoleParams) -> None:
         model, b, n = self.plant.model, self.batch, self.n
@@ -145,17 +160,10 @@ class _Stepper:
         b.set_const()
 
     def state(self, ids: np.ndarray | None = None) -> np.ndarray:
-        sel = slice(None) if ids is None else ids
-        q, v = self._qpos[sel], self._qvel[sel]
-        return np.stack(
-            [
-                q[:, self.qpos_slider],
-                q[:, self.qpos_hinge],
-                v[:, self.dof_slider],
-                v[:, self.dof_hinge],
-            ],
-            axis=1,
-        )
+        q, v = self._qpos, self._qvel
+        if ids is not None:
+            q, v = q[ids], v[ids]
+        return np.concatenate((q[:, self._qidx], v[:, self._vidx]), axis=1)
 
     def advance(
         self, ids: np.ndarray | None, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int
@@ -165,38 +173,60 @@ class _Stepper:
         Returns the new states ``(m, 4)`` and a ``(m,)`` flag of runs MuJoCo gave up on
         (a warning such as a bad ``qacc`` or an error).
         """
-        model = self.plant.model
         m, nsub = d.shape
-        control = np.zeros((m, nsub, model.nu + model.nv))
+        if self.plant.hold_shortcut and not d.any():
+            return self._advance_undisturbed(ids, u, nsub)
+        self._qfrc_dirty = True
+        control = self._buffer(m, nsub)
         control[:, :, 0] = u[:, None]
-        nu = model.nu
-        theta = x[:, 1]
+        cos_theta = np.cos(x[:, 1])
         ch = self.plant.channel
         if ch == "pole":
-            params = self.params if ids is None else _rows(self.params, ids, self.n)
-            scale = pole_torque_for_theta_accel(params, theta, np.ones_like(theta))
-            control[:, :, nu + self.dof_hinge] = d * scale[:, None]
+            # tau = d D / (M + m) with D = (M + m)(I + m l^2) - (m l cos theta)^2
+            inertia, ml, total = self._pole_constants
+            if ids is not None and np.ndim(ml):
+                inertia, ml, total = inertia[ids], ml[ids], total[ids]
+            scale = inertia - (ml * cos_theta) ** 2 / total
+            control[:, :, self._hinge_col] = d * scale[:, None]
         elif ch == "cart":
-            control[:, :, nu + self.dof_slider] = d
+            control[:, :, self._slider_col] = d
         else:
-            control[:, :, nu + self.dof_slider] = d
-            control[:, :, nu + self.dof_hinge] = d * (self.tip_length * np.cos(theta))[:, None]
-        before = self.batch.warning[:, :, 0].sum(axis=1).copy()
+            control[:, :, self._slider_col] = d
+            control[:, :, self._hinge_col] = d * (self.tip_length * cos_theta)[:, None]
+        return self._run(
+            ids, lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids)
+        )
+
+    def _advance_undisturbed(
+        self, ids: np.ndarray | None, u: np.ndarray, nsub: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # same mj_step calls as the rollout path, without building per-substep inputs
+        if self._qfrc_dirty:
+            self._qfrc[:] = 0.0
+            self._qfrc_dirty = False
+        if ids is None:
+            self._ctrl[:, 0] = u
+        else:
+            self._ctrl[ids, 0] = u
+        return self._run(ids, lambda: self.batch.step(ids, nstep=nsub))
+
+    def _run(self, ids: np.ndarray | None, call) -> tuple[np.ndarray, np.ndarray]:
+        warnings = self._warnings
+        before = warnings.sum(axis=1)
+        m = self.n if ids is None else len(ids)
         failed = np.zeros(m, dtype=bool)
         try:
-            self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids)
+            call()
         except SimulationError as err:
             sel = np.arange(self.n) if ids is None else ids
             failed |= np.isin(sel, err.ids)
-        after = self.batch.warning[:, :, 0].sum(axis=1)
-        rise = after > before
+        rise = warnings.sum(axis=1) > before
         failed |= rise if ids is None else rise[ids]
         return self.state(ids), failed
 
-
-def _rows(p: CartPoleParams, ids: np.ndarray, n: int) -> CartPoleParams:
-    pick = {
-        k: (np.broadcast_to(getattr(p, k), (n,))[ids])
-        for k in ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity")
-    }
-    return CartPoleParams(**pick)
+    def _buffer(self, m: int, nsub: int) -> np.ndarray:
+        buf = self._control
+        if buf.shape[0] != m or buf.shape[1] != nsub:
+            model = self.plant.model
+            buf = self._control = np.zeros((m, nsub, model.nu + model.nv))
+        return buf

@@ -48,6 +48,29 @@ class TankParams:
         return (np.asarray(inflow_lph) / self.discharge) ** 2
 
 
+@numba.njit(cache=True)
+def affine_row(y, y_dot, q):
+    """Nominal ``(f, g)`` of one run; ``q = (R, H, k, floor)``."""
+    level = max(y, q[3])
+    gain = LPH_TO_CM3_PER_S / (np.pi * q[0] ** 2 * level**2 / q[1] ** 2)
+    return -q[2] * np.sqrt(max(y, 0.0)) * gain, gain
+
+
+@numba.njit(cache=True)
+def _affine_batch(y, y_dot, q):
+    n = y.shape[0]
+    f, g = np.empty(n), np.empty(n)
+    for i in range(n):
+        f[i], g[i] = affine_row(y[i], y_dot[i], q[i])
+    return f, g
+
+
+def _columns(n: int, *values) -> np.ndarray:
+    return np.stack(
+        [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
+    )
+
+
 @dataclass(frozen=True)
 class TankNominal:
     """What the controller believes: ``h' = f(h) + g(h) F_in`` (relative degree 1)."""
@@ -55,41 +78,50 @@ class TankNominal:
     params: TankParams = TankParams()
     relative_degree: int = 1
 
-    def _safe_area(self, y: np.ndarray) -> np.ndarray:
-        return self.params.area(np.maximum(y, self.params.level_floor_cm))
+    def row_params(self, n: int) -> np.ndarray:
+        p = self.params
+        return _columns(n, p.radius_cm, p.height_cm, p.discharge, p.level_floor_cm)
 
-    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
-        """``f(h) = -k sqrt(h) / (3.6 A(h))`` in cm/s."""
-        h = np.maximum(y, 0.0)
-        return -self.params.discharge * np.sqrt(h) * LPH_TO_CM3_PER_S / self._safe_area(y)
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``f(h) = -k sqrt(h) / (3.6 A(h))`` in cm/s, ``g(h) = 1 / (3.6 A(h))`` per L/h."""
+        y = np.asarray(y, dtype=np.float64)
+        return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
 
-    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
-        """``g(h) = 1 / (3.6 A(h))`` in (cm/s) per (L/h)."""
-        return LPH_TO_CM3_PER_S / self._safe_area(y)
+    affine_row = affine_row
 
 
 @numba.njit(cache=True)
-def _rk4_tank(level, inflow, d, k0, h, radius, height, discharge, leak_k, leak_step, floor):
-    n, nsub = d.shape
-    out = level.copy()
-    for i in range(n):
-        c = np.pi * radius[i] ** 2 / height[i] ** 2
-        x = out[i]
-        for j in range(nsub):
-            outk = discharge[i] + (leak_k if k0 + j >= leak_step else 0.0)
-            q = (inflow[i] + d[i, j]) * LPH_TO_CM3_PER_S
-            ko = outk * LPH_TO_CM3_PER_S
-            x1 = max(x, floor)
-            k1 = (q - ko * np.sqrt(x1)) / (c * x1 * x1)
-            x2 = max(x + 0.5 * h * k1, floor)
-            k2 = (q - ko * np.sqrt(x2)) / (c * x2 * x2)
-            x3 = max(x + 0.5 * h * k2, floor)
-            k3 = (q - ko * np.sqrt(x3)) / (c * x3 * x3)
-            x4 = max(x + h * k3, floor)
-            k4 = (q - ko * np.sqrt(x4)) / (c * x4 * x4)
-            x = x + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
-            x = min(max(x, floor), height[i])
-        out[i] = x
+def _rate(x, q, ko, c, floor):
+    x = max(x, floor)
+    return (q - ko * np.sqrt(x)) / (c * x * x)
+
+
+@numba.njit(cache=True)
+def advance_row(x, u, d, k0, h, p):
+    """RK4 over ``d.shape[0]`` sub-steps for one run, in place.
+
+    ``p = (R, H, k, leak_k, leak_step, floor)``; the leak opens at sub-step ``leak_step``.
+    """
+    radius, height, discharge, leak_k, leak_step, floor = p[0], p[1], p[2], p[3], p[4], p[5]
+    c = np.pi * radius**2 / height**2
+    level = x[0]
+    for j in range(d.shape[0]):
+        ko = (discharge + (leak_k if k0 + j >= leak_step else 0.0)) * LPH_TO_CM3_PER_S
+        q = (u + d[j]) * LPH_TO_CM3_PER_S
+        k1 = _rate(level, q, ko, c, floor)
+        k2 = _rate(level + 0.5 * h * k1, q, ko, c, floor)
+        k3 = _rate(level + 0.5 * h * k2, q, ko, c, floor)
+        k4 = _rate(level + h * k3, q, ko, c, floor)
+        level = level + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+        level = min(max(level, floor), height)
+    x[0] = level
+
+
+@numba.njit(cache=True)
+def _advance_batch(x, u, d, k0, h, p):
+    out = x.copy()
+    for i in range(x.shape[0]):
+        advance_row(out[i], u[i], d[i], k0, h, p[i])
     return out
 
 
@@ -107,27 +139,26 @@ class TankPlant:
     state_names = ("level_cm",)
     output_index = 0
     velocity_index = None
+    advance_row = advance_row
 
     def __post_init__(self) -> None:
         check_range(self.leak_k, "leak_k", low=0.0)
         check_range(self.leak_time_s, "leak_time", low=0.0)
 
+    def row_params(self, n: int, h: float) -> np.ndarray:
+        p = self.params
+        leak_step = float(np.floor(self.leak_time_s / h + 1e-9)) if self.leak_k > 0 else 1e300
+        return _columns(
+            n, p.radius_cm, p.height_cm, p.discharge, self.leak_k, leak_step, p.level_floor_cm
+        )
+
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         """Integrate ``d.shape[1]`` sub-steps of ``h`` s from step index ``k0``; ``(n, 1)``."""
-        n = x.shape[0]
-        p = self.params
-        leak_step = int(np.floor(self.leak_time_s / h + 1e-9)) if self.leak_k > 0 else 2**62
-        out = _rk4_tank(
-            np.ascontiguousarray(x[:, 0]),
+        return _advance_batch(
+            np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
-            np.ascontiguousarray(d),
+            np.ascontiguousarray(d, dtype=np.float64),
             int(k0),
             float(h),
-            np.broadcast_to(p.radius_cm, (n,)).astype(np.float64),
-            np.broadcast_to(p.height_cm, (n,)).astype(np.float64),
-            np.broadcast_to(p.discharge, (n,)).astype(np.float64),
-            float(self.leak_k),
-            leak_step,
-            float(p.level_floor_cm),
+            self.row_params(x.shape[0], h),
         )
-        return out[:, None]

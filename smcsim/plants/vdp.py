@@ -30,37 +30,65 @@ class VanDerPolParams:
         )
 
 
+@numba.njit(cache=True)
+def affine_row(y, y_dot, q):
+    """Nominal ``(f, g)`` of one run; ``q = (a, mu, g)``."""
+    return -q[0] * y + q[1] * (1.0 - y * y) * y_dot, q[2]
+
+
+@numba.njit(cache=True)
+def _affine_batch(y, y_dot, q):
+    n = y.shape[0]
+    f, g = np.empty(n), np.empty(n)
+    for i in range(n):
+        f[i], g[i] = affine_row(y[i], y_dot[i], q[i])
+    return f, g
+
+
 @dataclass(frozen=True)
 class VanDerPolNominal:
     params: VanDerPolParams = VanDerPolParams()
     relative_degree: int = 2
 
-    def drift(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
+    def row_params(self, n: int) -> np.ndarray:
+        """``(n, 3)``: stiffness, damping, input gain."""
         p = self.params
-        return -p.stiffness * y + p.damping * (1.0 - y * y) * y_dot
+        return np.stack(
+            [np.broadcast_to(v, (n,)) for v in (p.stiffness, p.damping, p.input_gain)], axis=1
+        ).astype(np.float64)
 
-    def input_gain(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(self.params.input_gain, dtype=np.float64), np.shape(y))
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``f = -a y + mu (1 - y^2) y'`` and ``g`` (the input gain, 1 in the paper)."""
+        y = np.asarray(y, dtype=np.float64)
+        return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
+
+    affine_row = affine_row
 
 
 @numba.njit(cache=True)
-def _rk4_vdp(x, u, d, h, a, mu, b):
-    n, nsub = d.shape
+def advance_row(x, u, d, k0, h, p):
+    """RK4 over ``d.shape[0]`` sub-steps for one run, in place; ``p = (a, mu, g)``."""
+    a, mu, b = p[0], p[1], p[2]
+    pos, vel = x[0], x[1]
+    for j in range(d.shape[0]):
+        f = b * u + d[j]
+        k1p, k1v = vel, -a * pos + mu * (1 - pos * pos) * vel + f
+        p2, v2 = pos + 0.5 * h * k1p, vel + 0.5 * h * k1v
+        k2p, k2v = v2, -a * p2 + mu * (1 - p2 * p2) * v2 + f
+        p3, v3 = pos + 0.5 * h * k2p, vel + 0.5 * h * k2v
+        k3p, k3v = v3, -a * p3 + mu * (1 - p3 * p3) * v3 + f
+        p4, v4 = pos + h * k3p, vel + h * k3v
+        k4p, k4v = v4, -a * p4 + mu * (1 - p4 * p4) * v4 + f
+        pos = pos + h * (k1p + 2 * k2p + 2 * k3p + k4p) / 6.0
+        vel = vel + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0
+    x[0], x[1] = pos, vel
+
+
+@numba.njit(cache=True)
+def _advance_batch(x, u, d, k0, h, p):
     out = x.copy()
-    for i in range(n):
-        p, v = out[i, 0], out[i, 1]
-        for j in range(nsub):
-            f = b[i] * u[i] + d[i, j]
-            k1p, k1v = v, -a[i] * p + mu[i] * (1 - p * p) * v + f
-            p2, v2 = p + 0.5 * h * k1p, v + 0.5 * h * k1v
-            k2p, k2v = v2, -a[i] * p2 + mu[i] * (1 - p2 * p2) * v2 + f
-            p3, v3 = p + 0.5 * h * k2p, v + 0.5 * h * k2v
-            k3p, k3v = v3, -a[i] * p3 + mu[i] * (1 - p3 * p3) * v3 + f
-            p4, v4 = p + h * k3p, v + h * k3v
-            k4p, k4v = v4, -a[i] * p4 + mu[i] * (1 - p4 * p4) * v4 + f
-            p = p + h * (k1p + 2 * k2p + 2 * k3p + k4p) / 6.0
-            v = v + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0
-        out[i, 0], out[i, 1] = p, v
+    for i in range(x.shape[0]):
+        advance_row(out[i], u[i], d[i], k0, h, p[i])
     return out
 
 
@@ -73,16 +101,18 @@ class VanDerPolPlant:
     state_names = ("x1", "x2")
     output_index = 0
     velocity_index = 1
+    advance_row = advance_row
+
+    def row_params(self, n: int, h: float) -> np.ndarray:
+        return VanDerPolNominal(self.params).row_params(n)
 
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         n = x.shape[0]
-        p = self.params
-        return _rk4_vdp(
+        return _advance_batch(
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
-            np.ascontiguousarray(d),
+            np.ascontiguousarray(d, dtype=np.float64),
+            int(k0),
             float(h),
-            np.broadcast_to(p.stiffness, (n,)).astype(np.float64),
-            np.broadcast_to(p.damping, (n,)).astype(np.float64),
-            np.broadcast_to(p.input_gain, (n,)).astype(np.float64),
+            self.row_params(n, h),
         )

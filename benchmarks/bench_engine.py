@@ -1,0 +1,121 @@
+"""Engine speed, measured side by side in one run; prints ratios, asserts nothing.
+
+1. Closed-loop cart-pole (50 runs, 10 s, 1 ms physics, 10 ms control, pid-smc) against
+   open-loop ``mujoco.rollout`` of the same model, batch and steps, same thread count.
+2. Van der Pol (50 runs, 10 s, pid-smc) against a ``scipy.integrate.solve_ivp`` loop over
+   the same 50 runs (the same law inside the right-hand side, continuous time, RK45).
+
+Usage: python benchmarks/bench_engine.py [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from scipy.integrate import solve_ivp
+
+from smcsim import scenarios as sc
+
+N = 50
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def cartpole(repeat: int) -> tuple[float, float, float]:
+    """Episodes/s: closed loop without and with d = 10 sin t, and open-loop rollout."""
+    quiet = sc.load("cartpole-balance", {"duration": 10.0, "dist": "none"})
+    sine = sc.load("cartpole-balance", {"duration": 10.0})
+    theta0 = np.linspace(-0.2, 0.2, N)
+    setup = sc.build(quiet, "pid-smc", n=N, batch={"theta0": theta0})
+    model = setup.plant.model
+    nthread = min(N, os.cpu_count() or 1)
+
+    def closed_loop():
+        sc.run(quiet, "pid-smc", n=N, batch={"theta0": theta0})
+
+    def closed_loop_sine():
+        sc.run(sine, "pid-smc", n=N, batch={"theta0": theta0})
+
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    state0 = np.zeros((N, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    nstep = 10_000
+    control = np.zeros((N, nstep, model.nu))
+    out = np.empty((N, nstep, state0.shape[1]))
+
+    def open_loop():
+        rollout.rollout(model, datas, state0, control, state=out, persistent_pool=True)
+
+    closed_loop()
+    open_loop()
+    # interleaved so that drifts in machine speed hit both alike
+    times = {"quiet": [], "sine": [], "open": []}
+    for _ in range(repeat):
+        times["quiet"].append(best_of(closed_loop, 1))
+        times["open"].append(best_of(open_loop, 1))
+        times["sine"].append(best_of(closed_loop_sine, 1))
+    return N / min(times["quiet"]), N / min(times["sine"]), N / min(times["open"])
+
+
+def vdp(repeat: int) -> tuple[float, float]:
+    config = sc.load("vdp-track", {"duration": 10.0})
+    x10 = np.linspace(0.0, 0.1, N)
+
+    def engine():
+        sc.run(config, "pid-smc", n=N, batch={"x10": x10})
+
+    kp, ki, kd, k, ksc, alpha, phi = 105.0, 8.0, 0.8, 35.0, 1.5, 0.5, 0.5
+
+    def rhs(t, x):
+        p, v, z = x
+        r, rd, rdd = 0.1 * np.sin(t), 0.1 * np.cos(t), -0.1 * np.sin(t)
+        e, ed = r - p, rd - v
+        s = kp * e + kd * ed + ki * z
+        f = -2 * p + 3 * (1 - p * p) * v
+        u = (
+            ki * e
+            + kp * ed
+            + kd * (rdd - f)
+            + k * s
+            + ksc * abs(s) ** alpha * min(max(s / phi, -1), 1)
+        ) / kd
+        return [v, f + u + 10 * np.sin(t), e]
+
+    def scipy_loop():
+        for x in x10:
+            solve_ivp(rhs, (0, 10), [x, 0.0, 0.0])
+
+    engine()
+    return N / best_of(engine, repeat), N / best_of(scipy_loop, max(1, repeat - 1))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    print(f"threads: {min(N, os.cpu_count() or 1)}, batch: {N}, best of {args.repeat}")
+    quiet, sine, base = cartpole(args.repeat)
+    print(f"cart-pole closed loop, no disturbance  {quiet:8.1f} episodes/s")
+    print(f"cart-pole closed loop, d = 10 sin t    {sine:8.1f} episodes/s")
+    print(f"mujoco.rollout, open loop             {base:8.1f} episodes/s")
+    print(f"  ratio closed/open, no disturbance   {quiet / base:8.2f}  (target >= 0.8)")
+    print(f"  ratio closed/open, d = 10 sin t     {sine / base:8.2f}")
+    ours, base = vdp(args.repeat)
+    print(f"Van der Pol engine                    {ours:8.1f} episodes/s")
+    print(f"solve_ivp loop                        {base:8.1f} episodes/s")
+    print(f"  ratio engine/scipy                  {ours / base:8.1f}  (target >= 50)")
+
+
+if __name__ == "__main__":
+    main()

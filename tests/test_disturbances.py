@@ -1,0 +1,52 @@
+"""Disturbance means integrate exactly; impulses keep their literal area."""
+
+import numpy as np
+import pytest
+
+from smcsim.disturbances import Impulse, Noise, Pulse, SineDisturbance, StepDisturbance, Sum
+
+
+@pytest.mark.parametrize("h", [1e-3, 1e-2, 0.0137])
+def test_impulse_area_is_literal_at_any_step(h):
+    imp = Impulse(area=100.0, time=1.0)
+    total = sum(imp.means(k0, h, 10, 1).sum() * h for k0 in range(0, int(2.0 / h), 10))
+    assert total == pytest.approx(100.0, rel=1e-12)
+
+
+def test_paper_impulse_is_area_100_at_time_zero():
+    # 1000 delta(10 t) = 100 delta(t)
+    d = Impulse(area=1000.0 / 10.0, time=0.0).means(0, 1e-3, 5, 2)
+    assert d.shape == (2, 5)
+    assert d[0, 0] * 1e-3 == pytest.approx(100.0) and np.all(d[:, 1:] == 0)
+
+
+def test_pulse_and_step_integrate_exactly():
+    h = 1e-3
+    pulse = Pulse(area=3.0, time=0.2005, width=0.0333)
+    assert pulse.means(0, h, 1000, 1).sum() * h == pytest.approx(3.0, rel=1e-9)
+    step = StepDisturbance(amplitude=2.0, time=0.25)
+    assert step.means(0, h, 1000, 1).sum() * h == pytest.approx(2.0 * 0.75, rel=1e-9)
+
+
+def test_sine_means_match_the_integral():
+    h = 0.01
+    sine = SineDisturbance(amplitude=10.0, omega=1.0)
+    means = sine.means(0, h, 700, 1)[0]
+    t = np.arange(700) * h
+    exact = 10.0 * (np.cos(t) - np.cos(t + h)) / h
+    np.testing.assert_allclose(means, exact, rtol=1e-12)
+    assert np.sum(means) * h == pytest.approx(10.0 * (1 - np.cos(7.0)), rel=1e-9)
+
+
+def test_noise_is_seeded_and_independent_of_batch_size():
+    a = Noise(std=1.0, seed=3)
+    b = Noise(std=1.0, seed=3)
+    a.reset(4)
+    b.reset(1, first_index=2)
+    np.testing.assert_array_equal(a.means(0, 1e-3, 50, 4)[2], b.means(0, 1e-3, 50, 1)[0])
+    assert np.std(a.means(0, 1e-3, 5000, 4)) == pytest.approx(1.0, rel=0.05)
+
+
+def test_sum_adds_parts():
+    d = Sum((StepDisturbance(1.0, 0.0), StepDisturbance(2.0, 0.0)))
+    np.testing.assert_allclose(d.means(0, 1e-3, 3, 2), 3.0)

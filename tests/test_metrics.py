@@ -1,0 +1,120 @@
+"""Each metric on signals with known answers; inapplicable metrics are None."""
+
+import math
+
+import numpy as np
+import pytest
+
+from smcsim.metrics import METRIC_KEYS, compute_metrics
+from smcsim.result import SimResult, Status
+
+DT = 1e-3
+
+
+def make_result(e, *, u=None, s=None, phi=np.nan, limits=None, cart=None, ref=0.0):
+    e = np.asarray(e, dtype=float)[None, :]
+    nt = e.shape[1]
+    u = np.zeros_like(e) if u is None else np.asarray(u, dtype=float)[None, :]
+    s = np.full_like(e, np.nan) if s is None else np.asarray(s, dtype=float)[None, :]
+    names = ("y",) if cart is None else ("cart_position_m", "theta_rad")
+    state = (
+        (ref - e)[..., None]
+        if cart is None
+        else np.stack([np.asarray(cart)[None], ref - e], axis=-1)
+    )
+    return SimResult(
+        time=np.arange(nt) * DT,
+        state=state,
+        output=ref - e,
+        reference=np.full_like(e, ref),
+        error=e,
+        sliding=s,
+        control=u,
+        control_eq=u,
+        control_sw=np.zeros_like(u),
+        applied=u,
+        disturbance=np.zeros_like(e),
+        mode=np.zeros(e.shape, np.int8),
+        status=(Status.OK,),
+        valid_samples=np.array([nt]),
+        control_period=DT,
+        physics_step=DT,
+        state_names=names,
+        boundary_layer=np.array([phi]),
+        control_limits=limits,
+    )
+
+
+def test_first_order_decay_closed_forms():
+    tau, e0, t = 0.2, 2.0, np.arange(5000) * DT
+    e = e0 * np.exp(-t / tau)
+    m = compute_metrics(make_result(e), transient_s=1.0)
+    assert m["rise_time_s"] == pytest.approx(tau * math.log(9), abs=2 * DT)
+    assert m["settling_time_s"] == pytest.approx(tau * math.log(50), abs=2 * DT)
+    assert m["overshoot_pct"] == 0.0
+    # left rectangle rule on a decreasing integrand: error within f(0) dt
+    assert m["ise"] == pytest.approx(e0**2 * tau / 2, abs=e0**2 * DT)
+    assert m["iae"] == pytest.approx(e0 * tau, abs=e0 * DT)
+    assert m["itae"] == pytest.approx(e0 * tau**2, rel=5e-3)
+    late = e[t >= 1.0]
+    assert m["rmse"] == pytest.approx(np.sqrt(np.mean(late**2)))
+    assert m["max_abs_error"] == pytest.approx(e0 * math.exp(-1.0 / tau), rel=1e-2)
+    assert m["steady_state_error"] == pytest.approx(np.mean(e[-500:]))
+
+
+def test_second_order_overshoot_closed_form():
+    zeta, wn, t = 0.3, 10.0, np.arange(6000) * DT
+    wd = wn * math.sqrt(1 - zeta**2)
+    # error of a unit step response of a standard second-order system
+    e = np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t))
+    m = compute_metrics(make_result(e))
+    expected = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert m["overshoot_pct"] == pytest.approx(expected, rel=1e-3)
+    ts = m["settling_time_s"]
+    k = round(ts / DT)
+    assert np.all(np.abs(e[k:]) <= 0.02) and abs(e[k - 1]) > 0.02
+    envelope = math.log(1 / (0.02 * math.sqrt(1 - zeta**2))) / (zeta * wn)
+    assert envelope - math.pi / wd < ts <= envelope + DT
+
+
+def test_control_metrics():
+    u = np.tile([1.0, -1.0], 50)
+    m = compute_metrics(make_result(np.ones(100), u=u, limits=(-1.0, 2.0)))
+    assert m["control_tv"] == pytest.approx(2.0 * 99)
+    assert m["max_abs_u"] == 1.0
+    assert m["saturated_fraction"] == pytest.approx(0.5)
+
+
+def test_sliding_metrics():
+    t = np.arange(1000) * DT
+    s = 4.0 * np.exp(-t / 0.1)
+    m = compute_metrics(make_result(np.zeros(1000), s=s, phi=0.5))
+    assert m["reaching_time_s"] == pytest.approx(0.1 * math.log(8), abs=2 * DT)
+    assert m["lyapunov_decrease_fraction"] == 1.0
+    growing = make_result(np.zeros(100), s=np.linspace(1, 5, 100), phi=0.5)
+    assert compute_metrics(growing)["lyapunov_decrease_fraction"] == 0.0
+
+
+def test_cart_position_metric():
+    cart = np.linspace(0, -3.5, 100)
+    m = compute_metrics(make_result(np.zeros(100), cart=cart))
+    assert m["max_abs_cart_position_m"] == pytest.approx(3.5)
+
+
+def test_inapplicable_metrics_are_none_not_zero():
+    m = compute_metrics(make_result(np.zeros(100)))  # no initial error, no surface, no limit
+    for key in (
+        "rise_time_s",
+        "settling_time_s",
+        "overshoot_pct",
+        "saturated_fraction",
+        "reaching_time_s",
+        "lyapunov_decrease_fraction",
+        "max_abs_cart_position_m",
+    ):
+        assert m[key] is None, key
+    assert set(m) == set(METRIC_KEYS)
+    never = compute_metrics(make_result(np.ones(100)))
+    assert never["rise_time_s"] is None and never["settling_time_s"] is None
+    sine = compute_metrics(make_result(np.sin(np.arange(100) * 0.1) + 1), step_response=False)
+    assert sine["rise_time_s"] is None and sine["ise"] is not None

@@ -1,0 +1,132 @@
+"""The shipped MJCF and the analytic cart-pole model agree; the model ships as package data."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from smcsim.models import model_path
+
+from smcsim.plants.cartpole import (
+    CartPoleNominal,
+    CartPoleParams,
+    build_model,
+    pole_torque_for_theta_accel,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_nominal_model_matches_mujoco_qacc_at_random_states():
+    model = build_model()
+    data = mujoco.MjData(model)
+    nominal = CartPoleNominal()
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(500):
+        theta = rng.uniform(-np.pi, np.pi)
+        data.qpos[:] = [rng.uniform(-2, 2), theta]
+        data.qvel[:] = rng.uniform(-8, 8, 2)
+        force = rng.uniform(-50, 50)
+        data.ctrl[:] = force
+        mujoco.mj_forward(model, data)
+        x_acc, theta_acc = nominal.accelerations(theta, data.qvel[1], force)
+        worst = max(worst, abs(x_acc - data.qacc[0]), abs(theta_acc - data.qacc[1]))
+    assert worst < 1e-10
+
+
+def test_model_has_table_1_parameters():
+    model = mujoco.MjModel.from_xml_path(str(model_path()))
+    assert model.body("cart").mass[0] == pytest.approx(1.0)
+    assert model.body("pole").mass[0] == pytest.approx(0.1)
+    np.testing.assert_allclose(model.body("pole").inertia, 0.006)
+    np.testing.assert_allclose(model.body("pole").ipos, [0, 0, 0.3])
+    assert model.opt.gravity[2] == pytest.approx(-9.8)
+    assert model.opt.timestep == pytest.approx(0.001)
+    assert not model.jnt_limited.any() and not model.actuator_ctrllimited.any()
+
+
+def test_pole_channel_torque_adds_exactly_d_to_theta_acceleration():
+    model = build_model()
+    data = mujoco.MjData(model)
+    params = CartPoleParams()
+    for theta in (0.0, 0.4, -1.2, 2.5):
+        data.qpos[:] = [0.0, theta]
+        data.qvel[:] = [0.3, -1.0]
+        mujoco.mj_forward(model, data)
+        base = data.qacc[1]
+        data.qfrc_applied[1] = pole_torque_for_theta_accel(params, np.array(theta), np.array(7.0))
+        mujoco.mj_forward(model, data)
+        assert data.qacc[1] - base == pytest.approx(7.0, abs=1e-9)
+        data.qfrc_applied[:] = 0
+
+
+def test_limits_are_applied_to_the_compiled_model():
+    model = build_model(track_limit=1.5, force_limit=10.0, physics_step=0.002)
+    slider = model.joint("slider")
+    assert model.jnt_limited[slider.id]
+    np.testing.assert_allclose(model.jnt_range[slider.id], [-1.5, 1.5])
+    np.testing.assert_allclose(model.actuator_ctrlrange[0], [-10, 10])
+    assert model.opt.timestep == pytest.approx(0.002)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"track_limit": 0.0}, "track_limit"),
+        ({"force_limit": -1.0}, "force_limit"),
+        ({"physics_step": 0.0}, "physics_step"),
+        ({"integrator": "leapfrog"}, "integrator"),
+    ],
+)
+def test_bad_model_arguments_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        build_model(**kwargs)
+
+
+def test_bad_physical_parameters_name_the_field():
+    with pytest.raises(ValueError, match="pole_mass"):
+        CartPoleParams(pole_mass=0.0)
+    with pytest.raises(ValueError, match="pole_inertia"):
+        CartPoleParams(pole_inertia=-1.0)
+
+
+def test_model_ships_as_package_data(tmp_path):
+    """A plain (non-editable) install, used from outside the checkout, finds the MJCF."""
+    target = tmp_path / "site"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(REPO),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    code = (
+        "import smcsim.models as m, mujoco; p = m.model_path(); "
+        "mujoco.MjModel.from_xml_path(str(p)); print(p)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    path = Path(out.stdout.strip())
+    assert path.is_file() and target in path.parents

@@ -1,0 +1,113 @@
+"""One invariant suite over every registered scenario and controller."""
+
+import math
+
+import numpy as np
+import pytest
+
+from smcsim import scenarios as sc
+from smcsim.controllers import CONTROLLERS
+from smcsim.metrics import METRIC_KEYS
+from smcsim.result import Status
+
+SHORT = {"cartpole-balance": 2.0, "cartpole-impulse": 1.5, "tank-leak": 60.0, "vdp-track": 3.0}
+
+
+def short(name, **extra):
+    return sc.load(name, {"duration": SHORT.get(name, 2.0), "transient": 0.5, **extra})
+
+
+def test_every_scenario_has_a_short_setting():
+    assert set(SHORT) <= set(sc.SCENARIOS)
+    for name in sc.SCENARIOS:
+        assert sc.SCENARIOS[name].description
+
+
+@pytest.mark.parametrize("name", list(SHORT))
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
+def test_invariants(name, controller):
+    config = short(name)
+    result = sc.run(config, controller)
+    nv = result.valid_samples[0]
+    assert result.status[0] in set(Status)
+    assert np.all(np.isfinite(result.state[0, :nv]))
+    assert np.all(np.isfinite(result.applied[0, :nv]))
+    if result.control_limits is not None:
+        lo, hi = result.control_limits
+        assert np.all(result.applied[0, :nv] >= lo) and np.all(result.applied[0, :nv] <= hi)
+    np.testing.assert_allclose(
+        result.error[0, :nv], result.reference[0, :nv] - result.output[0, :nv]
+    )
+    np.testing.assert_allclose(
+        result.control[0, :nv],
+        result.control_eq[0, :nv] + result.control_sw[0, :nv],
+        atol=1e-9,
+        rtol=1e-12,
+    )
+    metrics = sc.metrics(config, result)
+    assert tuple(metrics) == METRIC_KEYS
+    for value in metrics.values():
+        assert value is None or math.isfinite(value)
+    again = sc.run(config, controller)
+    np.testing.assert_array_equal(result.state, again.state)  # deterministic, same machine
+
+
+def test_noise_runs_are_seeded():
+    config = short("vdp-track", noise_std=2.0, seed=7)
+    a, b = sc.run(config), sc.run(config)
+    np.testing.assert_array_equal(a.state, b.state)
+    c = sc.run(short("vdp-track", noise_std=2.0, seed=8))
+    assert not np.array_equal(a.state, c.state)
+
+
+def test_unknown_key_lists_the_valid_keys():
+    with pytest.raises(ValueError, match=r"unknown parameter 'kpp'.*valid keys: .*kp"):
+        sc.load("cartpole-balance", {"kpp": "1"})
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("kd", "0", r"kd must lie in \(0, inf\]"),
+        ("alpha", "2.5", r"alpha must lie in \[0, 2\]"),
+        ("phi", "-1", r"phi must lie in \(0, inf\]"),
+        ("duration", "abc", "duration must be a float"),
+        ("dist", "gust", "dist must be one of none, sine"),
+        ("dist_channel", "wheel", "dist_channel must be one of pole, cart, tip"),
+        ("control_period", "0.0015", "integer multiple"),
+    ],
+)
+def test_bad_values_are_clear_errors(key, value, message):
+    with pytest.raises(ValueError, match=message):
+        sc.load("cartpole-balance", {key: value})
+
+
+def test_unknown_scenario_and_controller():
+    with pytest.raises(ValueError, match="unknown scenario 'x'; scenarios: cartpole-balance"):
+        sc.load("x")
+    with pytest.raises(ValueError, match="unknown controller 'lqr'"):
+        sc.run(short("vdp-track"), "lqr")
+
+
+def test_batch_keys_are_checked():
+    config = short("vdp-track")
+    with pytest.raises(ValueError, match="cannot vary per run"):
+        sc.run(config, n=2, batch={"duration": np.array([1.0, 2.0])})
+    with pytest.raises(ValueError, match=r"must have shape \(2,\)"):
+        sc.run(config, n=2, batch={"kp": np.array([1.0, 2.0, 3.0])})
+    with pytest.raises(ValueError, match="kd must lie in"):
+        sc.run(config, n=2, batch={"kd": np.array([1.0, 0.0])})
+
+
+def test_model_mismatch_changes_the_plant_not_the_model():
+    config = short("cartpole-balance", dist="none")
+    base = sc.run(config)
+    heavy = sc.run(short("cartpole-balance", dist="none", true_pole_mass=0.2))
+    assert not np.array_equal(base.state, heavy.state)
+    assert heavy.status[0] == Status.OK
+
+
+def test_paper_table_is_attached_to_cartpole_balance():
+    table = sc.SCENARIOS["cartpole-balance"].paper_table
+    assert table["pid-smc"]["rise_time_s"] == 0.02
+    assert table["smc"]["settling_time_s"] == 0.55
