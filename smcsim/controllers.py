@@ -65,6 +65,7 @@ class ControlOutput(NamedTuple):
     u_eq: np.ndarray
     u_sw: np.ndarray
     s: np.ndarray
+    mode: np.ndarray | None = None
 
 
 def _error(

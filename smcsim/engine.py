@@ -300,6 +300,7 @@ def _run_python(
     lo, hi = control_limits if limited else (-np.inf, np.inf)
     report_every = max(1, nt // 20)
     zeros = np.zeros(n)
+    full_state = getattr(controller, "needs_plant_state", False)
     chunk = max(1, min(nt, 20_000 // nsub))
     dchunk = np.empty((n, 0, nsub))
 
@@ -318,7 +319,10 @@ def _run_python(
         y = x[:, oi]
         y_dot = x[:, vi] if vi is not None else zeros
         ref = reference.sample(t)
-        out, cstate = controller.step(cstate, t, y, y_dot, ref)
+        if full_state:
+            out, cstate = controller.step(cstate, t, y, y_dot, ref, plant_state=x)
+        else:
+            out, cstate = controller.step(cstate, t, y, y_dot, ref)
         applied = np.clip(out.u, lo, hi) if limited else out.u
 
         state_t[k] = x

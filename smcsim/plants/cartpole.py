@@ -28,7 +28,10 @@ class CartPoleParams:
     """Physical parameters in SI units; defaults are the paper's Table 1.
 
     ``pole_com`` is the hinge to pole centre-of-mass distance ``l`` (m), ``pole_inertia``
-    the pole's inertia about its centre of mass (kg m^2). Each may be a ``(n,)`` array.
+    the pole's inertia about its centre of mass (kg m^2). ``hinge_damping`` (N m s/rad)
+    is viscous friction at the hinge, 0 in the paper; the cart's viscous friction does not
+    enter ``theta''`` directly and is compensated in the force (see :mod:`smcsim.policy`).
+    Each may be a ``(n,)`` array.
     """
 
     cart_mass: float | np.ndarray = 1.0
@@ -36,15 +39,20 @@ class CartPoleParams:
     pole_inertia: float | np.ndarray = 0.006
     pole_com: float | np.ndarray = 0.3
     gravity: float | np.ndarray = 9.8
+    hinge_damping: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
         for name in ("cart_mass", "pole_mass", "pole_com", "gravity"):
             object.__setattr__(
                 self, name, check_range(getattr(self, name), name, low=0.0, low_open=True)
             )
-        object.__setattr__(
-            self, "pole_inertia", check_range(self.pole_inertia, "pole_inertia", low=0.0)
-        )
+        for name in ("pole_inertia", "hinge_damping"):
+            object.__setattr__(self, name, check_range(getattr(self, name), name, low=0.0))
+
+    @property
+    def hinge_inertia(self) -> float | np.ndarray:
+        """Pole inertia about the hinge ``J = I + m l^2`` (kg m^2)."""
+        return self.pole_inertia + self.pole_mass * self.pole_com**2
 
 
 @dataclass(frozen=True)
@@ -70,8 +78,11 @@ class CartPoleNominal:
         ml = p.pole_mass * p.pole_com
         s, c = np.sin(y), np.cos(y)
         mlc = ml * c
-        den = (p.cart_mass + p.pole_mass) * (p.pole_inertia + p.pole_mass * p.pole_com**2) - mlc**2
-        num = (p.cart_mass + p.pole_mass) * ml * p.gravity * s - mlc * ml * y_dot**2 * s
+        total = p.cart_mass + p.pole_mass
+        den = total * (p.pole_inertia + p.pole_mass * p.pole_com**2) - mlc**2
+        num = total * ml * p.gravity * s - mlc * ml * y_dot**2 * s
+        if np.any(p.hinge_damping):
+            num = num - total * p.hinge_damping * y_dot
         return num / den, -mlc / den
 
     def accelerations(
@@ -84,7 +95,7 @@ class CartPoleNominal:
         den = self.denominator(theta)
         x_acc = (
             (p.pole_inertia + m * com**2) * (force + m * com * theta_dot**2 * s)
-            - m**2 * com**2 * g * s * c
+            - m * com * c * (m * g * com * s - p.hinge_damping * theta_dot)
         ) / den
         drift, gain = self.affine(0.0, theta, theta_dot)
         theta_acc = drift + gain * force

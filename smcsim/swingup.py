@@ -1,0 +1,199 @@
+"""Swing-up from hanging: energy pumping, sliding-mode capture, and the cart kept on its track.
+
+The paper's law cannot swing the pole up by itself: ``g(theta)`` vanishes at
+``theta = +-pi/2`` and the law leaves the cart free (PAPER-NOTES section 2). This hybrid
+controller has three modes, part of the trace:
+
+``swing-up`` (0)
+    Åström–Furuta energy pumping. With ``J = I + m l^2`` and ``E = J theta'^2 / 2 +
+    m g l (cos theta - 1)`` (0 upright at rest, ``-2 m g l`` hanging), a cart acceleration
+    ``a`` gives ``E' = -m l a theta' cos theta``; the command
+    ``a = sat(k_E E sign(theta' cos theta), a_max) - k_x x - k_v x'`` drives ``E -> 0`` while
+    a spring-damper term recentres the cart, and a braking override keeps the stopping
+    distance inside the track. ``a`` becomes a force by the model's inverse dynamics.
+``capture`` (1)
+    Entered with hysteresis once ``|theta| < capture_angle``: the balance law (PID-SMC by
+    default) holds ``theta_ref = 0``. Back to swing-up if ``|theta| > release_angle``.
+``balance`` (2)
+    Once ``|theta| < balance_angle`` and ``|theta'| < balance_rate``: the balance law tracks a
+    lean ``theta_ref = -sat(k_lx x + k_lv x', lean_max)``, an outer loop that brings the
+    cart back to the centre (quasi-static ``x'' ~ g theta``, so ``x'' + g k_lv x' + g k_lx x =
+    0``). This outer loop is our extension of the paper's law, which regulates ``theta``
+    only.
+
+Angles are wrapped to ``(-pi, pi]`` for control. Forces are clipped to the actuator limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from smcsim._validate import check_range
+from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
+from smcsim.plants.cartpole import CartPoleParams
+
+__all__ = ["MODES", "SwingUpController", "SwingUpGains", "SwingUpState", "wrap_angle"]
+
+MODES = ("swing-up", "capture", "balance")
+SWING, CAPTURE, BALANCE = 0, 1, 2
+
+
+def wrap_angle(theta: np.ndarray) -> np.ndarray:
+    """Angle wrapped to ``(-pi, pi]``."""
+    return np.pi - np.mod(np.pi - theta, 2 * np.pi)
+
+
+@dataclass(frozen=True)
+class SwingUpGains:
+    """Gains of the swing-up and the mode logic (SI units)."""
+
+    energy_gain: float = 50.0  # k_E, (m/s^2) per J
+    accel_fraction: float = 0.9  # a_max as a fraction of force_limit / (M + m)
+    cart_kx: float = 6.0  # 1/s^2, recentring spring during swing-up
+    cart_kv: float = 3.0  # 1/s, recentring damper during swing-up
+    capture_angle: float = 0.35  # rad
+    release_angle: float = 0.9  # rad
+    balance_angle: float = 0.05  # rad
+    balance_rate: float = 0.5  # rad/s
+    lean_kx: float = 0.1  # rad/m
+    lean_kv: float = 0.2  # rad/(m/s)
+    lean_max: float = 0.15  # rad
+    track_margin: float = 0.25  # m kept free at each end of the track
+
+    def __post_init__(self) -> None:
+        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv"):
+            check_range(getattr(self, name), name, low=0.0)
+        check_range(self.accel_fraction, "accel_fraction", low=0.0, low_open=True, high=1.0)
+        check_range(self.capture_angle, "capture_angle", low=0.0, low_open=True, high=np.pi / 2)
+        if not self.capture_angle < self.release_angle <= np.pi:
+            raise ValueError(
+                f"release_angle must lie in (capture_angle, pi] = ({self.capture_angle}, pi], "
+                f"got {self.release_angle}"
+            )
+        check_range(
+            self.balance_angle, "balance_angle", low=0.0, low_open=True, high=self.capture_angle
+        )
+        check_range(self.balance_rate, "balance_rate", low=0.0, low_open=True)
+        check_range(self.lean_max, "lean_max", low=0.0, high=0.5)
+        check_range(self.track_margin, "track_margin", low=0.0)
+
+
+class SwingUpState(NamedTuple):
+    integral: np.ndarray  # the balance law's integral of the angle error
+    mode: np.ndarray  # int8 per run
+
+
+@dataclass(frozen=True)
+class SwingUpController:
+    """Hybrid swing-up and balance controller for the cart-pole; output is the cart force (N).
+
+    ``params`` is the controller's model, ``balance`` any balance law on ``theta``,
+    ``slider_damping`` (N s/m) is compensated in the force. ``track_limit`` (m) of ``None``
+    means an unlimited track (the braking override is then off).
+    """
+
+    params: CartPoleParams
+    balance: SlidingModeController | PIDController
+    force_limit: float
+    track_limit: float | None = None
+    slider_damping: float = 0.0
+    gains: SwingUpGains = SwingUpGains()
+
+    needs_plant_state = True
+    mode_names = MODES
+
+    def __post_init__(self) -> None:
+        check_range(self.force_limit, "force_limit", low=0.0, low_open=True)
+        if self.track_limit is not None:
+            check_range(self.track_limit, "track_limit", low=0.0, low_open=True)
+        check_range(self.slider_damping, "slider_damping", low=0.0)
+
+    @property
+    def boundary_layer(self):
+        return getattr(self.balance, "boundary_layer", np.nan)
+
+    @property
+    def control_period(self) -> float:
+        return self.balance.control_period
+
+    def init(self, n: int) -> SwingUpState:
+        return SwingUpState(integral=np.zeros(n), mode=np.zeros(n, dtype=np.int8))
+
+    def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """Pendulum energy about the hinge relative to upright at rest (J)."""
+        p = self.params
+        return 0.5 * p.hinge_inertia * theta_dot**2 + p.pole_mass * p.gravity * p.pole_com * (
+            np.cos(theta) - 1.0
+        )
+
+    def force_for_acceleration(
+        self, accel: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray
+    ) -> np.ndarray:
+        """Cart force (N, before damping compensation) giving ``x'' = accel`` in the model."""
+        p = self.params
+        s, c = np.sin(theta), np.cos(theta)
+        mlc = p.pole_mass * p.pole_com * c
+        den = (p.cart_mass + p.pole_mass) * p.hinge_inertia - mlc**2
+        gravity_torque = p.pole_mass * p.gravity * p.pole_com * s - p.hinge_damping * theta_dot
+        return (accel * den + mlc * gravity_torque) / p.hinge_inertia - (
+            p.pole_mass * p.pole_com * s * theta_dot**2
+        )
+
+    def _swing_accel(self, x, x_dot, theta, theta_dot) -> np.ndarray:
+        g, p = self.gains, self.params
+        a_max = g.accel_fraction * self.force_limit / (p.cart_mass + p.pole_mass)
+        direction = np.sign(theta_dot * np.cos(theta))
+        direction = np.where(direction == 0, 1.0, direction)  # kick off from rest
+        pump = np.clip(g.energy_gain * self.energy(theta, theta_dot) * direction, -a_max, a_max)
+        accel = np.clip(pump - g.cart_kx * x - g.cart_kv * x_dot, -a_max, a_max)
+        if self.track_limit is not None:
+            room = self.track_limit - g.track_margin
+            stop = x + x_dot * np.abs(x_dot) / (2 * a_max)  # where full braking would stop
+            brake = (np.abs(stop) > room) & (x * x_dot > 0)  # heading for an end
+            accel = np.where(brake, -np.sign(x_dot) * a_max, accel)
+        return accel
+
+    def step(
+        self,
+        state: SwingUpState,
+        t: float,
+        y: np.ndarray,
+        y_dot: np.ndarray,
+        ref: tuple[float, float, float],
+        plant_state: np.ndarray,
+    ) -> tuple[ControlOutput, SwingUpState]:
+        g = self.gains
+        x, x_dot = plant_state[:, 0], plant_state[:, 2]
+        theta = wrap_angle(y)
+        theta_dot = y_dot
+        mode = state.mode.copy()
+        near = np.abs(theta) < g.capture_angle
+        mode[(mode == SWING) & near] = CAPTURE
+        settled = (np.abs(theta) < g.balance_angle) & (np.abs(theta_dot) < g.balance_rate)
+        mode[(mode == CAPTURE) & settled] = BALANCE
+        mode[np.abs(theta) > g.release_angle] = SWING
+        balancing = mode != SWING
+
+        lean = -np.clip(g.lean_kx * x + g.lean_kv * x_dot, -g.lean_max, g.lean_max)
+        theta_ref = np.where(mode == BALANCE, lean, 0.0)
+        integral = np.where(state.mode == SWING, 0.0, state.integral)  # fresh on capture
+        out, new = self.balance.step(
+            ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
+        )
+        swing = self.force_for_acceleration(
+            self._swing_accel(x, x_dot, theta, theta_dot), theta, theta_dot
+        )
+        damping = self.slider_damping * x_dot
+        force = np.where(balancing, out.u, swing) + damping
+        force = np.clip(force, -self.force_limit, self.force_limit)
+        u_eq = np.where(balancing, out.u_eq, swing) + damping
+        u_sw = np.where(balancing, out.u_sw, 0.0)
+        s = np.where(balancing, out.s, np.nan)
+        integral = np.where(balancing, new.integral, 0.0)
+        return (
+            ControlOutput(force, u_eq, u_sw, s, mode),
+            SwingUpState(integral=integral, mode=mode),
+        )

@@ -1,0 +1,61 @@
+"""Cart-pole models that differ from ours, built with MjSpec, for the policy tests."""
+
+import mujoco
+import numpy as np
+
+
+def foreign_cartpole(
+    *,
+    pole_length: float = 1.0,
+    pole_mass: float = 0.1,
+    cart_mass: float = 1.0,
+    gear: float = 10.0,
+    ctrl_limit: float = 1.0,
+    track: float = 1.8,
+    timestep: float = 0.01,
+    integrator: str = "RK4",
+    hinge_axis: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    hanging_at_zero: bool = False,
+    damping: tuple[float, float] = (0.0, 0.0),
+    names: tuple[str, str] = ("rail_joint", "pivot"),
+) -> mujoco.MjModel:
+    """A cart-pole whose masses come from geoms (no explicit inertial)."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = timestep
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    spec.option.gravity = [0, 0, -9.81]
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    cart = spec.worldbody.add_body(name="trolley", pos=[0, 0, 1.0])
+    slide = cart.add_joint(name=names[0], type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    slide.range = [-track, track]
+    slide.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    slide.damping = [damping[0], 0, 0]
+    cart.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.1, 0.05], mass=cart_mass)
+    pole = cart.add_body(name="stick")
+    pivot = pole.add_joint(name=names[1], type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(hinge_axis))
+    pivot.damping = [damping[1], 0, 0]
+    end = -pole_length if hanging_at_zero else pole_length
+    pole.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, 0, 0, end],
+        size=[0.02, 0, 0],
+        mass=pole_mass,
+    )
+    motor = spec.add_actuator(name="drive", target=names[0], trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    motor.gear[0] = gear
+    motor.ctrlrange = [-ctrl_limit, ctrl_limit]
+    motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    return spec.compile()
+
+
+def hanging_state(model, geometry, rng, noise=True):
+    """qpos, qvel with the pole hanging (theta = pi) plus a small random perturbation."""
+    qpos, qvel = np.zeros(model.nq), np.zeros(model.nv)
+    # theta = sign * q + offset = pi
+    qpos[geometry.hinge_qpos] = (np.pi - geometry.angle_offset) / geometry.angle_sign
+    if noise:
+        qpos[geometry.hinge_qpos] += rng.normal(0, 0.05)
+        qpos[geometry.slider_qpos] += rng.normal(0, 0.05)
+        qvel[geometry.hinge_dof] += rng.normal(0, 0.1)
+        qvel[geometry.slider_dof] += rng.normal(0, 0.05)
+    return qpos, qvel
