@@ -71,6 +71,10 @@ def cmd_list(args: argparse.Namespace) -> int:
     print("controllers:")
     for name, doc in CONTROLLERS.items():
         print(f"  {name:20s} {doc}")
+    print(
+        f"  {'swingup':20s} cart-pole only: energy swing-up, capture and balance by "
+        "balance_law, cart kept on its track"
+    )
     if args.params:
         config = sc.load(args.params)
         print(f"parameters of {args.params} (--set key=value):")
@@ -81,17 +85,27 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def _run_one(config: sc.ScenarioConfig, controller: str) -> dict[str, Any]:
     result = sc.run(config, controller, progress=_progress(f"{config.name} {controller}"))
+    if result.status[0].value != "ok":
+        t_end = result.time[max(int(result.valid_samples[0]) - 1, 0)]
+        print(
+            f"warning: run {result.status[0].value} at t = {t_end:.3f} s; metrics cover the "
+            "data up to then",
+            file=sys.stderr,
+        )
     metrics = sc.metrics(config, result)
     return {"result": result, "metrics": metrics, "status": result.status[0].value}
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     config = sc.load(args.scenario, _parse_sets(args.set))
-    if args.controller not in CONTROLLERS:
+    controller = args.controller or config.scenario.default_controller
+    if controller not in config.scenario.controllers:
         raise CliError(
-            f"unknown controller {args.controller!r}; controllers: {', '.join(CONTROLLERS)}"
+            f"unknown controller {controller!r} for {config.name}; controllers: "
+            f"{', '.join(config.scenario.controllers)}"
         )
-    out = _run_one(config, args.controller)
+    args.controller = controller
+    out = _run_one(config, controller)
     result, metrics = out["result"], out["metrics"]
     print(f"scenario {config.name}, controller {args.controller}: status {out['status']}")
     print(f"({_units_note(result)})")
@@ -114,23 +128,47 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if out["status"] == "ok" else 1
 
 
+SWINGUP_TABLE_KEYS = (
+    "swingup_time_s",
+    "max_abs_cart_position_m",
+    "success",
+    "control_tv",
+    "max_abs_u",
+)
+
+
+def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig, str]]:
+    """``(label, config, controller)`` for each run of ``smcsim compare``.
+
+    A swing-up scenario compares the balance laws used after capture; the others compare
+    the four controllers of the paper's Table 2.
+    """
+    if config.scenario.default_controller == "swingup":
+        return [
+            (f"swingup+{law}", config.with_overrides({"balance_law": law}), "swingup")
+            for law in CONTROLLERS
+        ]
+    return [(name, config, name) for name in CONTROLLERS]
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     config = sc.load(args.scenario, _parse_sets(args.set))
     paper = config.scenario.paper_table or {}
+    keys = SWINGUP_TABLE_KEYS if config.scenario.swingup_criteria else TABLE_KEYS
     rows: dict[str, dict[str, Any]] = {}
-    for controller in CONTROLLERS:
-        out = _run_one(config, controller)
-        rows[controller] = {
+    for label, run_config, controller in compare_runs(config):
+        out = _run_one(run_config, controller)
+        rows[label] = {
             "status": out["status"],
             "metrics": out["metrics"],
-            "paper": paper.get(controller),
+            "paper": paper.get(label),
         }
-    header = ["controller", "status", *TABLE_KEYS]
+    header = ["controller", "status", *keys]
     if paper:
         header += ["paper rise_time_s", "paper settling_time_s"]
     lines = [header]
-    for controller, row in rows.items():
-        line = [controller, row["status"], *(_fmt(row["metrics"][k]) for k in TABLE_KEYS)]
+    for label, row in rows.items():
+        line = [label, row["status"], *(_fmt(row["metrics"][k]) for k in keys)]
         if paper:
             p = row["paper"] or {}
             line += [_fmt(p.get("rise_time_s")), _fmt(p.get("settling_time_s"))]
@@ -162,7 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("scenario")
         if name == "run":
             p.add_argument(
-                "--controller", default="pid-smc", help="controller name (default pid-smc)"
+                "--controller",
+                default=None,
+                help="controller name (default: the scenario's own, pid-smc for most)",
             )
         p.add_argument(
             "--set",

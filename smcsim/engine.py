@@ -291,6 +291,7 @@ def _run_python(
         else _AnalyticStepper(plant, x0, physics_step)
     )
     oi, vi = plant.output_index, plant.velocity_index
+    output = getattr(plant, "output", None)
     rec_t = {name: signals_t[j] for j, name in enumerate(SIGNALS)}
     alive = np.ones(n, dtype=bool)
     everyone = True
@@ -316,7 +317,7 @@ def _run_python(
             dchunk = disturbance.means(k * nsub, physics_step, steps, n).reshape(n, -1, nsub)
         dmeans = dchunk[:, k % chunk]
         t = time[k]
-        y = x[:, oi]
+        y = output(x) if output is not None else x[:, oi]
         y_dot = x[:, vi] if vi is not None else zeros
         ref = reference.sample(t)
         if full_state:

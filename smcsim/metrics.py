@@ -125,11 +125,14 @@ def compute_metrics(
         m["saturated_fraction"] = _num(np.mean((u <= lo + tol) | (u >= hi - tol)))
     s = result.sliding[i, :nv]
     phi = float(result.boundary_layer[i])
-    if np.all(np.isfinite(s)) and np.isfinite(phi):
-        m["reaching_time_s"] = _first_at_or_below(t, np.abs(s), phi)
+    # s is NaN where no surface is active (the PID, the swing-up phase)
+    if np.isfinite(s).any() and np.isfinite(phi):
+        with np.errstate(invalid="ignore"):
+            m["reaching_time_s"] = _first_at_or_below(t, np.abs(s), phi)
         if nv > 1:
             s_dot = np.diff(s) / dt
-            outside = np.abs(s[:-1]) > phi
+            with np.errstate(invalid="ignore"):
+                outside = (np.abs(s[:-1]) > phi) & np.isfinite(s_dot)
             if outside.any():
                 m["lyapunov_decrease_fraction"] = _num(
                     np.mean(s[:-1][outside] * s_dot[outside] <= 0)
@@ -139,3 +142,64 @@ def compute_metrics(
             np.max(np.abs(result.state_of("cart_position_m")[i, :nv]))
         )
     return m
+
+
+SWINGUP_KEYS = (
+    "swingup_time_s",
+    "max_abs_force_n",
+    "force_within_limit",
+    "slider_limit_hit",
+    "final_max_abs_theta_rad",
+    "final_max_abs_cart_position_m",
+    "success",
+)
+
+
+def swingup_metrics(
+    result: SimResult,
+    i: int = 0,
+    *,
+    force_limit: float,
+    track_limit: float,
+    final_window_s: float = 2.0,
+    up_angle: float = 0.1,
+    final_angle: float = 0.05,
+    final_cart: float = 0.1,
+) -> dict[str, float | bool | None]:
+    """Swing-up success criteria of run ``i`` (angles wrapped to ``(-pi, pi]``).
+
+    ``swingup_time_s``: first time ``|theta| < up_angle`` after which it stays so (None if
+    never); ``success``: the run is ``ok``, ``|F|`` never beyond ``force_limit``, the cart
+    never within 1 mm of ``track_limit``, and over the last ``final_window_s`` seconds
+    ``|theta| < final_angle`` and ``|x| < final_cart``.
+    """
+    nv = int(result.valid_samples[i])
+    t = result.time[:nv]
+    theta = np.abs(np.pi - np.mod(np.pi - result.state_of("theta_rad")[i, :nv], 2 * np.pi))
+    cart = np.abs(result.state_of("cart_position_m")[i, :nv])
+    force = np.abs(result.applied[i, :nv])
+    out: dict[str, float | bool | None] = dict.fromkeys(SWINGUP_KEYS)
+    if nv == 0:
+        out["success"] = False
+        return out
+    above = np.flatnonzero(theta >= up_angle)
+    if above.size == 0:
+        out["swingup_time_s"] = 0.0
+    elif above[-1] + 1 < nv:
+        out["swingup_time_s"] = float(t[above[-1] + 1])
+    out["max_abs_force_n"] = _num(force.max())
+    out["force_within_limit"] = bool(force.max() <= force_limit * (1 + 1e-12))
+    hit = math.isfinite(track_limit) and bool(cart.max() >= track_limit - 1e-3)
+    out["slider_limit_hit"] = hit or result.status[i].value == "left_track"
+    window = t >= t[-1] - final_window_s + 0.5 * result.control_period
+    out["final_max_abs_theta_rad"] = _num(theta[window].max())
+    out["final_max_abs_cart_position_m"] = _num(cart[window].max())
+    out["success"] = bool(
+        result.status[i].value == "ok"
+        and nv == result.time.size
+        and out["force_within_limit"]
+        and not out["slider_limit_hit"]
+        and theta[window].max() < final_angle
+        and cart[window].max() < final_cart
+    )
+    return out

@@ -101,8 +101,14 @@ def read_cartpole(
     cart_body, pole_body = int(model.jnt_bodyid[sid]), int(model.jnt_bodyid[hid])
     if pole_body == cart_body or not _descends(model, pole_body, cart_body):
         raise ValueError(f"hinge {hinge!r} must sit on a body carried by slider {slider!r}")
-    pole_mass = float(model.body_subtreemass[pole_body])
-    cart_mass = float(model.body_subtreemass[cart_body]) - pole_mass
+    # summed from body_mass, so that a model edited after compiling is read as it is
+    pole_mass = sum(
+        float(model.body_mass[b]) for b in range(model.nbody) if _descends(model, b, pole_body)
+    )
+    cart_mass = (
+        sum(float(model.body_mass[b]) for b in range(model.nbody) if _descends(model, b, cart_body))
+        - pole_mass
+    )
     if not pole_mass > 0:
         raise ValueError(f"pole mass must be > 0 kg, the model's is {pole_mass}")
     if not cart_mass > 0:
@@ -121,7 +127,14 @@ def read_cartpole(
         raise ValueError("the slider must be horizontal (perpendicular to gravity)")
     if abs(axis @ slide_dir) > 1e-6 or abs(axis @ gravity) > 1e-6 * g:
         raise ValueError("the hinge axis must be horizontal and perpendicular to the slider")
-    com = data.subtree_com[pole_body]
+    com = (
+        sum(
+            model.body_mass[b] * data.xipos[b]
+            for b in range(model.nbody)
+            if _descends(model, b, pole_body)
+        )
+        / pole_mass
+    )
     r = com - anchor
     r_perp = r - (r @ axis) * axis
     length = float(np.linalg.norm(r_perp))

@@ -30,7 +30,7 @@ from smcsim.disturbances import (
 )
 from smcsim.engine import simulate
 from smcsim.laws import REACHING_LAWS
-from smcsim.metrics import compute_metrics
+from smcsim.metrics import compute_metrics, swingup_metrics
 from smcsim.references import Constant, Sine, Steps
 from smcsim.result import SimResult
 
@@ -175,6 +175,12 @@ def _cartpole_params() -> dict[str, Param]:
         "pid_kp": _gain(40.0, "PID baseline Kp (N/rad)", low=0.0),
         "pid_ki": _gain(10.0, "PID baseline Ki (N/(rad s))", low=0.0),
         "pid_kd": _gain(4.0, "PID baseline Kd (N s/rad)", low=0.0),
+        "balance_law": Param(
+            "pid-smc",
+            "balance law of the swing-up controller after capture",
+            choices=tuple(CONTROLLERS),
+            kind=str,
+        ),
         "cart_mass": Param(1.0, "controller's model: cart mass (kg)", low=0.0, low_open=True),
         "pole_mass": Param(0.1, "controller's model: pole mass (kg)", low=0.0, low_open=True),
         "pole_inertia": Param(
@@ -240,6 +246,14 @@ class Scenario:
     common: tuple[float, float, float]  # duration, control period, physics step
     step_response: bool = True
     paper_table: Mapping[str, Mapping[str, float]] | None = None
+    default_controller: str = "pid-smc"
+    swingup_criteria: bool = False
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """Controller names this scenario accepts (``swingup`` only on the cart-pole)."""
+        extra = ("swingup",) if self.plant == "cartpole" else ()
+        return (*CONTROLLERS, *extra)
 
     def schema(self) -> dict[str, Param]:
         schema = _common(*self.common)
@@ -408,9 +422,11 @@ def build(
             raise ValueError(f"batch[{key!r}] must have shape ({n},), got {arr.shape}")
         if not key.startswith("true_"):
             schema[key].check(key, arr)
-    if controller not in CONTROLLERS:
+    allowed_controllers = config.scenario.controllers
+    if controller not in allowed_controllers:
         raise ValueError(
-            f"unknown controller {controller!r}; controllers: {', '.join(CONTROLLERS)}"
+            f"unknown controller {controller!r} for {config.name}; controllers: "
+            f"{', '.join(allowed_controllers)}"
         )
     v = config.values
     plant_kind = config.scenario.plant
@@ -447,7 +463,9 @@ def build(
                 _true(v, batch, "true_pole_inertia", nominal.pole_inertia, n),
                 _true(v, batch, "true_pole_com", nominal.pole_com, n),
             )
-        plant = MujocoCartPole(model, params=truth, channel=v["dist_channel"])
+        plant = MujocoCartPole(
+            model, params=truth, channel=v["dist_channel"], wrap_output=controller == "swingup"
+        )
         model_obj = CartPoleNominal(nominal)
         x0 = np.stack(
             [_batched(v, batch, k, n) for k in ("x0", "theta0", "x_dot0", "theta_dot0")], axis=1
@@ -489,31 +507,65 @@ def build(
             reference=Sine(v["ref_amp"], v["ref_omega"]), output_units="", control_units=""
         )
         input_sign = 1.0
-    ctrl = build_controller(
-        controller, model=model_obj, gains=gains, control_period=period, input_sign=input_sign
-    )
+    if controller == "swingup":
+        from smcsim.swingup import SwingUpController
+
+        balance = build_controller(
+            v["balance_law"],
+            model=model_obj,
+            gains=gains,
+            control_period=period,
+            input_sign=input_sign,
+        )
+        ctrl: Any = SwingUpController(
+            params=nominal,
+            balance=balance,
+            force_limit=_required(force_limit, "force_limit"),
+            track_limit=track_limit,
+        )
+        common["mode_names"] = ctrl.mode_names
+    else:
+        ctrl = build_controller(
+            controller, model=model_obj, gains=gains, control_period=period, input_sign=input_sign
+        )
     common["meta"] = {"scenario": config.name, "controller": controller}
     return Setup(plant, ctrl, x0, common)
 
 
+def _required(value: float | None, key: str) -> float:
+    if value is None:
+        raise ValueError(f"{key} must be finite for the swing-up controller")
+    return value
+
+
 def run(
     config: ScenarioConfig,
-    controller: str = "pid-smc",
+    controller: str | None = None,
     *,
     n: int = 1,
     batch: Mapping[str, np.ndarray] | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> SimResult:
-    """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values)."""
-    setup = build(config, controller, n=n, batch=batch)
+    """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values).
+
+    ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``).
+    """
+    setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
     return simulate(setup.plant, setup.controller, x0=setup.x0, progress=progress, **setup.kwargs)
 
 
-def metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, float | None]:
-    """The foundation metrics of run ``i`` with the scenario's transient and response kind."""
-    return compute_metrics(
+def metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:
+    """Metrics of run ``i``: the foundation's, plus the swing-up criteria where they apply."""
+    out: dict[str, Any] = compute_metrics(
         result, i, transient_s=config["transient"], step_response=config.scenario.step_response
     )
+    if config.scenario.swingup_criteria:
+        out.update(
+            swingup_metrics(
+                result, i, force_limit=config["force_limit"], track_limit=config["track_limit"]
+            )
+        )
+    return out
 
 
 # ----------------------------------------------------------------------------- registry
@@ -566,5 +618,19 @@ register(
         {"ki": 8.0, "dist": "sine", "dist_amp": 10.0, "transient": 2.0},
         (20.0, 0.01, 0.001),
         step_response=False,
+    )
+)
+register(
+    Scenario(
+        "cartpole-swingup",
+        "cartpole",
+        "Pole hanging at rest (theta = pi), force limit 10 N, track +-1.5 m as a hard slider "
+        "limit, no disturbance, 10 s; swing-up controller with the PID-SMC (paper surface, "
+        "k = 5) after capture. Success: force within the limit, slider limit never hit, "
+        "|theta| < 0.05 rad and |x| < 0.1 m over the last 2 s.",
+        {"theta0": math.pi, "force_limit": 10.0, "track_limit": 1.5, "k": 5.0, "transient": 8.0},
+        (10.0, 0.01, 0.001),
+        default_controller="swingup",
+        swingup_criteria=True,
     )
 )

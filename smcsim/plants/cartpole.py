@@ -20,7 +20,13 @@ import numpy as np
 from smcsim._validate import check_range
 from smcsim.models import model_path
 
-__all__ = ["CartPoleNominal", "CartPoleParams", "build_model", "pole_torque_for_theta_accel"]
+__all__ = [
+    "CartPoleNominal",
+    "CartPoleParams",
+    "build_model",
+    "build_spec",
+    "pole_torque_for_theta_accel",
+]
 
 
 @dataclass(frozen=True)
@@ -124,6 +130,27 @@ def build_model(
 ) -> mujoco.MjModel:
     """Compile the shipped MJCF with a hard slider range and an actuator force limit.
 
+    See :func:`build_spec` for the arguments.
+    """
+    return build_spec(
+        track_limit=track_limit,
+        force_limit=force_limit,
+        physics_step=physics_step,
+        integrator=integrator,
+        path=path,
+    ).compile()
+
+
+def build_spec(
+    *,
+    track_limit: float | None = None,
+    force_limit: float | None = None,
+    physics_step: float = 0.001,
+    integrator: str = "Euler",
+    path: str | None = None,
+) -> mujoco.MjSpec:
+    """The shipped MJCF as an :class:`mujoco.MjSpec` with the scenario's limits applied.
+
     ``track_limit`` (m) makes the slider joint limited to ``[-track_limit, track_limit]``;
     ``force_limit`` (N) clamps the motor to ``[-force_limit, force_limit]``; ``None`` leaves
     each unlimited, as in the paper. Applied with :class:`mujoco.MjSpec`.
@@ -153,4 +180,4 @@ def build_model(
         motor = spec.actuator("force")
         motor.ctrlrange = [-force_limit, force_limit]
         motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    return spec.compile()
+    return spec

@@ -44,6 +44,7 @@ class MujocoCartPole:
     channel: str = "pole"
     nthread: int = 0
     hold_shortcut: bool = True  # a period without disturbance steps with Batch.step
+    wrap_output: bool = False  # report theta wrapped to (-pi, pi] (swing-up)
 
     state_names = ("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps")
     output_index = 1
@@ -65,6 +66,11 @@ class MujocoCartPole:
                 )
         if self.model.nu != 1:
             raise ValueError(f"the cart-pole model needs exactly one actuator, has {self.model.nu}")
+
+    def output(self, x: np.ndarray) -> np.ndarray:
+        """The measured output: ``theta`` (rad), wrapped if ``wrap_output``."""
+        theta = x[:, 1]
+        return np.pi - np.mod(np.pi - theta, 2 * np.pi) if self.wrap_output else theta
 
     def effective_params(self) -> CartPoleParams:
         """The physical parameters the simulation runs with (model's, or ``params``)."""

@@ -1,0 +1,219 @@
+"""The cart-pole scenarios as ``dm_env`` environments on ``dm_control.rl.control``.
+
+``load("cartpole-swingup")`` and ``load("cartpole-balance")`` build our MJCF with the
+scenario's track and force limits and return a :class:`dm_control.rl.control.Environment`
+whose control step is the scenario's control period and whose time limit is its duration.
+
+Observations (dm_control style): ``position = [x, cos theta, sin theta]`` (m, -, -) and
+``velocity = [x', theta']`` (m/s, rad/s). The action is the motor's ``ctrl`` (N here),
+bounded by the force limit. An environment needs a bounded action: where the scenario
+has no force limit (``cartpole-balance``, as in the paper) the environment uses
+:data:`DEFAULT_FORCE_LIMIT` unless ``overrides`` sets one.
+
+Reward per step, in [0, 1] (the dm_control cart-pole's smooth reward, with the scenario's
+limits): ``upright * centered * small_control * small_velocity`` with
+``upright = (cos theta + 1) / 2``, ``centered = (1 + tol(x, margin=track or 2 m)) / 2``,
+``small_control = (4 + tol(u, margin=force limit or 10 N, quadratic)) / 5`` and
+``small_velocity = (1 + tol(theta', margin=5 rad/s)) / 2`` (``tol`` is
+``dm_control.utils.rewards.tolerance`` with bounds 0). An episode ends early (discount 0)
+when the cart reaches the end of a finite track.
+
+The scenario's disturbance enters as in the batched engine, held over each control step.
+Rendering is not needed: unless ``MUJOCO_GL`` is set or a display is present, it is set
+to ``disable`` before dm_control is imported, so nothing opens a window.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "disable"
+
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+
+from smcsim import scenarios as sc
+from smcsim.plants.cartpole import (
+    CartPoleParams,
+    build_spec,
+    pole_torque_for_theta_accel,
+)
+from smcsim.result import SimResult, Status
+
+__all__ = ["ENVIRONMENTS", "CartPoleTask", "load", "rollout"]
+
+ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
+DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
+
+
+class CartPoleTask(base.Task):
+    """A scenario's initial state, disturbance, reward and termination."""
+
+    def __init__(self, config: sc.ScenarioConfig, *, init_noise: float, random=None):
+        super().__init__(random=random)
+        self.config = config
+        self.init_noise = init_noise
+        self._disturbance = sc._disturbance(config.values)
+        self._step = 0
+        v = config.values
+        self._force_margin = v["force_limit"] if math.isfinite(v["force_limit"]) else 10.0
+        self._track = v["track_limit"] if math.isfinite(v["track_limit"]) else None
+        self._nsub = round(v["control_period"] / v["physics_step"])
+
+    def initialize_episode(self, physics) -> None:
+        v = self.config.values
+        noise = self.init_noise * self.random.randn(4)
+        physics.named.data.qpos["slider"] = v["x0"] + noise[0]
+        physics.named.data.qpos["hinge"] = v["theta0"] + noise[1]
+        physics.named.data.qvel["slider"] = v["x_dot0"] + noise[2]
+        physics.named.data.qvel["hinge"] = v["theta_dot0"] + noise[3]
+        if hasattr(self._disturbance, "reset"):
+            self._disturbance.reset(1)
+        self._step = 0
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics) -> None:
+        super().before_step(action, physics)
+        d = float(
+            self._disturbance.means(
+                self._step * self._nsub, physics.timestep(), self._nsub, 1
+            ).mean()
+        )
+        self._step += 1
+        v = self.config.values
+        physics.data.qfrc_applied[:] = 0.0
+        theta = physics.named.data.qpos["hinge"][0]
+        if v["dist_channel"] == "pole":
+            params = CartPoleParams(
+                v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"]
+            )
+            physics.named.data.qfrc_applied["hinge"] = pole_torque_for_theta_accel(params, theta, d)
+        elif v["dist_channel"] == "cart":
+            physics.named.data.qfrc_applied["slider"] = d
+        else:
+            physics.named.data.qfrc_applied["slider"] = d
+            physics.named.data.qfrc_applied["hinge"] = d * 2 * v["pole_com"] * np.cos(theta)
+
+    def get_observation(self, physics) -> collections.OrderedDict:
+        theta = physics.named.data.qpos["hinge"][0]
+        return collections.OrderedDict(
+            position=np.array([physics.named.data.qpos["slider"][0], np.cos(theta), np.sin(theta)]),
+            velocity=physics.data.qvel.copy(),
+        )
+
+    def get_reward(self, physics) -> float:
+        theta = physics.named.data.qpos["hinge"][0]
+        x = physics.named.data.qpos["slider"][0]
+        upright = (np.cos(theta) + 1) / 2
+        centered = (1 + rewards.tolerance(x, margin=self._track or 2.0)) / 2
+        u = physics.data.ctrl[0]
+        small_control = (
+            4
+            + rewards.tolerance(
+                u, margin=self._force_margin, value_at_margin=0, sigmoid="quadratic"
+            )
+        ) / 5
+        small_velocity = (1 + rewards.tolerance(physics.named.data.qvel["hinge"][0], margin=5)) / 2
+        return float(upright * centered * small_control * small_velocity)
+
+    def get_termination(self, physics):
+        if (
+            self._track is not None
+            and abs(physics.named.data.qpos["slider"][0]) >= self._track - 1e-3
+        ):
+            return 0.0
+        return None
+
+
+def load(
+    name: str,
+    *,
+    seed: int | None = None,
+    init_noise: float = 0.01,
+    overrides: dict | None = None,
+) -> control.Environment:
+    """A ``dm_env`` environment for a cart-pole scenario (one of :data:`ENVIRONMENTS`).
+
+    ``seed`` fixes the task's random state (resets repeat); ``init_noise`` is the std of the
+    perturbation of each initial state component (m, rad, m/s, rad/s); ``overrides`` are
+    scenario parameters as for ``--set``.
+    """
+    if name not in ENVIRONMENTS:
+        raise ValueError(f"unknown environment {name!r}; environments: {', '.join(ENVIRONMENTS)}")
+    if not init_noise >= 0:
+        raise ValueError(f"init_noise must be >= 0, got {init_noise}")
+    config = sc.load(name, overrides or {})
+    if math.isinf(config["force_limit"]):
+        config = config.with_overrides({"force_limit": DEFAULT_FORCE_LIMIT})
+    v = config.values
+    spec = build_spec(
+        track_limit=None if math.isinf(v["track_limit"]) else v["track_limit"],
+        force_limit=None if math.isinf(v["force_limit"]) else v["force_limit"],
+        physics_step=v["physics_step"],
+        integrator=v["integrator"],
+    )
+    spec.compile()
+    physics = dm_mujoco.Physics.from_xml_string(spec.to_xml())
+    task = CartPoleTask(config, init_noise=init_noise, random=seed)
+    return control.Environment(
+        physics, task, time_limit=v["duration"], control_timestep=v["control_period"]
+    )
+
+
+def rollout(env: control.Environment, act) -> SimResult:
+    """Run one episode with ``act(time_step) -> action``; the trace as a :class:`SimResult`.
+
+    The result feeds :func:`smcsim.metrics.compute_metrics` and
+    :func:`smcsim.metrics.swingup_metrics`, so an agent and our controllers are scored alike.
+    """
+    physics = env.physics
+    spec = env.action_spec()
+    times, states, forces = [], [], []
+    step = env.reset()
+    status = Status.OK
+    while not step.last():
+        qpos, qvel = physics.data.qpos, physics.data.qvel
+        times.append(physics.data.time)
+        states.append([qpos[0], qpos[1], qvel[0], qvel[1]])
+        action = np.asarray(act(step), dtype=np.float64).reshape(spec.shape)
+        forces.append(float(np.clip(action, spec.minimum, spec.maximum)[0]))
+        step = env.step(action)
+        if step.last() and step.discount == 0.0:
+            status = Status.LEFT_TRACK
+    state = np.asarray(states)[None]
+    theta = state[..., 1]
+    force = np.asarray(forces)[None]
+    v = env.task.config.values
+    limit = v["force_limit"]
+    nan = np.full_like(theta, np.nan)
+    return SimResult(
+        time=np.asarray(times),
+        state=state,
+        output=theta,
+        reference=np.zeros_like(theta),
+        error=-theta,
+        sliding=nan,
+        control=force,
+        control_eq=force,
+        control_sw=np.zeros_like(force),
+        applied=force,
+        disturbance=np.zeros_like(force),
+        mode=np.zeros(theta.shape, np.int8),
+        status=(status,),
+        valid_samples=np.array([theta.shape[1]]),
+        control_period=v["control_period"],
+        physics_step=v["physics_step"],
+        state_names=("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps"),
+        boundary_layer=np.array([np.nan]),
+        control_limits=(-limit, limit) if math.isfinite(limit) else None,
+        track_limit=v["track_limit"] if math.isfinite(v["track_limit"]) else None,
+        output_units="rad",
+        control_units="N",
+        meta={"scenario": env.task.config.name},
+    )
