@@ -92,6 +92,7 @@ SIGNALS = (
     "control_sw",
     "applied",
     "disturbance",
+    "error_rate",
 )
 
 
@@ -336,6 +337,7 @@ def _run_python(
         rec_t["control_sw"][k] = out.u_sw
         rec_t["applied"][k] = applied
         rec_t["disturbance"][k] = dmeans.mean(axis=1)
+        rec_t["error_rate"][k] = ref[1] - y_dot if vi is not None else np.nan
         if getattr(out, "mode", None) is not None:
             mode_t[k] = out.mode
         bad_u = ~(np.abs(applied) < RUNAWAY)

@@ -204,6 +204,7 @@ def rollout(env: control.Environment, act) -> SimResult:
         control_sw=np.zeros_like(force),
         applied=force,
         disturbance=np.zeros_like(force),
+        error_rate=-state[..., 3],
         mode=np.zeros(theta.shape, np.int8),
         status=(status,),
         valid_samples=np.array([theta.shape[1]]),

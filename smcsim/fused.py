@@ -20,7 +20,18 @@ __all__ = ["law_table", "supported"]
 
 RUNAWAY = 1e6
 # signal rows of the output buffer
-OUTPUT, REFERENCE, ERROR, SLIDING, CONTROL, CONTROL_EQ, CONTROL_SW, APPLIED, DISTURBANCE = range(9)
+(
+    OUTPUT,
+    REFERENCE,
+    ERROR,
+    SLIDING,
+    CONTROL,
+    CONTROL_EQ,
+    CONTROL_SW,
+    APPLIED,
+    DISTURBANCE,
+    ERROR_RATE,
+) = range(10)
 
 
 def law_table(controller, n: int) -> tuple[np.ndarray, int]:
@@ -114,6 +125,7 @@ def run_chunk(
             signals[CONTROL_SW, k, i] = u_sw
             signals[APPLIED, k, i] = applied
             signals[DISTURBANCE, k, i] = dmean / nsub
+            signals[ERROR_RATE, k, i] = e_dot if vi >= 0 else np.nan
             if not np.abs(applied) < RUNAWAY:
                 valid[i] = k + 1
                 alive[i] = False

@@ -30,7 +30,8 @@ class SimResult:
     ``reference``, ``error = reference - output`` (eq. 5), ``sliding`` (``s``, NaN for a
     law without a surface), ``control`` (commanded ``u = u_eq + u_sw``), ``control_eq``,
     ``control_sw``, ``applied`` (after the actuator limit), ``disturbance`` (its mean over
-    the period), ``mode`` (int, see ``mode_names``), all ``(n, nt)``.
+    the period), ``error_rate`` (``e'``, NaN for a first-order plant), ``mode`` (int, see
+    ``mode_names``), all ``(n, nt)``.
     """
 
     time: np.ndarray
@@ -44,6 +45,7 @@ class SimResult:
     control_sw: np.ndarray
     applied: np.ndarray
     disturbance: np.ndarray
+    error_rate: np.ndarray  # e' = y_r' - y' (NaN for a first-order plant)
     mode: np.ndarray
     status: tuple[Status, ...]
     valid_samples: np.ndarray  # (n,) samples before the run ended early
@@ -78,6 +80,7 @@ class SimResult:
                 "control_sw",
                 "applied",
                 "disturbance",
+                "error_rate",
                 "mode",
                 "valid_samples",
                 "boundary_layer",

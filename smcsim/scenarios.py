@@ -528,8 +528,22 @@ def build(
         ctrl = build_controller(
             controller, model=model_obj, gains=gains, control_period=period, input_sign=input_sign
         )
-    common["meta"] = {"scenario": config.name, "controller": controller}
+    common["meta"] = {
+        "scenario": config.name,
+        "controller": controller,
+        "plant": plant_kind,
+        "sliding_slope": _sliding_slope(ctrl),
+    }
     return Setup(plant, ctrl, x0, common)
+
+
+def _sliding_slope(controller: Any) -> float | None:
+    """``Kp / Kd`` of the (first run's) surface: the sliding line ``e' = -slope e`` at z = 0."""
+    law = getattr(controller, "balance", controller)
+    surface = getattr(law, "surface", None)
+    if surface is None or surface.relative_degree != 2:
+        return None
+    return float(np.ravel(surface.kp)[0] / np.ravel(surface.kd)[0])
 
 
 def _required(value: float | None, key: str) -> float:

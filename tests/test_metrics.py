@@ -35,6 +35,7 @@ def make_result(e, *, u=None, s=None, phi=np.nan, limits=None, cart=None, ref=0.
         applied=u,
         disturbance=np.zeros_like(e),
         mode=np.zeros(e.shape, np.int8),
+        error_rate=np.gradient(e[0], DT)[None],
         status=(Status.OK,),
         valid_samples=np.array([nt]),
         control_period=DT,
