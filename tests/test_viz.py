@@ -5,12 +5,12 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
+from smcsim.viz.rerun_log import lyapunov
 
 from smcsim import scenarios as sc
 from smcsim import viz
 from smcsim.cli import main
 from smcsim.engine import simulate
-from smcsim.viz.rerun_log import lyapunov
 
 
 @pytest.fixture(autouse=True)
@@ -150,7 +150,7 @@ def test_tank_picture(tmp_path, no_spawn):
     assert main(["run", "tank-leak", "--set", "duration=20", "--rrd", str(path)]) == 0
     data, _ = read(path)
     assert "/scene/tank/outline" in data
-    t, strips = column(data["/scene/pid-smc/level"], "LineStrips2D:strips")
+    _, strips = column(data["/scene/pid-smc/level"], "LineStrips2D:strips")
     assert len(strips) == 200  # one level line per control period (0.1 s)
     assert "/scene/pid-smc/inflow" in data
 
