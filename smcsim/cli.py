@@ -20,6 +20,7 @@ from smcsim.io import atomic_write_json
 __all__ = ["main"]
 
 TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
+TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
 SWINGUP_TABLE_KEYS = (
     "swingup_time_s",
     "max_abs_cart_position_m",
@@ -195,7 +196,12 @@ def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig
 def cmd_compare(args: argparse.Namespace) -> int:
     config = sc.load(args.scenario, _parse_sets(args.set))
     paper = config.scenario.paper_table or {}
-    keys = SWINGUP_TABLE_KEYS if config.scenario.swingup_criteria else TABLE_KEYS
+    if config.scenario.swingup_criteria:
+        keys = SWINGUP_TABLE_KEYS
+    elif not config.scenario.step_response:
+        keys = TRACKING_TABLE_KEYS
+    else:
+        keys = TABLE_KEYS
     trace = Trace(args, config.scenario.plant)
     rows: dict[str, dict[str, Any]] = {}
     for label, run_config, controller in compare_runs(config):

@@ -375,8 +375,11 @@ def log_phase_portrait(
     rec.log(f"phase/{label}/state", rr.Points2D.from_fields(colors=color, radii=0.01), static=True)
     slope = result.meta.get("sliding_slope")
     if slope:
-        reach = float(np.max(np.abs(e[finite]))) or 1.0
-        line = np.array([[-reach, -slope * reach], [reach, slope * reach]])
+        # the segment of the line inside the trajectory's own box, so the view keeps its scale
+        e_max = float(np.max(np.abs(e[finite]))) or 1.0
+        rate_max = float(np.max(np.abs(e_dot[finite]))) or 1.0
+        reach = min(e_max, rate_max / slope)
+        line = np.array([[-reach, slope * reach], [reach, -slope * reach]])
         rec.log(
             f"phase/{label}/sliding_line",
             rr.LineStrips2D([line], colors=GREY, radii=0.002, labels=f"{label} s = 0"),
