@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -20,6 +21,7 @@ from mujoco import rollout
 from scipy.integrate import solve_ivp
 
 from smcsim import scenarios as sc
+from smcsim.engine import simulate
 
 N = 50
 
@@ -33,20 +35,22 @@ def best_of(fn, repeat: int) -> float:
     return min(times)
 
 
-def cartpole(repeat: int) -> tuple[float, float, float]:
+def cartpole(repeat: int, nthread: int) -> tuple[float, float, float]:
     """Episodes/s: closed loop without and with d = 10 sin t, and open-loop rollout."""
-    quiet = sc.load("cartpole-balance", {"duration": 10.0, "dist": "none"})
-    sine = sc.load("cartpole-balance", {"duration": 10.0})
     theta0 = np.linspace(-0.2, 0.2, N)
-    setup = sc.build(quiet, "pid-smc", n=N, batch={"theta0": theta0})
-    model = setup.plant.model
-    nthread = min(N, os.cpu_count() or 1)
+    setups = []
+    for overrides in ({"duration": 10.0, "dist": "none"}, {"duration": 10.0}):
+        setup = sc.build(
+            sc.load("cartpole-balance", overrides), "pid-smc", n=N, batch={"theta0": theta0}
+        )
+        setups.append(replace(setup, plant=replace(setup.plant, nthread=nthread)))
+    model = setups[0].plant.model
 
-    def closed_loop():
-        sc.run(quiet, "pid-smc", n=N, batch={"theta0": theta0})
+    def closed_loop(setup=setups[0]):
+        simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
 
     def closed_loop_sine():
-        sc.run(sine, "pid-smc", n=N, batch={"theta0": theta0})
+        closed_loop(setups[1])
 
     datas = [mujoco.MjData(model) for _ in range(nthread)]
     state0 = np.zeros((N, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
@@ -55,12 +59,12 @@ def cartpole(repeat: int) -> tuple[float, float, float]:
     out = np.empty((N, nstep, state0.shape[1]))
 
     def open_loop():
-        rollout.rollout(model, datas, state0, control, state=out, persistent_pool=True)
+        rollout.rollout(model, datas, state0, control, state=out, persistent_pool=nthread > 1)
 
     closed_loop()
     open_loop()
-    # interleaved so that drifts in machine speed hit both alike
-    times = {"quiet": [], "sine": [], "open": []}
+    # interleaved so that drifts in machine speed hit all three alike
+    times: dict[str, list[float]] = {"quiet": [], "sine": [], "open": []}
     for _ in range(repeat):
         times["quiet"].append(best_of(closed_loop, 1))
         times["open"].append(best_of(open_loop, 1))
@@ -102,15 +106,22 @@ def vdp(repeat: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument(
+        "--threads",
+        default=f"1,{os.cpu_count() or 1}",
+        help="comma-separated thread counts (default: 1 and all CPUs)",
+    )
     args = parser.parse_args()
-    print(f"threads: {min(N, os.cpu_count() or 1)}, batch: {N}, best of {args.repeat}")
-    quiet, sine, base = cartpole(args.repeat)
-    print(f"cart-pole closed loop, no disturbance  {quiet:8.1f} episodes/s")
-    print(f"cart-pole closed loop, d = 10 sin t    {sine:8.1f} episodes/s")
-    print(f"mujoco.rollout, open loop             {base:8.1f} episodes/s")
-    print(f"  ratio closed/open, no disturbance   {quiet / base:8.2f}  (target >= 0.8)")
-    print(f"  ratio closed/open, d = 10 sin t     {sine / base:8.2f}")
+    print(f"batch: {N} runs of 10 s, best of {args.repeat}")
+    for nthread in sorted({int(v) for v in args.threads.split(",")}):
+        quiet, sine, base = cartpole(args.repeat, nthread)
+        print(f"[{nthread} thread{'s' if nthread > 1 else ''}]")
+        print(f"cart-pole closed loop, no disturbance  {quiet:8.1f} episodes/s")
+        print(f"cart-pole closed loop, d = 10 sin t    {sine:8.1f} episodes/s")
+        print(f"mujoco.rollout, open loop             {base:8.1f} episodes/s")
+        print(f"  ratio closed/open, no disturbance   {quiet / base:8.2f}  (target >= 0.8)")
+        print(f"  ratio closed/open, d = 10 sin t     {sine / base:8.2f}")
     ours, base = vdp(args.repeat)
     print(f"Van der Pol engine                    {ours:8.1f} episodes/s")
     print(f"solve_ivp loop                        {base:8.1f} episodes/s")

@@ -14,7 +14,6 @@ from collections.abc import Callable
 from dataclasses import fields, replace
 from typing import Protocol
 
-import numba
 import numpy as np
 
 from smcsim import fused
@@ -120,8 +119,10 @@ def simulate(
     ``x0`` is ``(n, nx)`` in the plant's state order. ``control_limits`` (lo, hi) clips the
     command; ``track_limit`` (m) marks a cart-pole run ``left_track`` once ``|x|`` comes
     within 1 mm of it. ``progress`` is called with the fraction done, about 20 times.
-    ``compiled``: run an analytic plant with a library law in one compiled loop
-    (:mod:`smcsim.fused`); ``None`` does so where supported, ``False`` never.
+    ``compiled``: compute a library law (any reaching law, or the PID) in one compiled call
+    per period, and run an analytic plant's whole closed loop compiled
+    (:mod:`smcsim.fused`); ``None`` does so where supported, ``True`` insists (``ValueError``
+    for other controllers), ``False`` keeps every step in Python/numpy.
     """
     x0 = np.atleast_2d(np.asarray(x0, dtype=np.float64))
     if not np.all(np.isfinite(x0)):
@@ -142,15 +143,18 @@ def simulate(
     mode_t = np.zeros((nt, n), dtype=np.int8)
     status = [Status.OK] * n
     valid = np.full(n, nt, dtype=np.int64)
-    use_compiled = (
-        compiled is not False and track_limit is None and fused.supported(plant, controller)
-    )
-    if compiled and not use_compiled:
-        raise ValueError("this plant and controller have no compiled closed loop")
-    run = _run_compiled if use_compiled else _run_python
+    law_compiled = compiled is not False and fused.compilable(controller)
+    if compiled and not law_compiled:
+        raise ValueError("this controller has no compiled form")
+    whole_loop = law_compiled and track_limit is None and fused.supported(plant, controller)
+    if whole_loop:
+        run, controller_used = _run_compiled, controller
+    else:
+        run = _run_python
+        controller_used = fused.CompiledController(controller, n) if law_compiled else controller
     run(
         plant,
-        controller,
+        controller_used,
         x0,
         time,
         nsub,
@@ -219,7 +223,7 @@ def _run_compiled(
     laws, relative_degree = fused.law_table(controller, n)
     if isinstance(controller, PIDController):
         nominal = np.zeros((n, 1))
-        affine_row = _no_affine
+        affine_row = fused._no_affine
     else:
         nominal = controller.model.row_params(n)
         affine_row = controller.model.affine_row
@@ -305,6 +309,7 @@ def _run_python(
     full_state = getattr(controller, "needs_plant_state", False)
     chunk = max(1, min(nt, 20_000 // nsub))
     dchunk = np.empty((n, 0, nsub))
+    dperiod = np.empty((n, 0))
 
     def end(runs: np.ndarray, k: int, why: Status) -> None:
         for i in np.flatnonzero(runs):
@@ -316,6 +321,7 @@ def _run_python(
         if k % chunk == 0:
             steps = min(chunk, nt - k) * nsub
             dchunk = disturbance.means(k * nsub, physics_step, steps, n).reshape(n, -1, nsub)
+            dperiod = dchunk.mean(axis=2)
         dmeans = dchunk[:, k % chunk]
         t = time[k]
         y = output(x) if output is not None else x[:, oi]
@@ -336,7 +342,7 @@ def _run_python(
         rec_t["control_eq"][k] = out.u_eq
         rec_t["control_sw"][k] = out.u_sw
         rec_t["applied"][k] = applied
-        rec_t["disturbance"][k] = dmeans.mean(axis=1)
+        rec_t["disturbance"][k] = dperiod[:, k % chunk]
         rec_t["error_rate"][k] = ref[1] - y_dot if vi is not None else np.nan
         if getattr(out, "mode", None) is not None:
             mode_t[k] = out.mode
@@ -355,7 +361,9 @@ def _run_python(
             x[ids] = x_new
             failed = np.zeros(n, dtype=bool)
             failed[ids] = failed_sub
-        runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
+        runaway = failed
+        if not np.abs(x).max() < RUNAWAY:  # one reduction in the common case
+            runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
         if track_limit is not None:
             off = np.abs(x[:, 0]) >= track_limit - 1e-3
             if off.any():
@@ -366,8 +374,3 @@ def _run_python(
             everyone = bool(alive.all())
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / nt)
-
-
-@numba.njit(cache=True)
-def _no_affine(y, y_dot, q):
-    return 0.0, 1.0

@@ -13,10 +13,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from smcsim.controllers import PIDController, SlidingModeController
+from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
 from smcsim.laws import ConstantRate, Exponential, PowerRate, PowerRateExponential, Saturation
 
-__all__ = ["law_table", "supported"]
+__all__ = ["CompiledController", "compilable", "law_row", "law_table", "run_chunk", "supported"]
 
 RUNAWAY = 1e6
 # signal rows of the output buffer
@@ -57,9 +57,115 @@ def law_table(controller, n: int) -> tuple[np.ndarray, int]:
 
 
 def supported(plant, controller) -> bool:
-    """Whether this closed loop can run compiled."""
-    if not (hasattr(plant, "advance_row") and hasattr(plant, "row_params")):
-        return False
+    """Whether this whole closed loop (analytic plant and law) can run compiled."""
+    has_rows = hasattr(plant, "advance_row") and hasattr(plant, "row_params")
+    return has_rows and compilable(controller)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def law_row(affine_row, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_degree,
+            input_sign):  # fmt: skip
+    """``(u, u_eq, u_sw, s)`` of one run: the PID, or ``u = (a - R(s)) / b``."""
+    kp, ki, kd = law[0], law[1], law[2]
+    if law[8] > 0.5:
+        u = input_sign * (kp * e + ki * z + kd * e_dot)
+        return u, u, 0.0, np.nan
+    f, g = affine_row(y, y_dot, nominal)
+    if relative_degree == 2:
+        s = kp * e + kd * e_dot + ki * z
+        a = ki * e + kp * e_dot + kd * (r_ddot - f)
+        b = kd * g
+    else:
+        s = kp * e + ki * z
+        a = ki * e + kp * (r_dot - f)
+        b = kp * g
+    if law[7] > 0.5:
+        sw = min(max(s / law[6], -1.0), 1.0)
+    else:
+        sw = np.sign(s)
+    reach = -law[3] * s - law[4] * np.abs(s) ** law[5] * sw
+    u_eq = a / b
+    u_sw = -reach / b
+    return u_eq + u_sw, u_eq, u_sw, s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _law_batch(affine_row, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degree,
+               input_sign, period, out):  # fmt: skip
+    for i in range(y.shape[0]):
+        e = r - y[i]
+        e_dot = r_dot - y_dot[i]
+        u, u_eq, u_sw, s = law_row(
+            affine_row,
+            y[i],
+            y_dot[i],
+            e,
+            e_dot,
+            z[i],
+            r_dot,
+            r_ddot,
+            laws[i],
+            nominal[i],
+            relative_degree,
+            input_sign,
+        )
+        out[0, i], out[1, i], out[2, i], out[3, i] = u, u_eq, u_sw, s
+        out[4, i] = z[i] + e * period
+
+
+@numba.njit(cache=True)
+def _no_affine(y, y_dot, q):
+    return 0.0, 1.0
+
+
+class CompiledController:
+    """A library controller with its per-period law computed in one compiled call.
+
+    Same ``init`` / ``step`` as the controller it wraps (whose attributes it forwards);
+    the arithmetic is :func:`law_row`'s, held to the Python laws by the tests.
+    """
+
+    def __init__(self, controller, n: int) -> None:
+        self.inner = controller
+        self.laws, self.relative_degree = law_table(controller, n)
+        if isinstance(controller, PIDController):
+            self.nominal, self.affine_row = np.zeros((n, 1)), _no_affine
+        else:
+            self.nominal = controller.model.row_params(n)
+            self.affine_row = controller.model.affine_row
+        self.input_sign = float(getattr(controller, "input_sign", 1.0))
+        self.period = float(controller.control_period)
+        self._out = np.empty((5, n))
+
+    def __getattr__(self, name: str):
+        return getattr(self.inner, name)
+
+    def init(self, n: int) -> ControllerState:
+        return ControllerState(integral=np.zeros(n))
+
+    def step(self, state, t, y, y_dot, ref):
+        out = self._out
+        _law_batch(
+            self.affine_row,
+            np.ascontiguousarray(y, dtype=np.float64),
+            np.ascontiguousarray(y_dot, dtype=np.float64),
+            state.integral,
+            float(ref[0]),
+            float(ref[1]),
+            float(ref[2]),
+            self.laws,
+            self.nominal,
+            self.relative_degree,
+            self.input_sign,
+            self.period,
+            out,
+        )
+        u, u_eq, u_sw, s, z = out.copy()
+        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z)
+
+
+def compilable(controller) -> bool:
+    """Whether a controller's law has a compiled form (any plant)."""
     if isinstance(controller, PIDController):
         return True
     if type(controller) is not SlidingModeController:
@@ -87,28 +193,20 @@ def run_chunk(
             r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
             e = r - y
             e_dot = r_dot - y_dot
-            kp, ki, kd = laws[i, 0], laws[i, 1], laws[i, 2]
-            if laws[i, 8] > 0.5:
-                u = input_sign * (kp * e + ki * z[i] + kd * e_dot)
-                u_eq, u_sw, s = u, 0.0, np.nan
-            else:
-                f, g = affine_row(y, y_dot, nominal[i])
-                if relative_degree == 2:
-                    s = kp * e + kd * e_dot + ki * z[i]
-                    a = ki * e + kp * e_dot + kd * (r_ddot - f)
-                    b = kd * g
-                else:
-                    s = kp * e + ki * z[i]
-                    a = ki * e + kp * (r_dot - f)
-                    b = kp * g
-                if laws[i, 7] > 0.5:
-                    sw = min(max(s / laws[i, 6], -1.0), 1.0)
-                else:
-                    sw = np.sign(s)
-                reach = -laws[i, 3] * s - laws[i, 4] * np.abs(s) ** laws[i, 5] * sw
-                u_eq = a / b
-                u_sw = -reach / b
-                u = u_eq + u_sw
+            u, u_eq, u_sw, s = law_row(
+                affine_row,
+                y,
+                y_dot,
+                e,
+                e_dot,
+                z[i],
+                r_dot,
+                r_ddot,
+                laws[i],
+                nominal[i],
+                relative_degree,
+                input_sign,
+            )
             z[i] = z[i] + e * period
             applied = min(max(u, lo), hi)
             j0 = (k - k_start) * nsub

@@ -210,3 +210,22 @@ def test_tank_level_stays_between_floor_and_rim():
 
 def test_constant_reference_gives_zero_derivatives():
     assert Constant(2.0).sample(3.0) == (2.0, 0.0, 0.0)
+
+
+def test_mujoco_warnings_mark_only_the_run_that_raised_them():
+    from smcsim.plants.cartpole import build_model
+    from smcsim.plants.mujoco_cartpole import MujocoCartPole
+
+    # MuJoCo resets a simulation whose qvel or qacc blows up (after a warning)
+    for shortcut in (True, False):
+        stepper = MujocoCartPole(build_model()).start(np.tile([0, 0.1, 0, 0], (3, 1)), 0.001)
+        x = stepper.state()
+        d = np.zeros((3, 10)) if shortcut else np.ones((3, 10))
+        _, failed = stepper.advance(None, x, np.zeros(3), d, 0)
+        assert not failed.any()
+        if shortcut:
+            stepper.batch.bind("qvel")[1, 1] = 2e10  # beyond mjMAXVAL: bad qvel
+        else:
+            d[1] = 1e13  # a hinge torque beyond any sense: bad qacc
+        _, failed = stepper.advance(None, x, np.zeros(3), d, 10)
+        assert failed.tolist() == [False, True, False]

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from smcsim._validate import check_range
@@ -61,6 +62,21 @@ class CartPoleParams:
         return self.pole_inertia + self.pole_mass * self.pole_com**2
 
 
+@numba.njit(cache=True)
+def affine_row(y, y_dot, q):
+    """Compiled ``(f, g)`` of one run; ``q = (M, m, I, l, g, hinge damping)``."""
+    cart, pole, inertia, com, gravity, damping = q[0], q[1], q[2], q[3], q[4], q[5]
+    ml = pole * com
+    s, c = np.sin(y), np.cos(y)
+    mlc = ml * c
+    total = cart + pole
+    den = total * (inertia + pole * com**2) - mlc**2
+    num = total * ml * gravity * s - mlc * ml * y_dot**2 * s
+    if damping != 0.0:
+        num = num - total * damping * y_dot
+    return num / den, -mlc / den
+
+
 @dataclass(frozen=True)
 class CartPoleNominal:
     """The analytic cart-pole as a controller sees it: output ``theta``, ``theta'' = f + g F``."""
@@ -90,6 +106,16 @@ class CartPoleNominal:
         if np.any(p.hinge_damping):
             num = num - total * p.hinge_damping * y_dot
         return num / den, -mlc / den
+
+    affine_row = staticmethod(affine_row)
+
+    def row_params(self, n: int) -> np.ndarray:
+        """``(n, 6)`` per-run parameters for :func:`affine_row`."""
+        p = self.params
+        values = (p.cart_mass, p.pole_mass, p.pole_inertia, p.pole_com, p.gravity, p.hinge_damping)
+        return np.stack(
+            [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
+        )
 
     def accelerations(
         self, theta: np.ndarray, theta_dot: np.ndarray, force: np.ndarray

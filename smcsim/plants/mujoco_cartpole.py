@@ -136,10 +136,14 @@ class _Stepper:
         self._qpos, self._qvel = qpos, qvel
         self._qidx = np.array([self.qpos_slider, self.qpos_hinge])
         self._vidx = np.array([self.dof_slider, self.dof_hinge])
+        self._natural_order = (
+            model.nq == 2 and model.nv == 2 and list(self._qidx) == [0, 1] == list(self._vidx)
+        )
         self._slider_col = model.nu + self.dof_slider
         self._hinge_col = model.nu + self.dof_hinge
         self._control = np.zeros((n, 0, model.nu + model.nv))
-        self._warnings = self.batch.warning[:, :, 0]
+        self._time = self.batch.bind("time")
+        self.timestep = float(model.opt.timestep)
         self._ctrl = self.batch.bind("ctrl")
         self._qfrc = self.batch.bind("qfrc_applied")
         self._qfrc_dirty = True
@@ -169,6 +173,8 @@ class _Stepper:
         q, v = self._qpos, self._qvel
         if ids is not None:
             q, v = q[ids], v[ids]
+        if self._natural_order:  # qpos = (x, theta), qvel = (x', theta'): no gather
+            return np.concatenate((q, v), axis=1)
         return np.concatenate((q[:, self._qidx], v[:, self._vidx]), axis=1)
 
     def advance(
@@ -181,7 +187,7 @@ class _Stepper:
         """
         m, nsub = d.shape
         if self.plant.hold_shortcut and not d.any():
-            return self._advance_undisturbed(ids, u, nsub)
+            return self._advance_undisturbed(ids, u, nsub, k0)
         self._qfrc_dirty = True
         control = self._buffer(m, nsub)
         control[:, :, 0] = u[:, None]
@@ -200,11 +206,13 @@ class _Stepper:
             control[:, :, self._slider_col] = d
             control[:, :, self._hinge_col] = d * (self.tip_length * cos_theta)[:, None]
         return self._run(
-            ids, lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids)
+            ids,
+            lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids),
+            k0 + nsub,
         )
 
     def _advance_undisturbed(
-        self, ids: np.ndarray | None, u: np.ndarray, nsub: int
+        self, ids: np.ndarray | None, u: np.ndarray, nsub: int, k0: int
     ) -> tuple[np.ndarray, np.ndarray]:
         # same mj_step calls as the rollout path, without building per-substep inputs
         if self._qfrc_dirty:
@@ -214,11 +222,9 @@ class _Stepper:
             self._ctrl[:, 0] = u
         else:
             self._ctrl[ids, 0] = u
-        return self._run(ids, lambda: self.batch.step(ids, nstep=nsub))
+        return self._run(ids, lambda: self.batch.step(ids, nstep=nsub), k0 + nsub)
 
-    def _run(self, ids: np.ndarray | None, call) -> tuple[np.ndarray, np.ndarray]:
-        warnings = self._warnings
-        before = warnings.sum(axis=1)
+    def _run(self, ids: np.ndarray | None, call, end_step: int) -> tuple[np.ndarray, np.ndarray]:
         m = self.n if ids is None else len(ids)
         failed = np.zeros(m, dtype=bool)
         try:
@@ -226,8 +232,10 @@ class _Stepper:
         except SimulationError as err:
             sel = np.arange(self.n) if ids is None else ids
             failed |= np.isin(sel, err.ids)
-        rise = warnings.sum(axis=1) > before
-        failed |= rise if ids is None else rise[ids]
+        # MuJoCo answers a bad qacc, qpos or qvel by resetting that simulation (time back to
+        # 0) after a warning; a simulation whose clock is behind was reset, so it diverged
+        time = self._time if ids is None else self._time[ids]
+        failed |= np.abs(time - end_step * self.timestep) > 0.5 * self.timestep
         return self.state(ids), failed
 
     def _buffer(self, m: int, nsub: int) -> np.ndarray:

@@ -87,7 +87,7 @@ class TankNominal:
         y = np.asarray(y, dtype=np.float64)
         return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
 
-    affine_row = affine_row
+    affine_row = staticmethod(affine_row)
 
 
 @numba.njit(cache=True)
@@ -139,7 +139,7 @@ class TankPlant:
     state_names = ("level_cm",)
     output_index = 0
     velocity_index = None
-    advance_row = advance_row
+    advance_row = staticmethod(advance_row)
 
     def __post_init__(self) -> None:
         check_range(self.leak_k, "leak_k", low=0.0)

@@ -62,7 +62,7 @@ class VanDerPolNominal:
         y = np.asarray(y, dtype=np.float64)
         return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
 
-    affine_row = affine_row
+    affine_row = staticmethod(affine_row)
 
 
 @numba.njit(cache=True)
@@ -101,7 +101,7 @@ class VanDerPolPlant:
     state_names = ("x1", "x2")
     output_index = 0
     velocity_index = 1
-    advance_row = advance_row
+    advance_row = staticmethod(advance_row)
 
     def row_params(self, n: int, h: float) -> np.ndarray:
         return VanDerPolNominal(self.params).row_params(n)
