@@ -72,12 +72,17 @@ def cartpole(repeat: int, nthread: int) -> tuple[float, float, float]:
     return N / min(times["quiet"]), N / min(times["sine"]), N / min(times["open"])
 
 
-def vdp(repeat: int) -> tuple[float, float]:
+def vdp(repeat: int) -> tuple[float, float, float]:
+    """Episodes/s: compiled closed loop, the same in Python/numpy, and a solve_ivp loop."""
     config = sc.load("vdp-track", {"duration": 10.0})
     x10 = np.linspace(0.0, 0.1, N)
+    setup = sc.build(config, "pid-smc", n=N, batch={"x10": x10})
 
-    def engine():
-        sc.run(config, "pid-smc", n=N, batch={"x10": x10})
+    def engine(compiled=None):
+        simulate(setup.plant, setup.controller, x0=setup.x0, compiled=compiled, **setup.kwargs)
+
+    def engine_numpy():
+        engine(compiled=False)
 
     kp, ki, kd, k, ksc, alpha, phi = 105.0, 8.0, 0.8, 35.0, 1.5, 0.5, 0.5
 
@@ -101,7 +106,11 @@ def vdp(repeat: int) -> tuple[float, float]:
             solve_ivp(rhs, (0, 10), [x, 0.0, 0.0])
 
     engine()
-    return N / best_of(engine, repeat), N / best_of(scipy_loop, max(1, repeat - 1))
+    return (
+        N / best_of(engine, repeat),
+        N / best_of(engine_numpy, repeat),
+        N / best_of(scipy_loop, max(1, repeat - 1)),
+    )
 
 
 def main() -> None:
@@ -122,10 +131,12 @@ def main() -> None:
         print(f"mujoco.rollout, open loop             {base:8.1f} episodes/s")
         print(f"  ratio closed/open, no disturbance   {quiet / base:8.2f}  (target >= 0.8)")
         print(f"  ratio closed/open, d = 10 sin t     {sine / base:8.2f}")
-    ours, base = vdp(args.repeat)
-    print(f"Van der Pol engine                    {ours:8.1f} episodes/s")
+    ours, numpy_loop, base = vdp(args.repeat)
+    print(f"Van der Pol engine, compiled loop     {ours:8.1f} episodes/s")
+    print(f"Van der Pol engine, numpy loop        {numpy_loop:8.1f} episodes/s")
     print(f"solve_ivp loop                        {base:8.1f} episodes/s")
-    print(f"  ratio engine/scipy                  {ours / base:8.1f}  (target >= 50)")
+    print(f"  ratio compiled/scipy                {ours / base:8.1f}  (target >= 50)")
+    print(f"  ratio numpy/scipy                   {numpy_loop / base:8.1f}")
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from smcsim.result import SimResult, Status
 __all__ = ["RUNAWAY", "simulate", "substeps"]
 
 RUNAWAY = 1e6  # a state or control beyond this magnitude counts as diverged
+MAX_TRACE_BYTES = 4 * 2**30  # recorded trace of one call
 
 
 class Controller(Protocol):
@@ -134,6 +135,13 @@ def simulate(
     if nt < 1:
         raise ValueError(f"duration ({duration} s) must be at least one control_period")
     n, nx = x0.shape
+    trace_bytes = 8 * n * nt * (nx + 11)
+    if trace_bytes > MAX_TRACE_BYTES:
+        raise ValueError(
+            f"{n} runs of {nt} control periods need {trace_bytes / 2**30:.1f} GiB of trace; "
+            f"shorten duration, lengthen control_period or split the batch "
+            f"(limit {MAX_TRACE_BYTES / 2**30:.0f} GiB)"
+        )
     disturbance = disturbance or NoDisturbance()
     if hasattr(disturbance, "reset"):
         disturbance.reset(n)

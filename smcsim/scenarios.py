@@ -103,7 +103,7 @@ def _common(duration: float, control_period: float, physics_step: float) -> dict
         "control_period": Param(
             control_period, "control period, zero-order hold (s)", low=0.0, low_open=True
         ),
-        "physics_step": Param(physics_step, "integration step (s)", low=0.0, low_open=True),
+        "physics_step": Param(physics_step, "integration step (s)", low=1e-5),
         "transient": Param(1.0, "time after which rmse and max_abs_error are taken (s)", low=0.0),
         "kp": _gain(105.0, "surface gain Kp", low=0.0, low_open=True),
         "ki": _gain(4.0, "surface gain Ki", low=0.0),

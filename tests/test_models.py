@@ -130,3 +130,30 @@ def test_model_ships_as_package_data(tmp_path):
     )
     path = Path(out.stdout.strip())
     assert path.is_file() and target in path.parents
+
+
+def test_cart_and_tip_channels_are_the_forces_they_name():
+    """The engine's generalised forces equal a cart force and a tip force applied in MuJoCo."""
+    from smcsim.plants.mujoco_cartpole import MujocoCartPole
+
+    model = build_model()
+    theta = 0.4
+    for channel in ("cart", "tip"):
+        stepper = MujocoCartPole(model, channel=channel).start(
+            np.array([[0.0, theta, 0, 0]]), 0.001
+        )
+        x = stepper.state()
+        stepper.advance(None, x, np.zeros(1), np.full((1, 1), 3.0), 0)
+        ours = stepper.state()[0]
+        data = mujoco.MjData(model)
+        data.qpos[:] = [0.0, theta]
+        mujoco.mj_forward(model, data)
+        if channel == "cart":
+            point, body = data.xpos[model.body("cart").id], model.body("cart").id
+        else:
+            point, body = data.site_xpos[model.site("tip").id], model.body("pole").id
+        mujoco.mj_applyFT(
+            model, data, np.array([3.0, 0, 0]), np.zeros(3), point, body, data.qfrc_applied
+        )
+        mujoco.mj_step(model, data)
+        np.testing.assert_allclose(ours, [*data.qpos, *data.qvel], rtol=1e-10, atol=1e-12)

@@ -75,11 +75,17 @@ def test_unknown_key_lists_the_valid_keys():
         ("dist", "gust", "dist must be one of none, sine"),
         ("dist_channel", "wheel", "dist_channel must be one of pole, cart, tip"),
         ("control_period", "0.0015", "integer multiple"),
+        ("physics_step", "1e-9", r"physics_step must lie in \[1e-05, inf\]"),
     ],
 )
 def test_bad_values_are_clear_errors(key, value, message):
     with pytest.raises(ValueError, match=message):
         sc.load("cartpole-balance", {key: value})
+
+
+def test_a_trace_too_large_for_memory_is_refused_before_running():
+    with pytest.raises(ValueError, match="GiB of trace; shorten duration"):
+        sc.run(sc.load("vdp-track", {"duration": "1e9"}))
 
 
 def test_unknown_scenario_and_controller():
