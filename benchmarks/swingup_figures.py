@@ -16,26 +16,27 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim.metrics import swingup_metrics
 from smcsim.policy import make_policy, read_cartpole, run_policy
-from smcsim.swingup import wrap_angle
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from cartpoles import foreign_cartpole, hanging_state
+from cartpoles import (
+    NAMES,
+    foreign_models,
+    hanging_state,
+    perturbed_hanging,
+    swingup_outcome,
+)
 
-FOREIGN = {
-    "1 m pole, geared ctrl +-1 x 10, +-1.8 m, 10 ms RK4": foreign_cartpole(),
-    "hinge reversed, 0.6 m, 2 ms Euler": foreign_cartpole(
-        hinge_axis=(0.0, -1.0, 0.0),
-        pole_length=0.6,
-        gear=1.0,
-        ctrl_limit=10.0,
-        track=1.5,
-        timestep=0.002,
-        integrator="Euler",
-    ),
-    "hanging at qpos 0, damped, 2 ms implicitfast": foreign_cartpole(
-        hanging_at_zero=True, damping=(0.1, 0.002), timestep=0.002, integrator="implicitfast"
-    ),
-}
+FOREIGN = dict(
+    zip(
+        (
+            "1 m pole, geared ctrl +-1 x 10, +-1.8 m, 10 ms RK4",
+            "hinge reversed, 0.6 m, 2 ms Euler",
+            "hanging at qpos 0, damped, 2 ms implicitfast",
+        ),
+        foreign_models().values(),
+        strict=True,
+    )
+)
 
 
 def summary(label: str, times: list[float | None], successes: int, n: int) -> None:
@@ -51,13 +52,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     args = parser.parse_args()
     n = args.seeds
-    rng = np.random.default_rng(0)
-    batch = {
-        "theta0": np.pi + rng.normal(0, 0.05, n),
-        "x0": rng.normal(0, 0.05, n),
-        "theta_dot0": rng.normal(0, 0.1, n),
-        "x_dot0": rng.normal(0, 0.05, n),
-    }
+    batch = perturbed_hanging(n, np.random.default_rng(0))
     result = sc.run(sc.load("cartpole-swingup"), n=n, batch=batch)
     metrics = [swingup_metrics(result, i, force_limit=10.0, track_limit=1.5) for i in range(n)]
     summary(
@@ -67,28 +62,15 @@ def main() -> None:
         n,
     )
     for label, model in FOREIGN.items():
-        names = {"slider": "rail_joint", "hinge": "pivot"}
-        geo = read_cartpole(model, **names)
+        geo = read_cartpole(model, **NAMES)
         times, ok = [], 0
         for seed in range(n):
-            policy = make_policy(model, "swingup", control_period=0.01, **names)
+            policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
             qpos, qvel = hanging_state(model, geo, np.random.default_rng(seed))
             out = run_policy(model, policy, duration=10.0, qpos0=qpos, qvel0=qvel)
-            theta = np.abs(wrap_angle(out["state"][:, 1]))
-            x = np.abs(out["state"][:, 0])
-            last = out["time"] >= out["time"][-1] - 2.0
-            above = np.flatnonzero(theta >= 0.1)
-            up = (
-                None
-                if above.size == 0 or above[-1] + 1 >= theta.size
-                else out["time"][above[-1] + 1]
-            )
+            up, success = swingup_outcome(out, geo.track_limit)
             times.append(up)
-            ok += bool(
-                theta[last].max() < 0.05
-                and x[last].max() < 0.1
-                and x.max() < geo.track_limit - 1e-3
-            )
+            ok += success
         summary(label, times, ok, n)
 
 

@@ -11,16 +11,16 @@ stepped; the others go on.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import fields, replace
-from typing import Protocol
+from dataclasses import dataclass, fields, replace
+from typing import Any, Protocol
 
 import numpy as np
 
 from smcsim import fused
-from smcsim.controllers import ControllerState, ControlOutput, PIDController
+from smcsim.controllers import ControllerState, ControlOutput
 from smcsim.disturbances import Disturbance, NoDisturbance
 from smcsim.references import Reference
-from smcsim.result import SimResult, Status
+from smcsim.result import SIGNALS, SimResult, Status
 
 __all__ = ["RUNAWAY", "simulate", "substeps"]
 
@@ -82,20 +82,6 @@ def _select_params(plant, ids: np.ndarray):
     return replace(plant, params=replace(params, **picked))
 
 
-SIGNALS = (
-    "output",
-    "reference",
-    "error",
-    "sliding",
-    "control",
-    "control_eq",
-    "control_sw",
-    "applied",
-    "disturbance",
-    "error_rate",
-)
-
-
 def simulate(
     plant,
     controller: Controller,
@@ -154,30 +140,16 @@ def simulate(
     law_compiled = compiled is not False and fused.compilable(controller)
     if compiled and not law_compiled:
         raise ValueError("this controller has no compiled form")
+    loop = _Loop(
+        plant=plant,
+        controller=fused.CompiledController(controller, n) if law_compiled else controller,
+        x0=x0, time=time, nsub=nsub, physics_step=physics_step, reference=reference,
+        disturbance=disturbance, control_limits=control_limits, track_limit=track_limit,
+        progress=progress, state_t=state_t, signals_t=signals_t, mode_t=mode_t,
+        status=status, valid=valid,
+    )  # fmt: skip
     whole_loop = law_compiled and track_limit is None and fused.supported(plant, controller)
-    if whole_loop:
-        run, controller_used = _run_compiled, controller
-    else:
-        run = _run_python
-        controller_used = fused.CompiledController(controller, n) if law_compiled else controller
-    run(
-        plant,
-        controller_used,
-        x0,
-        time,
-        nsub,
-        physics_step,
-        reference,
-        disturbance,
-        control_limits,
-        track_limit,
-        progress,
-        state_t,
-        signals_t,
-        mode_t,
-        status,
-        valid,
-    )
+    (_run_compiled if whole_loop else _run_python)(loop)
 
     # runs that ended early keep their samples up to the end, NaN after
     state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
@@ -209,94 +181,74 @@ def simulate(
     )
 
 
-def _run_compiled(
-    plant,
-    controller,
-    x0,
-    time,
-    nsub,
-    h,
-    reference,
-    disturbance,
-    control_limits,
-    track_limit,
-    progress,
-    state_t,
-    signals_t,
-    mode_t,
-    status,
-    valid,
-) -> None:
-    nt, n = time.size, x0.shape[0]
-    laws, relative_degree = fused.law_table(controller, n)
-    if isinstance(controller, PIDController):
-        nominal = np.zeros((n, 1))
-        affine_row = fused._no_affine
-    else:
-        nominal = controller.model.row_params(n)
-        affine_row = controller.model.affine_row
-    input_sign = float(getattr(controller, "input_sign", 1.0))
-    lo, hi = control_limits if control_limits is not None else (-np.inf, np.inf)
-    ref = np.array([reference.sample(t) for t in time], dtype=np.float64)
+@dataclass
+class _Loop:
+    """One call's inputs and its time-major output buffers."""
+
+    plant: Any
+    controller: Any
+    x0: np.ndarray
+    time: np.ndarray
+    nsub: int
+    physics_step: float
+    reference: Reference
+    disturbance: Disturbance
+    control_limits: tuple[float, float] | None
+    track_limit: float | None
+    progress: Callable[[float], None] | None
+    state_t: np.ndarray  # (nt, n, nx)
+    signals_t: np.ndarray  # (len(SIGNALS), nt, n)
+    mode_t: np.ndarray  # (nt, n)
+    status: list[Status]
+    valid: np.ndarray  # (n,)
+
+
+def _run_compiled(loop: _Loop) -> None:
+    """The whole closed loop of an analytic plant in compiled chunks of periods."""
+    plant, law = loop.plant, loop.controller
+    time, nsub, h = loop.time, loop.nsub, loop.physics_step
+    nt, n = time.size, loop.x0.shape[0]
+    lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
+    ref = np.array([loop.reference.sample(t) for t in time], dtype=np.float64)
     truth = plant.row_params(n, h)
     vi = -1 if plant.velocity_index is None else plant.velocity_index
-    x = x0.copy()
+    x = loop.x0.copy()
     z = np.zeros(n)
     alive = np.ones(n, dtype=bool)
     chunk = max(1, min(-(-nt // 20), 2_000_000 // max(1, n * nsub)))
     for k0 in range(0, nt, chunk):
         k1 = min(nt, k0 + chunk)
-        dist = np.ascontiguousarray(disturbance.means(k0 * nsub, h, (k1 - k0) * nsub, n))
+        dist = np.ascontiguousarray(loop.disturbance.means(k0 * nsub, h, (k1 - k0) * nsub, n))
         fused.run_chunk(
-            plant.advance_row,
-            affine_row,
-            x,
-            z,
-            k0,
-            k1,
-            nsub,
-            h,
-            time[1] - time[0] if nt > 1 else h * nsub,
-            ref,
-            dist,
-            truth,
-            nominal,
-            laws,
-            relative_degree,
-            input_sign,
-            plant.output_index,
-            vi,
-            float(lo),
-            float(hi),
-            state_t,
-            signals_t,
-            valid,
-            alive,
-        )
-        if progress is not None:
-            progress(k1 / nt)
+            plant.advance_row, law.affine_row, x, z, k0, k1, nsub, h, law.period, ref, dist,
+            truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
+            plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
+            loop.valid, alive,
+        )  # fmt: skip
+        if loop.progress is not None:
+            loop.progress(k1 / nt)
     for i in np.flatnonzero(~alive):
-        status[i] = Status.DIVERGED
+        loop.status[i] = Status.DIVERGED
 
 
-def _run_python(
-    plant,
-    controller,
-    x0,
-    time,
-    nsub,
-    physics_step,
-    reference,
-    disturbance,
-    control_limits,
-    track_limit,
-    progress,
-    state_t,
-    signals_t,
-    mode_t,
-    status,
-    valid,
-) -> None:
+def _run_python(loop: _Loop) -> None:
+    """The closed loop period by period: the law in Python (or one compiled call), the
+    plant in one call per period."""
+    plant, controller, x0, time = loop.plant, loop.controller, loop.x0, loop.time
+    nsub, physics_step, reference = loop.nsub, loop.physics_step, loop.reference
+    disturbance, control_limits, track_limit = (
+        loop.disturbance,
+        loop.control_limits,
+        loop.track_limit,
+    )
+    progress, state_t, mode_t, status, valid = (
+        loop.progress,
+        loop.state_t,
+        loop.mode_t,
+        loop.status,
+        loop.valid,
+    )
+    signals_t = loop.signals_t
     nt, (n, _nx) = time.size, x0.shape
     stepper = (
         plant.start(x0, physics_step)

@@ -7,7 +7,22 @@ from enum import StrEnum
 
 import numpy as np
 
-__all__ = ["SimResult", "Status"]
+__all__ = ["PER_RUN_FIELDS", "SIGNALS", "SimResult", "Status"]
+
+# per-sample signals of a run, each (n, nt), in the engine's recording order
+SIGNALS = (
+    "output",
+    "reference",
+    "error",
+    "sliding",
+    "control",
+    "control_eq",
+    "control_sw",
+    "applied",
+    "disturbance",
+    "error_rate",
+)
+PER_RUN_FIELDS = ("state", *SIGNALS, "mode", "valid_samples", "boundary_layer")
 
 
 class Status(StrEnum):
@@ -67,25 +82,7 @@ class SimResult:
     def run(self, i: int) -> SimResult:
         """Run ``i`` as a batch of one."""
         sl = slice(i, i + 1)
-        arrays = {
-            name: getattr(self, name)[sl]
-            for name in (
-                "state",
-                "output",
-                "reference",
-                "error",
-                "sliding",
-                "control",
-                "control_eq",
-                "control_sw",
-                "applied",
-                "disturbance",
-                "error_rate",
-                "mode",
-                "valid_samples",
-                "boundary_layer",
-            )
-        }
+        arrays = {name: getattr(self, name)[sl] for name in PER_RUN_FIELDS}
         return SimResult(
             time=self.time,
             status=self.status[sl],

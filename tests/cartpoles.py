@@ -59,3 +59,55 @@ def hanging_state(model, geometry, rng, noise=True):
         qvel[geometry.hinge_dof] += rng.normal(0, 0.1)
         qvel[geometry.slider_dof] += rng.normal(0, 0.05)
     return qpos, qvel
+
+
+NAMES = {"slider": "rail_joint", "hinge": "pivot"}
+
+
+def foreign_models() -> dict[str, mujoco.MjModel]:
+    """The cart-poles that differ from ours, by a short description."""
+    return {
+        # 1 m pole, masses from geoms, geared motor (ctrl +-1, gear 10), +-1.8 m, 10 ms RK4
+        "long-geared-rk4": foreign_cartpole(),
+        # hinge axis reversed: positive joint angle tips the pole towards -x
+        "flipped-hinge": foreign_cartpole(
+            hinge_axis=(0.0, -1.0, 0.0),
+            pole_length=0.6,
+            gear=1.0,
+            ctrl_limit=10.0,
+            track=1.5,
+            timestep=0.002,
+            integrator="Euler",
+        ),
+        # pole hanging at qpos = 0, joint damping, implicit integrator
+        "hanging-at-zero-damped": foreign_cartpole(
+            hanging_at_zero=True, damping=(0.1, 0.002), timestep=0.002, integrator="implicitfast"
+        ),
+    }
+
+
+def perturbed_hanging(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Scenario batch of ``n`` hanging starts, each state component perturbed."""
+    return {
+        "theta0": np.pi + rng.normal(0, 0.05, n),
+        "x0": rng.normal(0, 0.05, n),
+        "theta_dot0": rng.normal(0, 0.1, n),
+        "x_dot0": rng.normal(0, 0.05, n),
+    }
+
+
+def swingup_outcome(out: dict, track_limit: float) -> tuple[float | None, bool]:
+    """Swing-up time and success of a :func:`smcsim.policy.run_policy` trace."""
+    from smcsim.swingup import wrap_angle
+
+    theta = np.abs(wrap_angle(out["state"][:, 1]))
+    x = np.abs(out["state"][:, 0])
+    last = out["time"] >= out["time"][-1] - 2.0
+    above = np.flatnonzero(theta >= 0.1)
+    up = (
+        None
+        if above.size and above[-1] + 1 >= theta.size
+        else (float(out["time"][above[-1] + 1]) if above.size else 0.0)
+    )
+    ok = bool(theta[last].max() < 0.05 and x[last].max() < 0.1 and x.max() < track_limit - 1e-3)
+    return up, ok

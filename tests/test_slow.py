@@ -2,25 +2,18 @@
 
 import numpy as np
 import pytest
-from cartpoles import foreign_cartpole, hanging_state
+from cartpoles import NAMES, foreign_cartpole, hanging_state, perturbed_hanging, swingup_outcome
 
 from smcsim import scenarios as sc
 from smcsim.metrics import swingup_metrics
 from smcsim.policy import make_policy, read_cartpole, run_policy
-from smcsim.swingup import wrap_angle
 
 pytestmark = pytest.mark.slow
 
 
 def test_swingup_succeeds_from_20_perturbed_starts():
     n = 20
-    rng = np.random.default_rng(11)
-    batch = {
-        "theta0": np.pi + rng.normal(0, 0.05, n),
-        "x0": rng.normal(0, 0.05, n),
-        "theta_dot0": rng.normal(0, 0.1, n),
-        "x_dot0": rng.normal(0, 0.05, n),
-    }
+    batch = perturbed_hanging(n, np.random.default_rng(11))
     result = sc.run(sc.load("cartpole-swingup"), n=n, batch=batch)
     for i in range(n):
         m = swingup_metrics(result, i, force_limit=10.0, track_limit=1.5)
@@ -30,15 +23,12 @@ def test_swingup_succeeds_from_20_perturbed_starts():
 @pytest.mark.parametrize("seed", range(5))
 def test_long_pole_swingup_over_seeds(seed):
     model = foreign_cartpole()
-    names = {"slider": "rail_joint", "hinge": "pivot"}
-    geo = read_cartpole(model, **names)
-    policy = make_policy(model, "swingup", control_period=0.01, **names)
+    geo = read_cartpole(model, **NAMES)
+    policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
     qpos, qvel = hanging_state(model, geo, np.random.default_rng(100 + seed))
     out = run_policy(model, policy, duration=10.0, qpos0=qpos, qvel0=qvel)
-    theta = np.abs(wrap_angle(out["state"][:, 1]))
-    last = out["time"] >= 8.0
-    assert theta[last].max() < 0.05 and np.abs(out["state"][last, 0]).max() < 0.1
-    assert np.abs(out["state"][:, 0]).max() < geo.track_limit - 1e-3
+    up, ok = swingup_outcome(out, geo.track_limit)
+    assert ok and up is not None and up < 6.0
 
 
 def test_full_length_batches_equal_single_runs():

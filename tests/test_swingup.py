@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
-from cartpoles import foreign_cartpole, hanging_state
+from cartpoles import NAMES, foreign_cartpole, foreign_models, hanging_state, perturbed_hanging
 
 from smcsim import scenarios as sc
 from smcsim.metrics import swingup_metrics
@@ -12,43 +12,13 @@ from smcsim.policy import make_policy, read_cartpole, run_policy
 from smcsim.result import Status
 from smcsim.swingup import BALANCE, CAPTURE, SWING, SwingUpGains, wrap_angle
 
-FOREIGN = {
-    # 1 m pole, masses from geoms, geared motor (ctrl +-1, gear 10), +-1.8 m, 10 ms RK4
-    "long-geared-rk4": (foreign_cartpole(), {}),
-    # hinge axis reversed: positive joint angle tips the pole towards -x
-    "flipped-hinge": (
-        foreign_cartpole(
-            hinge_axis=(0.0, -1.0, 0.0),
-            pole_length=0.6,
-            gear=1.0,
-            ctrl_limit=10.0,
-            track=1.5,
-            timestep=0.002,
-            integrator="Euler",
-        ),
-        {},
-    ),
-    # pole hanging at qpos = 0, joint damping, implicit integrator
-    "hanging-at-zero-damped": (
-        foreign_cartpole(
-            hanging_at_zero=True, damping=(0.1, 0.002), timestep=0.002, integrator="implicitfast"
-        ),
-        {},
-    ),
-}
-NAMES = {"slider": "rail_joint", "hinge": "pivot"}
+FOREIGN = foreign_models()
 
 
 def test_scenario_swings_up_from_perturbed_hanging_states():
     config = sc.load("cartpole-swingup")
-    rng = np.random.default_rng(7)
     n = 5
-    batch = {
-        "theta0": np.pi + rng.normal(0, 0.05, n),
-        "x0": rng.normal(0, 0.05, n),
-        "theta_dot0": rng.normal(0, 0.1, n),
-        "x_dot0": rng.normal(0, 0.05, n),
-    }
+    batch = perturbed_hanging(n, np.random.default_rng(7))
     batch["theta0"][0], batch["x0"][0], batch["theta_dot0"][0], batch["x_dot0"][0] = np.pi, 0, 0, 0
     result = sc.run(config, n=n, batch=batch)
     for i in range(n):
@@ -92,7 +62,7 @@ def _criteria(model, out, geometry):
 @pytest.mark.parametrize("name", list(FOREIGN))
 @pytest.mark.parametrize("seed", [0, 1])
 def test_policy_swings_up_foreign_models(name, seed):
-    model, _ = FOREIGN[name]
+    model = FOREIGN[name]
     geometry = read_cartpole(model, **NAMES)
     policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
     qpos, qvel = hanging_state(model, geometry, np.random.default_rng(seed))
@@ -102,7 +72,7 @@ def test_policy_swings_up_foreign_models(name, seed):
 
 
 def test_policy_reads_the_foreign_parameters():
-    model, _ = FOREIGN["long-geared-rk4"]
+    model = FOREIGN["long-geared-rk4"]
     geo = read_cartpole(model, **NAMES)
     assert geo.params.pole_com == pytest.approx(0.5)
     assert geo.params.pole_mass == pytest.approx(0.1) and geo.params.cart_mass == pytest.approx(1.0)
@@ -111,9 +81,9 @@ def test_policy_reads_the_foreign_parameters():
     assert geo.track_limit == pytest.approx(1.8) and geo.timestep == pytest.approx(0.01)
     # uniform capsule about its centre: m (3 r^2 + L^2) / 12 for the cylinder part, roughly
     assert 0.1 * 1.0**2 / 12 * 0.95 < geo.params.pole_inertia < 0.1 * 1.04**2 / 12 * 1.05
-    flipped = read_cartpole(FOREIGN["flipped-hinge"][0], **NAMES)
+    flipped = read_cartpole(FOREIGN["flipped-hinge"], **NAMES)
     assert flipped.angle_sign == -1.0 and flipped.angle_offset == 0.0
-    hanging = read_cartpole(FOREIGN["hanging-at-zero-damped"][0], **NAMES)
+    hanging = read_cartpole(FOREIGN["hanging-at-zero-damped"], **NAMES)
     assert hanging.angle_offset == pytest.approx(np.pi)
     assert hanging.params.hinge_damping == pytest.approx(
         0.002

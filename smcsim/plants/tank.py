@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from smcsim._validate import check_range
+from smcsim.plants._rows import advance_batch, affine_batch
 
 __all__ = ["TankNominal", "TankParams", "TankPlant"]
 
@@ -56,15 +57,6 @@ def affine_row(y, y_dot, q):
     return -q[2] * np.sqrt(max(y, 0.0)) * gain, gain
 
 
-@numba.njit(cache=True)
-def _affine_batch(y, y_dot, q):
-    n = y.shape[0]
-    f, g = np.empty(n), np.empty(n)
-    for i in range(n):
-        f[i], g[i] = affine_row(y[i], y_dot[i], q[i])
-    return f, g
-
-
 def _columns(n: int, *values) -> np.ndarray:
     return np.stack(
         [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
@@ -85,7 +77,9 @@ class TankNominal:
     def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``f(h) = -k sqrt(h) / (3.6 A(h))`` in cm/s, ``g(h) = 1 / (3.6 A(h))`` per L/h."""
         y = np.asarray(y, dtype=np.float64)
-        return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
+        return affine_batch(
+            affine_row, y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0])
+        )
 
     affine_row = staticmethod(affine_row)
 
@@ -117,14 +111,6 @@ def advance_row(x, u, d, k0, h, p):
     x[0] = level
 
 
-@numba.njit(cache=True)
-def _advance_batch(x, u, d, k0, h, p):
-    out = x.copy()
-    for i in range(x.shape[0]):
-        advance_row(out[i], u[i], d[i], k0, h, p[i])
-    return out
-
-
 @dataclass(frozen=True)
 class TankPlant:
     """The "true" tank, fixed-step RK4 over a batch; may differ from the nominal model.
@@ -154,7 +140,8 @@ class TankPlant:
 
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         """Integrate ``d.shape[1]`` sub-steps of ``h`` s from step index ``k0``; ``(n, 1)``."""
-        return _advance_batch(
+        return advance_batch(
+            advance_row,
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
             np.ascontiguousarray(d, dtype=np.float64),

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from smcsim._validate import check_range
+from smcsim.plants._rows import advance_batch, affine_batch
 
 __all__ = ["VanDerPolNominal", "VanDerPolParams", "VanDerPolPlant"]
 
@@ -36,15 +37,6 @@ def affine_row(y, y_dot, q):
     return -q[0] * y + q[1] * (1.0 - y * y) * y_dot, q[2]
 
 
-@numba.njit(cache=True)
-def _affine_batch(y, y_dot, q):
-    n = y.shape[0]
-    f, g = np.empty(n), np.empty(n)
-    for i in range(n):
-        f[i], g[i] = affine_row(y[i], y_dot[i], q[i])
-    return f, g
-
-
 @dataclass(frozen=True)
 class VanDerPolNominal:
     params: VanDerPolParams = VanDerPolParams()
@@ -60,7 +52,9 @@ class VanDerPolNominal:
     def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``f = -a y + mu (1 - y^2) y'`` and ``g`` (the input gain, 1 in the paper)."""
         y = np.asarray(y, dtype=np.float64)
-        return _affine_batch(y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0]))
+        return affine_batch(
+            affine_row, y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0])
+        )
 
     affine_row = staticmethod(affine_row)
 
@@ -84,14 +78,6 @@ def advance_row(x, u, d, k0, h, p):
     x[0], x[1] = pos, vel
 
 
-@numba.njit(cache=True)
-def _advance_batch(x, u, d, k0, h, p):
-    out = x.copy()
-    for i in range(x.shape[0]):
-        advance_row(out[i], u[i], d[i], k0, h, p[i])
-    return out
-
-
 @dataclass(frozen=True)
 class VanDerPolPlant:
     """The "true" oscillator, fixed-step RK4 over a batch. State ``(n, 2)``: ``x1, x2``."""
@@ -108,7 +94,8 @@ class VanDerPolPlant:
 
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         n = x.shape[0]
-        return _advance_batch(
+        return advance_batch(
+            advance_row,
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
             np.ascontiguousarray(d, dtype=np.float64),
