@@ -28,11 +28,16 @@ from smcsim.disturbances import (
     StepDisturbance,
     Sum,
 )
-from smcsim.engine import simulate
+from smcsim.engine import simulate, substeps
 from smcsim.laws import REACHING_LAWS
 from smcsim.metrics import compute_metrics, swingup_metrics
+from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, build_model
+from smcsim.plants.mujoco_cartpole import MujocoCartPole
+from smcsim.plants.tank import TankNominal, TankParams, TankPlant
+from smcsim.plants.vdp import VanDerPolNominal, VanDerPolParams, VanDerPolPlant
 from smcsim.references import Constant, Sine, Steps
 from smcsim.result import SimResult
+from smcsim.swingup import SwingUpController
 
 __all__ = ["SCENARIOS", "Param", "Scenario", "ScenarioConfig", "load", "register", "run"]
 
@@ -333,8 +338,6 @@ def _floats(text: str, key: str) -> tuple[float, ...]:
 
 
 def _check_consistency(scenario: Scenario, v: Mapping[str, Any]) -> None:
-    from smcsim.engine import substeps
-
     substeps(v["control_period"], v["physics_step"])
     if v["control_period"] > v["duration"]:
         raise ValueError("control_period must not exceed duration")
@@ -439,9 +442,6 @@ def build(
         disturbance=_disturbance(v),
     )
     if plant_kind == "cartpole":
-        from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, build_model
-        from smcsim.plants.mujoco_cartpole import MujocoCartPole
-
         nominal = CartPoleParams(v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
         truth_keys = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
         mismatch = any(not math.isnan(v[k]) for k in truth_keys) or any(
@@ -480,8 +480,6 @@ def build(
         )
         input_sign = -1.0
     elif plant_kind == "tank":
-        from smcsim.plants.tank import TankNominal, TankParams, TankPlant
-
         model_obj = TankNominal(TankParams(discharge=v["discharge"]))
         truth = TankParams(discharge=_true(v, batch, "true_discharge", v["discharge"], n))
         plant = TankPlant(truth, leak_k=v["leak_k"], leak_time_s=v["leak_time"])
@@ -495,8 +493,6 @@ def build(
         )
         input_sign = 1.0
     else:
-        from smcsim.plants.vdp import VanDerPolNominal, VanDerPolParams, VanDerPolPlant
-
         model_obj = VanDerPolNominal()
         truth = VanDerPolParams(
             _true(v, batch, "true_stiffness", 2.0, n), _true(v, batch, "true_damping", 3.0, n)
@@ -508,8 +504,6 @@ def build(
         )
         input_sign = 1.0
     if controller == "swingup":
-        from smcsim.swingup import SwingUpController
-
         balance = build_controller(
             v["balance_law"],
             model=model_obj,
