@@ -18,7 +18,8 @@ limits): ``upright * centered * small_control * small_velocity`` with
 ``dm_control.utils.rewards.tolerance`` with bounds 0). An episode ends early (discount 0)
 when the cart reaches the end of a finite track.
 
-The scenario's disturbance enters as in the batched engine, held over each control step.
+The scenario's disturbance enters as in the batched engine, held over each control step;
+``true_*`` parameters set the simulated cart-pole (a controller still reads the model).
 Rendering is not needed: unless ``MUJOCO_GL`` is set or a display is present, it is set
 to ``disable`` before dm_control is imported, so nothing opens a window.
 """
@@ -55,9 +56,11 @@ DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
 class CartPoleTask(base.Task):
     """A scenario's initial state, disturbance, reward and termination."""
 
-    def __init__(self, config: sc.ScenarioConfig, *, init_noise: float, random=None):
+    def __init__(self, config: sc.ScenarioConfig, *, plant: CartPoleParams, init_noise: float,
+                 random=None):  # fmt: skip
         super().__init__(random=random)
         self.config = config
+        self.plant = plant  # the simulated cart-pole's parameters (pole-channel torque)
         self.init_noise = init_noise
         self._disturbance = sc._disturbance(config.values)
         self._step = 0
@@ -90,15 +93,15 @@ class CartPoleTask(base.Task):
         physics.data.qfrc_applied[:] = 0.0
         theta = physics.named.data.qpos["hinge"][0]
         if v["dist_channel"] == "pole":
-            params = CartPoleParams(
-                v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"]
+            physics.named.data.qfrc_applied["hinge"] = pole_torque_for_theta_accel(
+                self.plant, theta, d
             )
-            physics.named.data.qfrc_applied["hinge"] = pole_torque_for_theta_accel(params, theta, d)
         elif v["dist_channel"] == "cart":
             physics.named.data.qfrc_applied["slider"] = d
         else:
+            tip = float(np.linalg.norm(physics.named.model.site_pos["tip"]))
             physics.named.data.qfrc_applied["slider"] = d
-            physics.named.data.qfrc_applied["hinge"] = d * 2 * v["pole_com"] * np.cos(theta)
+            physics.named.data.qfrc_applied["hinge"] = d * tip * np.cos(theta)
 
     def get_observation(self, physics) -> collections.OrderedDict:
         theta = physics.named.data.qpos["hinge"][0]
@@ -152,15 +155,22 @@ def load(
     if math.isinf(config["force_limit"]):
         config = config.with_overrides({"force_limit": DEFAULT_FORCE_LIMIT})
     v = config.values
+    model_params = (v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
+    truth = CartPoleParams(*(
+        model if math.isnan(v[f"true_{name}"]) else v[f"true_{name}"]
+        for name, model in zip(("cart_mass", "pole_mass", "pole_inertia", "pole_com"),
+                               model_params, strict=True)
+    ))  # fmt: skip
     spec = build_spec(
         track_limit=None if math.isinf(v["track_limit"]) else v["track_limit"],
         force_limit=None if math.isinf(v["force_limit"]) else v["force_limit"],
         physics_step=v["physics_step"],
         integrator=v["integrator"],
+        params=truth,
     )
     spec.compile()
     physics = dm_mujoco.Physics.from_xml_string(spec.to_xml())
-    task = CartPoleTask(config, init_noise=init_noise, random=seed)
+    task = CartPoleTask(config, plant=truth, init_noise=init_noise, random=seed)
     return control.Environment(
         physics, task, time_limit=v["duration"], control_timestep=v["control_period"]
     )

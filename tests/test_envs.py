@@ -80,3 +80,11 @@ def test_doing_nothing_fails_the_same_criteria():
 def test_unknown_environment():
     with pytest.raises(ValueError, match="unknown environment 'cartpole-run'"):
         envs.load("cartpole-run")
+
+
+def test_mismatched_plant_parameters_reach_the_physics():
+    env = envs.load("cartpole-balance", overrides={"true_pole_mass": 0.2, "true_pole_com": 0.35})
+    model = env.physics.model
+    assert model.body("pole").mass[0] == pytest.approx(0.2)
+    np.testing.assert_allclose(model.body("pole").ipos, [0, 0, 0.35])
+    assert envs.load("cartpole-balance").physics.model.body("pole").mass[0] == pytest.approx(0.1)

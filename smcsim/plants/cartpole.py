@@ -174,12 +174,14 @@ def build_spec(
     physics_step: float = 0.001,
     integrator: str = "Euler",
     path: str | None = None,
+    params: CartPoleParams | None = None,
 ) -> mujoco.MjSpec:
     """The shipped MJCF as an :class:`mujoco.MjSpec` with the scenario's limits applied.
 
     ``track_limit`` (m) makes the slider joint limited to ``[-track_limit, track_limit]``;
     ``force_limit`` (N) clamps the motor to ``[-force_limit, force_limit]``; ``None`` leaves
-    each unlimited, as in the paper. Applied with :class:`mujoco.MjSpec`.
+    each unlimited, as in the paper. ``params`` (scalars) replaces the masses, the pole's
+    inertia and centre of mass, gravity and hinge damping (a mismatched "true" plant).
     """
     if track_limit is not None:
         check_range(track_limit, "track_limit", low=0.0, low_open=True)
@@ -206,4 +208,15 @@ def build_spec(
         motor = spec.actuator("force")
         motor.ctrlrange = [-force_limit, force_limit]
         motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    if params is not None:
+        values = [np.ndim(getattr(params, f)) for f in ("cart_mass", "pole_mass", "pole_com")]
+        if any(values):
+            raise ValueError("build_spec takes scalar params; use MujocoCartPole for batches")
+        spec.body("cart").mass = float(params.cart_mass)
+        pole = spec.body("pole")
+        pole.mass = float(params.pole_mass)
+        pole.inertia = [float(params.pole_inertia)] * 3
+        pole.ipos = [0.0, 0.0, float(params.pole_com)]
+        spec.option.gravity = [0.0, 0.0, -float(params.gravity)]
+        spec.joint("hinge").damping = [float(params.hinge_damping), 0.0, 0.0]
     return spec
