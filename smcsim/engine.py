@@ -43,7 +43,7 @@ class Controller(Protocol):
 
 def substeps(control_period: float, physics_step: float) -> int:
     """Physics steps per control period; ``ValueError`` unless an integer multiple."""
-    if not (control_period > 0 and physics_step > 0):
+    if not (0 < control_period < np.inf and 0 < physics_step < np.inf):
         raise ValueError(
             f"control_period and physics_step must be > 0 s, got {control_period}, {physics_step}"
         )
@@ -114,8 +114,8 @@ def simulate(
     x0 = np.atleast_2d(np.asarray(x0, dtype=np.float64))
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0 must be finite")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration}")
+    if not 0 < duration < np.inf:
+        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration}")
     nsub = substeps(control_period, physics_step)
     nt = round(duration / control_period)
     if nt < 1:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any
 
@@ -44,7 +44,12 @@ __all__ = ["SCENARIOS", "Param", "Scenario", "ScenarioConfig", "load", "register
 
 @dataclass(frozen=True)
 class Param:
-    """One scenario parameter: default, type, allowed range or choices, and meaning."""
+    """One scenario parameter: default, type, allowed range or choices, and meaning.
+
+    Numbers must be finite unless ``allow_inf`` (a limit, ``inf`` meaning none); ``nan``
+    is accepted only where ``allow_nan`` (a "true" plant parameter, ``nan`` meaning the
+    controller model's value).
+    """
 
     default: Any
     doc: str
@@ -54,6 +59,8 @@ class Param:
     choices: tuple[str, ...] | None = None
     kind: type = float
     batchable: bool = False
+    allow_inf: bool = False
+    allow_nan: bool = False
 
     def parse(self, key: str, raw: Any) -> Any:
         if self.choices is not None:
@@ -65,37 +72,44 @@ class Param:
             return str(raw)
         try:
             value = self.kind(raw)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"{key} must be a {self.kind.__name__}, got {raw!r}") from None
-        if isinstance(value, float) and math.isnan(value):
-            raise ValueError(f"{key} must be a number, got {raw!r}")
         self.check(key, np.asarray(value, dtype=float))
         return value
 
+    def interval(self) -> str:
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        left = "(" if (self.low_open or self.low is None) else "["
+        right = "]" if (self.high is not None or self.allow_inf) else ")"
+        return f"{left}{lo}, {hi}{right}"
+
     def check(self, key: str, arr: np.ndarray) -> None:
-        bad = np.zeros(arr.shape, dtype=bool)
+        nan = np.isnan(arr)
+        if nan.any() and not self.allow_nan:
+            raise ValueError(f"{key} must be a number, got nan")
+        values = arr[~nan]
+        bad = np.zeros(values.shape, dtype=bool)
+        if not self.allow_inf:
+            bad |= np.isinf(values)
         if self.low is not None:
-            bad |= (arr <= self.low) if self.low_open else (arr < self.low)
+            bad |= (values <= self.low) if self.low_open else (values < self.low)
         if self.high is not None:
-            bad |= arr > self.high
-        if np.any(bad) or np.any(np.isnan(arr)):
-            lo = "-inf" if self.low is None else f"{self.low:g}"
-            hi = "inf" if self.high is None else f"{self.high:g}"
-            br = "(" if (self.low_open or self.low is None) else "["
-            raise ValueError(
-                f"{key} must lie in {br}{lo}, {hi}], got {arr if arr.ndim == 0 else arr[bad][:3]}"
-            )
+            bad |= values > self.high
+        if np.any(bad):
+            shown = values[bad][0] if values.ndim else values
+            raise ValueError(f"{key} must lie in {self.interval()}, got {shown}")
 
     def describe(self) -> str:
         if self.choices:
             allowed = "|".join(self.choices)
-        elif self.low is None and self.high is None:
-            allowed = self.kind.__name__
+        elif self.low is None and self.high is None and not self.allow_inf:
+            allowed = f"any finite {self.kind.__name__}"
         else:
-            lo = "-inf" if self.low is None else f"{self.low:g}"
-            hi = "inf" if self.high is None else f"{self.high:g}"
-            allowed = f"{'(' if self.low_open else '['}{lo}, {hi}]"
-        return f"{self.doc} [{allowed}]"
+            allowed = self.interval()
+        if self.allow_nan:
+            allowed += ", or nan"
+        return f"{self.doc}; allowed: {allowed}"
 
 
 def _gain(default: float, doc: str, **kw: Any) -> Param:
@@ -161,12 +175,14 @@ def _cartpole_params() -> dict[str, Param]:
             "actuator force limit (N; inf = none, as in the paper)",
             low=0.0,
             low_open=True,
+            allow_inf=True,
         ),
         "track_limit": Param(
             math.inf,
             "half track length, a hard slider limit (m; inf = none)",
             low=0.0,
             low_open=True,
+            allow_inf=True,
         ),
         "dist_channel": Param(
             "pole",
@@ -194,10 +210,30 @@ def _cartpole_params() -> dict[str, Param]:
         "pole_com": Param(
             0.3, "controller's model: hinge to pole centre of mass (m)", low=0.0, low_open=True
         ),
-        "true_cart_mass": _gain(math.nan, "plant's cart mass (kg; nan = the model's)"),
-        "true_pole_mass": _gain(math.nan, "plant's pole mass (kg; nan = the model's)"),
-        "true_pole_inertia": _gain(math.nan, "plant's pole inertia (kg m^2; nan = the model's)"),
-        "true_pole_com": _gain(math.nan, "plant's centre-of-mass distance (m; nan = the model's)"),
+        "true_cart_mass": _gain(
+            math.nan,
+            "plant's cart mass (kg; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+        "true_pole_mass": _gain(
+            math.nan,
+            "plant's pole mass (kg; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+        "true_pole_inertia": _gain(
+            math.nan, "plant's pole inertia (kg m^2; nan = the model's)", low=0.0, allow_nan=True
+        ),
+        "true_pole_com": _gain(
+            math.nan,
+            "plant's centre-of-mass distance (m; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
     }
 
 
@@ -214,7 +250,13 @@ def _tank_params() -> dict[str, Param]:
             low=0.0,
             low_open=True,
         ),
-        "true_discharge": _gain(math.nan, "plant's discharge coefficient (nan = the model's)"),
+        "true_discharge": _gain(
+            math.nan,
+            "plant's discharge coefficient (nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
         "pid_kp": _gain(20.0, "PID baseline Kp ((L/h)/cm)", low=0.0),
         "pid_ki": _gain(0.5, "PID baseline Ki ((L/h)/(cm s))", low=0.0),
         "pid_kd": _gain(0.0, "PID baseline Kd ((L/h) s/cm)", low=0.0),
@@ -227,8 +269,10 @@ def _vdp_params() -> dict[str, Param]:
         "x20": Param(0.0, "initial x2", batchable=True),
         "ref_amp": Param(0.1, "reference amplitude of y_d = a sin(w t)"),
         "ref_omega": Param(1.0, "reference frequency (rad/s)", low=0.0, low_open=True),
-        "true_stiffness": _gain(math.nan, "plant's stiffness a in -a x1 (nan = 2)"),
-        "true_damping": _gain(math.nan, "plant's damping mu in mu (1 - x1^2) x2 (nan = 3)"),
+        "true_stiffness": _gain(math.nan, "plant's stiffness a in -a x1 (nan = 2)", allow_nan=True),
+        "true_damping": _gain(
+            math.nan, "plant's damping mu in mu (1 - x1^2) x2 (nan = 3)", allow_nan=True
+        ),
         "pid_kp": _gain(100.0, "PID baseline Kp", low=0.0),
         "pid_ki": _gain(50.0, "PID baseline Ki", low=0.0),
         "pid_kd": _gain(20.0, "PID baseline Kd", low=0.0),
@@ -265,16 +309,7 @@ class Scenario:
         schema.update(PLANT_PARAMS[self.plant]())
         for key, value in self.defaults.items():
             base = schema[key]
-            schema[key] = Param(
-                value,
-                base.doc,
-                base.low,
-                base.high,
-                base.low_open,
-                base.choices,
-                base.kind,
-                base.batchable,
-            )
+            schema[key] = replace(base, default=value)
         return schema
 
 
@@ -423,8 +458,7 @@ def build(
         arr = np.asarray(arr, dtype=np.float64)
         if arr.shape not in ((), (n,)):
             raise ValueError(f"batch[{key!r}] must have shape ({n},), got {arr.shape}")
-        if not key.startswith("true_"):
-            schema[key].check(key, arr)
+        schema[key].check(key, arr)
     allowed_controllers = config.scenario.controllers
     if controller not in allowed_controllers:
         raise ValueError(

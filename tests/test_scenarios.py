@@ -60,6 +60,11 @@ def test_noise_runs_are_seeded():
     assert not np.array_equal(a.state, c.state)
 
 
+def test_limits_may_be_infinite_and_true_parameters_nan():
+    config = sc.load("cartpole-balance", {"force_limit": "inf", "true_pole_mass": "nan"})
+    assert math.isinf(config["force_limit"]) and math.isnan(config["true_pole_mass"])
+
+
 def test_unknown_key_lists_the_valid_keys():
     with pytest.raises(ValueError, match=r"unknown parameter 'kpp'.*valid keys: .*kp"):
         sc.load("cartpole-balance", {"kpp": "1"})
@@ -68,14 +73,19 @@ def test_unknown_key_lists_the_valid_keys():
 @pytest.mark.parametrize(
     ("key", "value", "message"),
     [
-        ("kd", "0", r"kd must lie in \(0, inf\]"),
+        ("kd", "0", r"kd must lie in \(0, inf\)"),
         ("alpha", "2.5", r"alpha must lie in \[0, 2\]"),
-        ("phi", "-1", r"phi must lie in \(0, inf\]"),
+        ("phi", "-1", r"phi must lie in \(0, inf\)"),
         ("duration", "abc", "duration must be a float"),
         ("dist", "gust", "dist must be one of none, sine"),
         ("dist_channel", "wheel", "dist_channel must be one of pole, cart, tip"),
         ("control_period", "0.0015", "integer multiple"),
-        ("physics_step", "1e-9", r"physics_step must lie in \[1e-05, inf\]"),
+        ("physics_step", "1e-9", r"physics_step must lie in \[1e-05, inf\)"),
+        ("duration", "inf", r"duration must lie in \(0, inf\), got inf"),
+        ("control_period", "inf", r"control_period must lie in \(0, inf\)"),
+        ("kd", "nan", "kd must be a number, got nan"),
+        ("true_pole_mass", "-0.1", r"true_pole_mass must lie in \(0, inf\)"),
+        ("force_limit", "0", r"force_limit must lie in \(0, inf\]"),
     ],
 )
 def test_bad_values_are_clear_errors(key, value, message):
