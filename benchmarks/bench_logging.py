@@ -1,8 +1,8 @@
 """Rerun logging cost of a 10 s cart-pole trace against simulating it, in one run.
 
 Usage: python benchmarks/bench_logging.py [--repeat 5]
-Prints the best-of-N time to simulate one cart-pole-swingup run and to log its whole
-trace (every entity of smcsim.viz.log_run plus the blueprint) to an .rrd file.
+Prints the best-of-N time to simulate one cart-pole-swingup run, to log its whole trace
+(every entity of smcsim.viz.log_run) to an .rrd file, and to send the blueprint.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def main() -> None:
     args = parser.parse_args()
     config = sc.load("cartpole-swingup")
     setup = sc.build(config, "swingup")
-    sim_times, log_times = [], []
+    sim_times, log_times, blueprint_times = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeat + 1):
             t0 = time.perf_counter()
@@ -32,17 +32,21 @@ def main() -> None:
             rec, _ = viz.open_recording(rrd=Path(tmp) / f"run{k}.rrd")
             t2 = time.perf_counter()
             viz.log_run(rec, result, model=setup.plant.model)
-            rec.send_blueprint(viz.blueprint("cartpole"))
             t3 = time.perf_counter()
+            rec.send_blueprint(viz.blueprint("cartpole"))
+            t4 = time.perf_counter()
             rec.flush()
             rec.disconnect()
             if k:  # the first round warms up imports and compilation
                 sim_times.append(t1 - t0)
                 log_times.append(t3 - t2)
-    sim, log = min(sim_times), min(log_times)
+                blueprint_times.append(t4 - t3)
+    sim, log, bp = min(sim_times), min(log_times), min(blueprint_times)
     print(f"simulate one 10 s cart-pole-swingup run  {sim * 1e3:8.1f} ms")
     print(f"log its trace to Rerun (send_columns)   {log * 1e3:8.1f} ms")
-    print(f"  logging / simulating                  {log / sim:8.1%}  (target well under 10 %)")
+    print(f"send the blueprint (once per file)      {bp * 1e3:8.1f} ms")
+    print(f"  trace logging / simulating            {log / sim:8.1%}  (target well under 10 %)")
+    print(f"  with the blueprint                    {(log + bp) / sim:8.1%}")
 
 
 if __name__ == "__main__":
