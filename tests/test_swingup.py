@@ -182,3 +182,13 @@ def test_nonsensical_models_fail_clearly():
 def test_swingup_needs_a_force_limit_in_the_scenario():
     with pytest.raises(ValueError, match="force_limit must be finite"):
         sc.run(sc.load("cartpole-swingup", {"force_limit": "inf", "duration": 0.1}))
+
+
+def test_why_the_swingup_balances_with_k_5_not_the_papers_35():
+    """Under the 10 N limit the saturated law with k = 35 loses the pole; k = 5 holds it."""
+    outcome = {}
+    for k in (35.0, 5.0):
+        config = sc.load("cartpole-swingup", {"theta0": 0.0, "x0": 0.5, "duration": 6.0, "k": k})
+        result = sc.run(config)
+        outcome[k] = swingup_metrics(result, force_limit=10.0, track_limit=1.5)["success"]
+    assert outcome == {35.0: False, 5.0: True}
