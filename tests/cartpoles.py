@@ -64,24 +64,29 @@ def hanging_state(model, geometry, rng, noise=True):
 NAMES = {"slider": "rail_joint", "hinge": "pivot"}
 
 
-def foreign_models() -> dict[str, mujoco.MjModel]:
-    """The cart-poles that differ from ours, by a short description."""
+def foreign_models(track: float | None = None) -> dict[str, mujoco.MjModel]:
+    """The cart-poles that differ from ours, by a short name; ``track`` overrides each range."""
+    long = {} if track is None else {"track": track}
     return {
         # 1 m pole, masses from geoms, geared motor (ctrl +-1, gear 10), +-1.8 m, 10 ms RK4
-        "long-geared-rk4": foreign_cartpole(),
+        "long-geared-rk4": foreign_cartpole(**{"track": 1.8, **long}),
         # hinge axis reversed: positive joint angle tips the pole towards -x
         "flipped-hinge": foreign_cartpole(
             hinge_axis=(0.0, -1.0, 0.0),
             pole_length=0.6,
             gear=1.0,
             ctrl_limit=10.0,
-            track=1.5,
             timestep=0.002,
             integrator="Euler",
+            **{"track": 1.5, **long},
         ),
         # pole hanging at qpos = 0, joint damping, implicit integrator
         "hanging-at-zero-damped": foreign_cartpole(
-            hanging_at_zero=True, damping=(0.1, 0.002), timestep=0.002, integrator="implicitfast"
+            hanging_at_zero=True,
+            damping=(0.1, 0.002),
+            timestep=0.002,
+            integrator="implicitfast",
+            **{"track": 1.8, **long},
         ),
     }
 

@@ -95,18 +95,11 @@ def test_policy_reads_the_foreign_parameters():
     assert ours.force_limit is None and ours.track_limit is None
 
 
+# long tracks: the paper's balance laws do not regulate the cart, which drifts
 BALANCE_MODELS = {
-    # long tracks: the paper's balance laws do not regulate the cart, which drifts
-    "long-geared-rk4": foreign_cartpole(track=10.0),
-    "flipped-hinge": foreign_cartpole(
-        hinge_axis=(0.0, -1.0, 0.0),
-        pole_length=0.6,
-        gear=1.0,
-        ctrl_limit=10.0,
-        track=10.0,
-        timestep=0.002,
-        integrator="Euler",
-    ),
+    name: model
+    for name, model in foreign_models(track=10.0).items()
+    if name in ("long-geared-rk4", "flipped-hinge")
 }
 
 
