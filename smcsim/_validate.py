@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import fields, replace
+from typing import TypeVar
+
 import numpy as np
+
+P = TypeVar("P")
 
 
 def as_batch(value: float | np.ndarray, name: str) -> np.ndarray:
@@ -45,3 +50,13 @@ def check_range(
         shown = arr if arr.ndim == 0 else arr[bad][:3]
         raise ValueError(f"{name} must lie in {interval}, got {shown}")
     return out
+
+
+def select_rows(params: P, ids: np.ndarray) -> P:
+    """A parameter dataclass restricted to runs ``ids``: its ``(n,)`` fields sliced."""
+    picked = {}
+    for f in fields(params):
+        value = getattr(params, f.name)
+        if np.ndim(value) == 1:
+            picked[f.name] = np.asarray(value)[ids]
+    return replace(params, **picked) if picked else params

@@ -11,12 +11,13 @@ stepped; the others go on.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
 
 from smcsim import fused
+from smcsim._validate import select_rows
 from smcsim.controllers import ControllerState, ControlOutput
 from smcsim.disturbances import Disturbance, NoDisturbance
 from smcsim.references import Reference
@@ -73,13 +74,7 @@ class _AnalyticStepper:
 
 def _select_params(plant, ids: np.ndarray):
     """The plant restricted to runs ``ids`` (its batched parameters sliced)."""
-    params = plant.params
-    picked = {}
-    for f in fields(params):
-        value = getattr(params, f.name)
-        arr = np.asarray(value)
-        picked[f.name] = arr[ids] if arr.ndim == 1 else value
-    return replace(plant, params=replace(params, **picked))
+    return replace(plant, params=select_rows(plant.params, ids))
 
 
 def simulate(
@@ -121,7 +116,7 @@ def simulate(
     if nt < 1:
         raise ValueError(f"duration ({duration} s) must be at least one control_period")
     n, nx = x0.shape
-    trace_bytes = 8 * n * nt * (nx + 11)
+    trace_bytes = 8 * n * nt * (nx + len(SIGNALS) + 1)  # states, signals, mode
     if trace_bytes > MAX_TRACE_BYTES:
         raise ValueError(
             f"{n} runs of {nt} control periods need {trace_bytes / 2**30:.1f} GiB of trace; "

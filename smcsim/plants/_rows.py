@@ -1,4 +1,4 @@
-"""Batch loops over the compiled per-run functions of the analytic plants."""
+"""Per-run parameter tables and batch loops over the plants' compiled per-run functions."""
 
 import numba
 import numpy as np
@@ -21,3 +21,18 @@ def advance_batch(advance_row, x, u, d, k0, h, p):
     for i in range(x.shape[0]):
         advance_row(out[i], u[i], d[i], k0, h, p[i])
     return out
+
+
+def columns(n: int, *values) -> np.ndarray:
+    """``(n, len(values))`` float table, each scalar or ``(n,)`` value broadcast to a column."""
+    return np.stack(
+        [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
+    )
+
+
+def nominal_affine(nominal, y, y_dot) -> tuple[np.ndarray, np.ndarray]:
+    """``(f, g)`` of a nominal model from its compiled ``affine_row`` and ``row_params``."""
+    y = np.asarray(y, dtype=np.float64)
+    return affine_batch(
+        nominal.affine_row, y, np.asarray(y_dot, dtype=np.float64), nominal.row_params(y.shape[0])
+    )

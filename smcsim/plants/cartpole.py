@@ -20,6 +20,7 @@ import numpy as np
 
 from smcsim._validate import check_range
 from smcsim.models import model_path
+from smcsim.plants._rows import columns
 
 __all__ = [
     "CartPoleNominal",
@@ -112,9 +113,8 @@ class CartPoleNominal:
     def row_params(self, n: int) -> np.ndarray:
         """``(n, 6)`` per-run parameters for :func:`affine_row`."""
         p = self.params
-        values = (p.cart_mass, p.pole_mass, p.pole_inertia, p.pole_com, p.gravity, p.hinge_damping)
-        return np.stack(
-            [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
+        return columns(
+            n, p.cart_mass, p.pole_mass, p.pole_inertia, p.pole_com, p.gravity, p.hinge_damping
         )
 
     def accelerations(
@@ -142,8 +142,8 @@ def pole_torque_for_theta_accel(
     This realises the paper's disturbance channel (eq. 4, ``d`` in the ``theta''``
     equation) in MuJoCo. It also moves the cart (``Delta x'' = -m l cos theta tau / D``).
     """
-    nominal = CartPoleNominal(params)
-    return d * nominal.denominator(theta) / (params.cart_mass + params.pole_mass)
+    ml_cos = params.pole_mass * params.pole_com * np.cos(theta)
+    return d * (params.hinge_inertia - ml_cos**2 / (params.cart_mass + params.pole_mass))
 
 
 def build_model(

@@ -22,7 +22,8 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from smcsim.plants.cartpole import CartPoleParams
+from smcsim._validate import select_rows
+from smcsim.plants.cartpole import CartPoleParams, pole_torque_for_theta_accel
 
 __all__ = ["CHANNELS", "MujocoCartPole"]
 
@@ -147,12 +148,6 @@ class _Stepper:
         self._ctrl = self.batch.bind("ctrl")
         self._qfrc = self.batch.bind("qfrc_applied")
         self._qfrc_dirty = True
-        total = params.cart_mass + params.pole_mass
-        self._pole_constants = (
-            params.pole_inertia + params.pole_mass * params.pole_com**2,
-            params.pole_mass * params.pole_com,
-            total,
-        )
 
     def _apply_params(self, p: CartPoleParams) -> None:
         model, b, n = self.plant.model, self.batch, self.n
@@ -191,20 +186,16 @@ class _Stepper:
         self._qfrc_dirty = True
         control = self._buffer(m, nsub)
         control[:, :, 0] = u[:, None]
-        cos_theta = np.cos(x[:, 1])
         ch = self.plant.channel
         if ch == "pole":
-            # tau = d D / (M + m) with D = (M + m)(I + m l^2) - (m l cos theta)^2
-            inertia, ml, total = self._pole_constants
-            if ids is not None and np.ndim(ml):
-                inertia, ml, total = inertia[ids], ml[ids], total[ids]
-            scale = inertia - (ml * cos_theta) ** 2 / total
+            params = self.params if ids is None else select_rows(self.params, ids)
+            scale = pole_torque_for_theta_accel(params, x[:, 1], 1.0)
             control[:, :, self._hinge_col] = d * scale[:, None]
         elif ch == "cart":
             control[:, :, self._slider_col] = d
         else:
             control[:, :, self._slider_col] = d
-            control[:, :, self._hinge_col] = d * (self.tip_length * cos_theta)[:, None]
+            control[:, :, self._hinge_col] = d * (self.tip_length * np.cos(x[:, 1]))[:, None]
         return self._run(
             ids,
             lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids),

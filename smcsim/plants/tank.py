@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from smcsim._validate import check_range
-from smcsim.plants._rows import advance_batch, affine_batch
+from smcsim.plants._rows import advance_batch, columns, nominal_affine
 
 __all__ = ["TankNominal", "TankParams", "TankPlant"]
 
@@ -57,12 +57,6 @@ def affine_row(y, y_dot, q):
     return -q[2] * np.sqrt(max(y, 0.0)) * gain, gain
 
 
-def _columns(n: int, *values) -> np.ndarray:
-    return np.stack(
-        [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
-    )
-
-
 @dataclass(frozen=True)
 class TankNominal:
     """What the controller believes: ``h' = f(h) + g(h) F_in`` (relative degree 1)."""
@@ -72,14 +66,11 @@ class TankNominal:
 
     def row_params(self, n: int) -> np.ndarray:
         p = self.params
-        return _columns(n, p.radius_cm, p.height_cm, p.discharge, p.level_floor_cm)
+        return columns(n, p.radius_cm, p.height_cm, p.discharge, p.level_floor_cm)
 
     def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``f(h) = -k sqrt(h) / (3.6 A(h))`` in cm/s, ``g(h) = 1 / (3.6 A(h))`` per L/h."""
-        y = np.asarray(y, dtype=np.float64)
-        return affine_batch(
-            affine_row, y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0])
-        )
+        return nominal_affine(self, y, y_dot)
 
     affine_row = staticmethod(affine_row)
 
@@ -134,7 +125,7 @@ class TankPlant:
     def row_params(self, n: int, h: float) -> np.ndarray:
         p = self.params
         leak_step = float(np.floor(self.leak_time_s / h + 1e-9)) if self.leak_k > 0 else 1e300
-        return _columns(
+        return columns(
             n, p.radius_cm, p.height_cm, p.discharge, self.leak_k, leak_step, p.level_floor_cm
         )
 

@@ -12,7 +12,7 @@ import numba
 import numpy as np
 
 from smcsim._validate import check_range
-from smcsim.plants._rows import advance_batch, affine_batch
+from smcsim.plants._rows import advance_batch, columns, nominal_affine
 
 __all__ = ["VanDerPolNominal", "VanDerPolParams", "VanDerPolPlant"]
 
@@ -45,16 +45,11 @@ class VanDerPolNominal:
     def row_params(self, n: int) -> np.ndarray:
         """``(n, 3)``: stiffness, damping, input gain."""
         p = self.params
-        return np.stack(
-            [np.broadcast_to(v, (n,)) for v in (p.stiffness, p.damping, p.input_gain)], axis=1
-        ).astype(np.float64)
+        return columns(n, p.stiffness, p.damping, p.input_gain)
 
     def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``f = -a y + mu (1 - y^2) y'`` and ``g`` (the input gain, 1 in the paper)."""
-        y = np.asarray(y, dtype=np.float64)
-        return affine_batch(
-            affine_row, y, np.asarray(y_dot, dtype=np.float64), self.row_params(y.shape[0])
-        )
+        return nominal_affine(self, y, y_dot)
 
     affine_row = staticmethod(affine_row)
 
