@@ -19,6 +19,10 @@ from smcsim.laws import ConstantRate, Exponential, PowerRate, PowerRateExponenti
 __all__ = ["CompiledController", "compilable", "law_row", "law_table", "run_chunk", "supported"]
 
 RUNAWAY = 1e6
+# Functions that take a compiled function as an argument are not cached on disk: numba's
+# cache key for such an argument changes in every process, so the cache never hits, grows
+# by one entry per process and can be corrupted by concurrent or interrupted writes.
+UNCACHED = {"error_model": "numpy", "cache": False}
 # signal rows of the output buffer
 (
     OUTPUT,
@@ -62,7 +66,7 @@ def supported(plant, controller) -> bool:
     return has_rows and compilable(controller)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**UNCACHED)
 def law_row(affine_row, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_degree,
             input_sign):  # fmt: skip
     """``(u, u_eq, u_sw, s)`` of one run: the PID, or ``u = (a - R(s)) / b``."""
@@ -89,7 +93,7 @@ def law_row(affine_row, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, rela
     return u_eq + u_sw, u_eq, u_sw, s
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**UNCACHED)
 def _law_batch(affine_row, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degree,
                input_sign, period, out):  # fmt: skip
     for i in range(y.shape[0]):
@@ -176,7 +180,7 @@ def compilable(controller) -> bool:
     )
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**UNCACHED)
 def run_chunk(
     advance_row, affine_row, x, z, k_start, k_stop, nsub, h, period, ref, dist,
     truth, nominal, laws, relative_degree, input_sign, oi, vi, lo, hi,

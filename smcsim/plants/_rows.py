@@ -4,7 +4,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes a compiled function: see smcsim.fused.UNCACHED
 def affine_batch(affine_row, y, y_dot, q):
     """``(f, g)``, each ``(n,)``, from a nominal model's ``affine_row`` and ``(n, k)`` params."""
     n = y.shape[0]
@@ -14,7 +14,7 @@ def affine_batch(affine_row, y, y_dot, q):
     return f, g
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes a compiled function: see smcsim.fused.UNCACHED
 def advance_batch(advance_row, x, u, d, k0, h, p):
     """A copy of ``x`` advanced by ``advance_row`` over each run's ``d.shape[1]`` sub-steps."""
     out = x.copy()
