@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from smcsim import fused
+from smcsim import fused, mjlog
 from smcsim._validate import select_rows
 from smcsim.controllers import ControllerState, ControlOutput
 from smcsim.disturbances import Disturbance, NoDisturbance
@@ -144,7 +144,8 @@ def simulate(
         status=status, valid=valid,
     )  # fmt: skip
     whole_loop = law_compiled and track_limit is None and fused.supported(plant, controller)
-    (_run_compiled if whole_loop else _run_python)(loop)
+    with mjlog.capture() as messages:
+        (_run_compiled if whole_loop else _run_python)(loop)
 
     # runs that ended early keep their samples up to the end, NaN after
     state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
@@ -172,6 +173,7 @@ def simulate(
         control_units=control_units,
         mode_names=mode_names,
         meta=dict(meta or {}),
+        warnings=mjlog.summarize(messages),
         **rec,
     )
 

@@ -74,6 +74,7 @@ class SimResult:
     control_units: str = ""
     mode_names: tuple[str, ...] = ("control",)
     meta: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()  # MuJoCo's warnings during the call (see smcsim.mjlog)
 
     @property
     def n(self) -> int:
@@ -95,6 +96,7 @@ class SimResult:
             control_units=self.control_units,
             mode_names=self.mode_names,
             meta=self.meta,
+            warnings=self.warnings,
             **arrays,
         )
 
