@@ -32,11 +32,12 @@ from smcsim.viz.rerun_log import (
     log_scene,
     log_sliding,
     log_states,
-    open_recording,
 )
+from smcsim.viz.sinks import Recording, open_recording
 
 __all__ = [
     "ENTITY_ROOTS",
+    "Recording",
     "blueprint",
     "log_controls",
     "log_events",

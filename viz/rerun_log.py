@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import socket
 from collections.abc import Sequence
-from pathlib import Path
-from urllib.parse import urlparse
 
 import mujoco
 import numpy as np
@@ -17,7 +13,6 @@ from mujoco.batch import Batch
 from smcsim.result import SimResult
 
 __all__ = [
-    "DEFAULT_VIEWER",
     "ENTITY_ROOTS",
     "TIMELINE",
     "blueprint",
@@ -29,11 +24,9 @@ __all__ = [
     "log_scene",
     "log_sliding",
     "log_states",
-    "open_recording",
 ]
 
 TIMELINE = "sim_time"
-DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"
 ENTITY_ROOTS = (
     "states",
     "error",
@@ -63,55 +56,6 @@ GREY = np.array([150, 150, 150], dtype=np.uint8)
 
 def _shade(color: np.ndarray, factor: float) -> np.ndarray:
     return np.clip(color.astype(float) * factor + 255 * (1 - factor) * 0.5, 0, 255).astype(np.uint8)
-
-
-def open_recording(
-    *,
-    rrd: str | os.PathLike | None = None,
-    serve: bool = False,
-    connect: str | None = None,
-    application_id: str = "smcsim",
-) -> tuple[rr.RecordingStream, str | None]:
-    """A new recording stream with the requested sinks; never spawns a viewer.
-
-    ``rrd`` saves to a file (its folder must exist and be writable), ``connect`` streams to
-    a running viewer at that gRPC address (``ValueError`` if nothing listens there),
-    ``serve`` hosts a web viewer on localhost. Returns the stream and the web viewer's
-    address (``None`` unless ``serve``). With no sink at all the stream buffers in memory.
-    """
-    rec = rr.RecordingStream(application_id)
-    sinks: list = []
-    if rrd is not None:
-        path = Path(rrd)
-        folder = path.parent if str(path.parent) else Path(".")
-        if not folder.is_dir():
-            raise OSError(f"cannot write {path}: folder {folder} does not exist")
-        if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-            raise OSError(f"cannot write {path}: permission denied")
-        sinks.append(rr.FileSink(str(path)))
-    if connect is not None:
-        _check_viewer(connect)
-        sinks.append(rr.GrpcSink(connect))
-    if sinks:
-        rec.set_sinks(*sinks)
-    url = None
-    if serve:
-        grpc_url = rec.serve_grpc()
-        rr.serve_web_viewer(connect_to=grpc_url, open_browser=False)
-        url = f"http://127.0.0.1:9090/?url={grpc_url}"
-    return rec, url
-
-
-def _check_viewer(address: str) -> None:
-    parsed = urlparse(address.replace("rerun+", "", 1))
-    host, port = parsed.hostname or "127.0.0.1", parsed.port or 9876
-    try:
-        with socket.create_connection((host, port), timeout=1.0):
-            pass
-    except OSError:
-        raise ValueError(
-            f"no Rerun viewer listening at {address}; start one with `rerun` or use --rrd"
-        ) from None
 
 
 def _times(result: SimResult, i: int, mask: np.ndarray | None = None) -> rr.TimeColumn:
