@@ -29,14 +29,14 @@ def main() -> None:
             t0 = time.perf_counter()
             result = simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
             t1 = time.perf_counter()
-            rec, _ = viz.open_recording(rrd=Path(tmp) / f"run{k}.rrd")
+            recording = viz.open_recording(rrd=Path(tmp) / f"run{k}.rrd")
+            rec = recording.stream
             t2 = time.perf_counter()
             viz.log_run(rec, result, model=setup.plant.model)
             t3 = time.perf_counter()
             rec.send_blueprint(viz.blueprint("cartpole"))
             t4 = time.perf_counter()
-            rec.flush()
-            rec.disconnect()
+            recording.close()
             if k:  # the first round warms up imports and compilation
                 sim_times.append(t1 - t0)
                 log_times.append(t3 - t2)

@@ -15,8 +15,9 @@ if (_root / "pyproject.toml").is_file() and (_root / "viz" / "__init__.py").is_f
 from smcsim.controllers import CONTROLLERS, build_controller  # noqa: E402
 from smcsim.engine import simulate  # noqa: E402
 from smcsim.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
+from smcsim.policy import make_policy, run_policy  # noqa: E402
 from smcsim.result import SimResult, Status  # noqa: E402
-from smcsim.scenarios import SCENARIOS, load, run  # noqa: E402
+from smcsim.scenarios import SCENARIOS, load, run, scenario_metrics  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -29,6 +30,9 @@ __all__ = [
     "build_controller",
     "compute_metrics",
     "load",
+    "make_policy",
     "run",
+    "run_policy",
+    "scenario_metrics",
     "simulate",
 ]

@@ -1,24 +1,35 @@
-"""The ``smcsim`` command line: ``list``, ``run`` and ``compare``.
+"""The smcsim command line: list, run and compare.
 
-Errors are one line on stderr and exit status 2, never a traceback. Traces go to Rerun
-only when asked (``--rrd``, ``--serve``, ``--connect``); nothing ever spawns a viewer.
+Errors are one line on stderr and exit status 2, never a traceback; every output path is
+checked before any simulation starts. Traces go to Rerun only when asked (``--rrd``,
+``--serve``, ``--connect``); nothing ever spawns a viewer window.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
 
+from smcsim import __version__
 from smcsim import scenarios as sc
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
-from smcsim.io import atomic_write_json
+from smcsim.io import atomic_write_json, check_output_path
+from smcsim.network import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_VIEWER, DEFAULT_WEB_PORT
+from smcsim.progress import fraction_callback
+from smcsim.report import format_value, metric_lines, unit_of
 
 __all__ = ["main"]
 
+DESCRIPTION = (
+    "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
+    "Commands: list, run, compare."
+)
 TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
 TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
 SWINGUP_TABLE_KEYS = (
@@ -34,97 +45,111 @@ class CliError(Exception):
     """A user error, reported as one line."""
 
 
-def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
+def _parse_sets(groups: Sequence[Sequence[str]] | Sequence[str]) -> dict[str, str]:
+    """``--set a=1 b=2 --set c=3`` (each group a list of pairs) as a dict."""
     out: dict[str, str] = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise CliError(f"--set expects key=value, got {pair!r}")
-        out[key.strip()] = value.strip()
+    for group in groups:
+        for pair in [group] if isinstance(group, str) else group:
+            key, sep, value = pair.partition("=")
+            if not sep or not key:
+                raise CliError(f"--set expects key=value, got {pair!r}")
+            out[key.strip()] = value.strip()
     return out
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
-def _progress(label: str):
-    if not sys.stderr.isatty():
-        return None
-
-    def report(fraction: float) -> None:
-        end = "" if fraction < 1 else "\n"
-        print(f"\r{label}: {fraction:5.0%}", end=end, file=sys.stderr, flush=True)
-
-    return report
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output path, before any work starts."""
+    if getattr(args, "json", None):
+        check_output_path(args.json, "--json")
+    if getattr(args, "rrd", None):
+        check_output_path(args.rrd, "--rrd")
 
 
 class Trace:
-    """The Rerun recording of a command, opened before any simulation (errors come first)."""
+    """The Rerun recording of a command, opened before any simulation (errors come first).
+
+    The ``.rrd`` file is whole or absent: it replaces its target only in :meth:`close`.
+    """
 
     def __init__(self, args: argparse.Namespace, plant: str) -> None:
-        self.rec = None
-        self.url = None
+        self.recording = None
+        self.args = args
         if not (args.rrd or args.serve or args.connect):
             return
         from smcsim import viz  # rerun is imported only when a trace is asked for
 
         self.viz = viz
-        self.rec, self.url = viz.open_recording(
-            rrd=args.rrd, serve=args.serve, connect=args.connect
+        self.recording = viz.open_recording(
+            rrd=args.rrd,
+            serve=args.serve,
+            connect=args.connect,
+            bind=args.bind,
+            grpc_port=args.port,
+            web_port=args.web_port,
         )
-        self.rec.send_blueprint(viz.blueprint(plant))
-        self.args = args
+        if args.serve and args.bind not in ("127.0.0.1", "::1", "localhost"):
+            print(
+                f"warning: serving on {args.bind}: anyone who can reach this address can "
+                "read the recording",
+                file=sys.stderr,
+            )
+        self.recording.stream.send_blueprint(viz.blueprint(plant))
         self.count = 0
 
     def log(self, setup: sc.Setup, result, label: str) -> None:
-        if self.rec is None:
+        if self.recording is None:
             return
         model = getattr(setup.plant, "model", None)
-        self.viz.log_run(self.rec, result, label=label, model=model, color_index=self.count)
+        self.viz.log_run(
+            self.recording.stream, result, label=label, model=model, color_index=self.count
+        )
         self.count += 1
 
+    def abort(self) -> None:
+        """Drop a partial recording (an error or Ctrl-C before :meth:`close`)."""
+        if self.recording is not None:
+            self.recording.close(ok=False)
+            self.recording.stop_viewer()
+            self.recording = None
+
     def close(self) -> None:
-        if self.rec is None:
+        recording = self.recording
+        if recording is None:
             return
-        self.rec.flush()
+        recording.close(ok=True)
         if self.args.rrd:
             print(f"wrote {self.args.rrd} (open it with: rerun {self.args.rrd})")
         if self.args.connect:
             print(f"streamed to the viewer at {self.args.connect}")
-        if self.url:
-            print(f"serving the Rerun web viewer at {self.url} (Ctrl-C to stop)", flush=True)
+        if recording.url:
+            print(f"serving the Rerun web viewer at {recording.url} (Ctrl-C to stop)", flush=True)
             try:
-                while True:
-                    time.sleep(1.0)
+                while recording.viewer is not None and recording.viewer.proc.poll() is None:
+                    time.sleep(0.5)
             except KeyboardInterrupt:
                 pass
-        self.rec.disconnect()
+        recording.stop_viewer()
+        self.recording = None
 
 
-def _run_one(config: sc.ScenarioConfig, controller: str) -> tuple[sc.Setup, Any, dict[str, Any]]:
+def _run_one(
+    config: sc.ScenarioConfig, controller: str, label: str
+) -> tuple[sc.Setup, Any, dict[str, Any]]:
     setup = sc.build(config, controller)
-    result = simulate(
-        setup.plant,
-        setup.controller,
-        x0=setup.x0,
-        progress=_progress(f"{config.name} {controller}"),
-        **setup.kwargs,
-    )
+    with fraction_callback(f"{config.name} {label}") as progress:
+        result = simulate(
+            setup.plant, setup.controller, x0=setup.x0, progress=progress, **setup.kwargs
+        )
     if result.status[0].value != "ok":
         t_end = result.time[max(int(result.valid_samples[0]) - 1, 0)]
         print(
-            f"warning: {controller} run {result.status[0].value} at t = {t_end:.3f} s; "
+            f"warning: {label} run {result.status[0].value} at t = {t_end:.3f} s; "
             "metrics cover the data up to then",
             file=sys.stderr,
         )
-    return setup, result, sc.metrics(config, result)
+    for message in result.warnings:
+        print(f"warning: {label}: MuJoCo: {message}", file=sys.stderr)
+    return setup, result, sc.scenario_metrics(config, result)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -142,39 +167,62 @@ def cmd_list(args: argparse.Namespace) -> int:
         config = sc.load(args.params)
         print(f"parameters of {args.params} (--set key=value):")
         for key, param in sorted(config.scenario.schema().items()):
-            print(f"  {key:18s} = {_fmt(config[key]):>10s}  {param.describe()}")
+            print(f"  {key:18s} = {_fmt_param(config[key]):>10s}  {param.describe()}")
     return 0
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    config = sc.load(args.scenario, _parse_sets(args.set))
-    controller = args.controller or config.scenario.default_controller
+def _fmt_param(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _print_metrics(config: sc.ScenarioConfig, result, metrics: dict[str, Any]) -> None:
+    lines = list(metric_lines(metrics, result, step_response=config.scenario.step_response))
+    width = max(len(k) for k, _, _ in lines)
+    vwidth = max(len(v) for _, v, _ in lines)
+    for key, value, unit in lines:
+        print(f"  {key:{width}s}  {value:>{vwidth}s} {unit}".rstrip())
+
+
+def _controller(config: sc.ScenarioConfig, name: str | None) -> str:
+    controller = name or config.scenario.default_controller
     if controller not in config.scenario.controllers:
         raise CliError(
             f"unknown controller {controller!r} for {config.name}; controllers: "
             f"{', '.join(config.scenario.controllers)}"
         )
+    return controller
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    config = sc.load(args.scenario, _parse_sets(args.set))
+    controller = _controller(config, args.controller)
+    _check_outputs(args)
     trace = Trace(args, config.scenario.plant)
-    setup, result, metrics = _run_one(config, controller)
-    status = result.status[0].value
-    out_units = result.output_units or "model units"
-    ctrl_units = result.control_units or "model units"
-    print(f"scenario {config.name}, controller {controller}: status {status}")
-    print(f"(output in {out_units}, control in {ctrl_units})")
-    width = max(len(k) for k in metrics)
-    for key, value in metrics.items():
-        print(f"  {key:{width}s}  {_fmt(value)}")
-    if args.json:
-        atomic_write_json(args.json, {
-            "scenario": config.name,
-            "controller": controller,
-            "parameters": dict(config.values),
-            "status": status,
-            "units": {"output": result.output_units, "control": result.control_units},
-            "metrics": metrics,
-        })  # fmt: skip
-        print(f"wrote {args.json}")
-    trace.log(setup, result, controller)
+    try:
+        setup, result, metrics = _run_one(config, controller, controller)
+        status = result.status[0].value
+        out_units = result.output_units or "model units"
+        ctrl_units = result.control_units or "model units"
+        print(f"scenario {config.name}, controller {controller}: status {status}")
+        print(f"(output in {out_units}, control in {ctrl_units})")
+        _print_metrics(config, result, metrics)
+        if args.json:
+            atomic_write_json(args.json, {
+                "scenario": config.name,
+                "controller": controller,
+                "parameters": dict(config.values),
+                "status": status,
+                "warnings": list(result.warnings),
+                "units": {"output": result.output_units, "control": result.control_units},
+                "metrics": metrics,
+            })  # fmt: skip
+            print(f"wrote {args.json}")
+        trace.log(setup, result, controller)
+    except BaseException:
+        trace.abort()
+        raise
     trace.close()
     return 0 if status == "ok" else 1
 
@@ -193,51 +241,115 @@ def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig
     return [(name, config, name) for name in CONTROLLERS]
 
 
+def _table_keys(config: sc.ScenarioConfig) -> tuple[str, ...]:
+    if config.scenario.swingup_criteria:
+        return SWINGUP_TABLE_KEYS
+    if not config.scenario.step_response:
+        return TRACKING_TABLE_KEYS
+    return TABLE_KEYS
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     config = sc.load(args.scenario, _parse_sets(args.set))
     paper = config.scenario.paper_table or {}
-    if config.scenario.swingup_criteria:
-        keys = SWINGUP_TABLE_KEYS
-    elif not config.scenario.step_response:
-        keys = TRACKING_TABLE_KEYS
-    else:
-        keys = TABLE_KEYS
+    keys = _table_keys(config)
+    _check_outputs(args)
     trace = Trace(args, config.scenario.plant)
     rows: dict[str, dict[str, Any]] = {}
-    for label, run_config, controller in compare_runs(config):
-        setup, result, metrics = _run_one(run_config, controller)
-        rows[label] = {
-            "status": result.status[0].value,
-            "metrics": metrics,
-            "paper": paper.get(label),
-        }
-        trace.log(setup, result, label)
-    header = ["controller", "status", *keys]
-    if paper:
-        header += ["paper rise_time_s", "paper settling_time_s"]
-    lines = [header]
-    for label, row in rows.items():
-        line = [label, row["status"], *(_fmt(row["metrics"][k]) for k in keys)]
+    try:
+        last = None
+        for label, run_config, controller in compare_runs(config):
+            setup, result, metrics = _run_one(run_config, controller, label)
+            rows[label] = {
+                "status": result.status[0].value,
+                "warnings": list(result.warnings),
+                "metrics": metrics,
+                "paper": paper.get(label),
+            }
+            trace.log(setup, result, label)
+            last = result
+        header = ["controller", "status"]
+        header += [f"{k} ({unit_of(k, last)})" if unit_of(k, last) else k for k in keys]
         if paper:
-            p = row["paper"] or {}
-            line += [_fmt(p.get("rise_time_s")), _fmt(p.get("settling_time_s"))]
-        lines.append(line)
-    widths = [max(len(str(r[i])) for r in lines) for i in range(len(header))]
-    print(f"scenario {config.name}")
-    for r in lines:
-        print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
-    if args.json:
-        atomic_write_json(
-            args.json,
-            {"scenario": config.name, "parameters": dict(config.values), "controllers": rows},
-        )
-        print(f"wrote {args.json}")
+            header += ["paper rise_time_s (s)", "paper settling_time_s (s)"]
+        lines = [header]
+        for label, row in rows.items():
+            line = [label, row["status"], *(format_value(k, row["metrics"][k]) for k in keys)]
+            if paper:
+                p = row["paper"] or {}
+                line += [
+                    format_value("rise_time_s", p.get("rise_time_s")) if p else "-",
+                    format_value("settling_time_s", p.get("settling_time_s")) if p else "-",
+                ]
+            lines.append(line)
+        widths = [max(len(str(r[i])) for r in lines) for i in range(len(header))]
+        print(f"scenario {config.name}")
+        for r in lines:
+            print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+        if args.json:
+            atomic_write_json(
+                args.json,
+                {"scenario": config.name, "parameters": dict(config.values), "controllers": rows},
+            )
+            print(f"wrote {args.json}")
+    except BaseException:
+        trace.abort()
+        raise
     trace.close()
     return 0
 
 
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 < port < 65536:
+        raise argparse.ArgumentTypeError(f"a port must lie in [1, 65535], got {port}")
+    return port
+
+
+def _add_trace_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rrd", metavar="PATH", help="save the Rerun trace to this .rrd file (atomically)"
+    )
+    p.add_argument(
+        "--serve",
+        action="store_true",
+        help="serve a Rerun web viewer (on loopback unless --bind) and print its address",
+    )
+    p.add_argument(
+        "--bind",
+        default=DEFAULT_BIND,
+        metavar="ADDR",
+        help=f"address --serve listens on (default {DEFAULT_BIND}; another address exposes "
+        "the recording to whoever can reach it)",
+    )
+    p.add_argument(
+        "--port",
+        type=_port,
+        default=DEFAULT_GRPC_PORT,
+        help=f"gRPC port of --serve (default {DEFAULT_GRPC_PORT})",
+    )
+    p.add_argument(
+        "--web-port",
+        type=_port,
+        default=DEFAULT_WEB_PORT,
+        help=f"web viewer port of --serve (default {DEFAULT_WEB_PORT})",
+    )
+    p.add_argument(
+        "--connect",
+        nargs="?",
+        const=DEFAULT_VIEWER,
+        default=None,
+        metavar="ADDR",
+        help=f"stream to a running Rerun viewer (default address {DEFAULT_VIEWER})",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="smcsim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="smcsim", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"smcsim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", help="list scenarios and controllers")
     p.add_argument("--params", metavar="SCENARIO", help="also list a scenario's parameters")
@@ -246,51 +358,51 @@ def build_parser() -> argparse.ArgumentParser:
         ("run", cmd_run, "simulate one scenario with one controller"),
         ("compare", cmd_compare, "all controllers (or balance laws) on one scenario"),
     ):
-        p = sub.add_parser(name, help=helptext)
-        p.add_argument("scenario")
+        p = sub.add_parser(name, help=helptext, description=helptext)
+        p.add_argument("scenario", help=f"one of: {', '.join(sc.SCENARIOS)}")
         if name == "run":
             p.add_argument(
-                "--controller", default=None, help="controller name (default: the scenario's own)"
+                "--controller",
+                default=None,
+                help="controller name (default: the scenario's own); one of: "
+                f"{', '.join((*CONTROLLERS, 'swingup'))}",
             )
         p.add_argument(
             "--set",
             action="append",
+            nargs="+",
             default=[],
             metavar="KEY=VALUE",
-            help="override a scenario parameter (repeatable); see 'smcsim list --params SCENARIO'",
+            help="override scenario parameters (--set a=1 b=2; repeatable); see "
+            "'smcsim list --params SCENARIO'",
         )
         p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
-        p.add_argument("--rrd", metavar="PATH", help="save the Rerun trace to this .rrd file")
-        p.add_argument(
-            "--serve",
-            action="store_true",
-            help="serve a Rerun web viewer on localhost and print its address",
-        )
-        p.add_argument(
-            "--connect",
-            nargs="?",
-            const="rerun+http://127.0.0.1:9876/proxy",
-            default=None,
-            metavar="ADDR",
-            help="stream to a running Rerun viewer (default address "
-            "rerun+http://127.0.0.1:9876/proxy)",
-        )
+        _add_trace_options(p)
         p.set_defaults(func=func)
     return parser
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt  # the same clean-up as Ctrl-C: partial files are removed
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args))
-    except (CliError, ValueError, OSError, KeyError) as err:
-        msg = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"smcsim: error: {msg}", file=sys.stderr)
+    except (CliError, ValueError, OSError) as err:
+        print(f"smcsim: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("smcsim: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ nominal model (see :meth:`SlidingSurface.rate_split`), so the closed loop realis
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from smcsim._validate import check_range
 from smcsim.laws import (
+    REACHING_LAWS,
     ConstantRate,
     PowerRateExponential,
     ReachingLaw,
@@ -30,12 +32,14 @@ from smcsim.laws import (
 
 __all__ = [
     "CONTROLLERS",
+    "GAIN_KEYS",
     "ControlOutput",
     "ControllerState",
     "NominalModel",
     "PIDController",
     "SlidingModeController",
     "build_controller",
+    "check_gains",
 ]
 
 
@@ -171,11 +175,36 @@ CONTROLLERS: dict[str, str] = {
 }
 
 
+GAIN_KEYS = ("kp", "ki", "kd", "k", "ksc", "alpha", "phi", "lam", "pid_kp", "pid_ki", "pid_kd")
+CHOICE_KEYS = {"switching": ("sat", "sign"), "reaching_law": REACHING_LAWS}
+_NEEDED = {
+    "pid": ("pid_kp", "pid_ki", "pid_kd"),
+    "smc": ("lam", "ksc", "phi"),
+    "pid-smc-eq": ("kp", "ki", "kd", "ksc", "phi"),
+    "pid-smc": ("kp", "ki", "kd", "k", "ksc", "alpha", "phi"),
+}
+
+
+def check_gains(gains: Mapping[str, object]) -> None:
+    """``ValueError`` for a key that is not a gain or choice of the library's laws, or a
+    choice outside its allowed values, naming the valid ones."""
+    for key, value in gains.items():
+        if key in CHOICE_KEYS:
+            if value not in CHOICE_KEYS[key]:
+                raise ValueError(
+                    f"{key} must be one of {', '.join(CHOICE_KEYS[key])}, got {value!r}"
+                )
+        elif key not in GAIN_KEYS:
+            raise ValueError(
+                f"unknown gain {key!r}; valid keys: {', '.join((*GAIN_KEYS, *CHOICE_KEYS))}"
+            )
+
+
 def build_controller(
     name: str,
     *,
     model: NominalModel,
-    gains: dict[str, float | np.ndarray | str],
+    gains: Mapping[str, float | np.ndarray | str],
     control_period: float,
     input_sign: float,
 ) -> SlidingModeController | PIDController:
@@ -186,6 +215,10 @@ def build_controller(
     """
     if name not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    check_gains(gains)
+    missing = [k for k in _NEEDED[name] if k not in gains]
+    if missing:
+        raise ValueError(f"gains for {name} lack {', '.join(missing)}")
     period = control_period
     if name == "pid":
         return PIDController(

@@ -39,7 +39,16 @@ from smcsim.references import Constant, Sine, Steps
 from smcsim.result import SimResult
 from smcsim.swingup import SwingUpController
 
-__all__ = ["SCENARIOS", "Param", "Scenario", "ScenarioConfig", "load", "register", "run"]
+__all__ = [
+    "SCENARIOS",
+    "Param",
+    "Scenario",
+    "ScenarioConfig",
+    "load",
+    "register",
+    "run",
+    "scenario_metrics",
+]
 
 
 @dataclass(frozen=True)
@@ -112,8 +121,16 @@ class Param:
         return f"{self.doc}; allowed: {allowed}"
 
 
+GAIN_MAX = 1e6  # no gain of these laws is meaningful beyond this
+
+
 def _gain(default: float, doc: str, **kw: Any) -> Param:
-    return Param(default, doc, batchable=True, **kw)
+    return Param(default, doc, batchable=True, **{"high": GAIN_MAX, **kw})
+
+
+def _state(default: float, doc: str, bound: float) -> Param:
+    """An initial-state value, per run, within ``[-bound, bound]``."""
+    return Param(default, doc, low=-bound, high=bound, batchable=True)
 
 
 def _common(duration: float, control_period: float, physics_step: float) -> dict[str, Param]:
@@ -152,7 +169,10 @@ def _common(duration: float, control_period: float, physics_step: float) -> dict
             kind=str,
         ),
         "dist_amp": Param(
-            0.0, "sine/step amplitude, or impulse/pulse area (units of d, times s for areas)"
+            0.0,
+            "sine/step amplitude, or impulse/pulse area (units of d, times s for areas)",
+            low=-1e6,
+            high=1e6,
         ),
         "dist_omega": Param(1.0, "sine frequency (rad/s)", low=0.0, low_open=True),
         "dist_time": Param(1.0, "step/impulse/pulse onset (s)", low=0.0),
@@ -166,10 +186,10 @@ def _common(duration: float, control_period: float, physics_step: float) -> dict
 
 def _cartpole_params() -> dict[str, Param]:
     return {
-        "theta0": Param(0.2, "initial pole angle from upright (rad)", batchable=True),
-        "theta_dot0": Param(0.0, "initial pole rate (rad/s)", batchable=True),
-        "x0": Param(0.0, "initial cart position (m)", batchable=True),
-        "x_dot0": Param(0.0, "initial cart velocity (m/s)", batchable=True),
+        "theta0": _state(0.2, "initial pole angle from upright (rad)", 100.0),
+        "theta_dot0": _state(0.0, "initial pole rate (rad/s)", 1000.0),
+        "x0": _state(0.0, "initial cart position (m; inside the track)", 100.0),
+        "x_dot0": _state(0.0, "initial cart velocity (m/s)", 100.0),
         "force_limit": Param(
             math.inf,
             "actuator force limit (N; inf = none, as in the paper)",
@@ -265,9 +285,9 @@ def _tank_params() -> dict[str, Param]:
 
 def _vdp_params() -> dict[str, Param]:
     return {
-        "x10": Param(math.pi / 60, "initial x1", batchable=True),
-        "x20": Param(0.0, "initial x2", batchable=True),
-        "ref_amp": Param(0.1, "reference amplitude of y_d = a sin(w t)"),
+        "x10": _state(math.pi / 60, "initial x1", 100.0),
+        "x20": _state(0.0, "initial x2", 100.0),
+        "ref_amp": Param(0.1, "reference amplitude of y_d = a sin(w t)", low=-100.0, high=100.0),
         "ref_omega": Param(1.0, "reference frequency (rad/s)", low=0.0, low_open=True),
         "true_stiffness": _gain(math.nan, "plant's stiffness a in -a x1 (nan = 2)", allow_nan=True),
         "true_damping": _gain(
@@ -385,6 +405,11 @@ def _check_consistency(scenario: Scenario, v: Mapping[str, Any]) -> None:
         Steps(times, levels)  # validates the times
     if scenario.plant == "cartpole" and v["physics_step"] > 0.05:
         raise ValueError("physics_step must be <= 0.05 s for the cart-pole")
+    if scenario.plant == "cartpole" and abs(v["x0"]) >= v["track_limit"] - 1e-3:
+        raise ValueError(
+            f"x0 must lie inside the track, |x0| < track_limit - 1 mm = "
+            f"{v['track_limit'] - 1e-3:g} m, got {v['x0']}"
+        )
 
 
 # ----------------------------------------------------------------------------- building
@@ -596,8 +621,13 @@ def run(
     return simulate(setup.plant, setup.controller, x0=setup.x0, progress=progress, **setup.kwargs)
 
 
-def metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:
-    """Metrics of run ``i``: the foundation's, plus the swing-up criteria where they apply."""
+def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:
+    """The scenario's metrics of run ``i``, as ``smcsim run`` reports them.
+
+    :func:`smcsim.compute_metrics` with the scenario's ``transient`` and kind of reference,
+    plus the swing-up criteria where the scenario has them. Every key is present; one that
+    does not apply is ``None``.
+    """
     out: dict[str, Any] = compute_metrics(
         result, i, transient_s=config["transient"], step_response=config.scenario.step_response
     )

@@ -44,7 +44,7 @@ def test_invariants(name, controller):
         atol=1e-9,
         rtol=1e-12,
     )
-    metrics = sc.metrics(config, result)
+    metrics = sc.scenario_metrics(config, result)
     assert tuple(metrics) == METRIC_KEYS
     for value in metrics.values():
         assert value is None or math.isfinite(value)
@@ -73,9 +73,9 @@ def test_unknown_key_lists_the_valid_keys():
 @pytest.mark.parametrize(
     ("key", "value", "message"),
     [
-        ("kd", "0", r"kd must lie in \(0, inf\)"),
+        ("kd", "0", r"kd must lie in \(0, 1e\+06\]"),
         ("alpha", "2.5", r"alpha must lie in \[0, 2\]"),
-        ("phi", "-1", r"phi must lie in \(0, inf\)"),
+        ("phi", "-1", r"phi must lie in \(0, 1e\+06\]"),
         ("duration", "abc", "duration must be a float"),
         ("dist", "gust", "dist must be one of none, sine"),
         ("dist_channel", "wheel", "dist_channel must be one of pole, cart, tip"),
@@ -84,7 +84,10 @@ def test_unknown_key_lists_the_valid_keys():
         ("duration", "inf", r"duration must lie in \(0, inf\), got inf"),
         ("control_period", "inf", r"control_period must lie in \(0, inf\)"),
         ("kd", "nan", "kd must be a number, got nan"),
-        ("true_pole_mass", "-0.1", r"true_pole_mass must lie in \(0, inf\)"),
+        ("true_pole_mass", "-0.1", r"true_pole_mass must lie in \(0, 1e\+06\]"),
+        ("theta0", "1e308", r"theta0 must lie in \[-100, 100\], got 1e\+308"),
+        ("theta_dot0", "-2e3", r"theta_dot0 must lie in \[-1000, 1000\]"),
+        ("kp", "1e9", r"kp must lie in \(0, 1e\+06\]"),
         ("force_limit", "0", r"force_limit must lie in \(0, inf\]"),
     ],
 )

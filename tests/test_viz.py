@@ -54,12 +54,11 @@ def swingup_trace(tmp_path):
     setup = sc.build(config, "swingup")
     result = simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
     path = tmp_path / "swingup.rrd"
-    rec, url = viz.open_recording(rrd=path)
-    viz.log_run(rec, result, label="swingup", model=setup.plant.model)
-    rec.send_blueprint(viz.blueprint("cartpole"))
-    rec.flush()
-    rec.disconnect()
-    assert url is None
+    with viz.open_recording(rrd=path) as recording:
+        viz.log_run(recording.stream, result, label="swingup", model=setup.plant.model)
+        recording.stream.send_blueprint(viz.blueprint("cartpole"))
+        assert recording.url is None
+        assert not path.exists()  # the file appears whole, when the recording closes
     return result, path
 
 

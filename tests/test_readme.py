@@ -1,0 +1,151 @@
+"""The README runs as written: every Python block, every smcsim command, in a fresh folder.
+
+Commands are taken from ``bash`` blocks (one per line, ``&&`` chains split) and from
+inline code spans; templates with placeholders (``SCENARIO``, ``PATH``, ``...``) are
+checked against ``--help`` instead. ``pip``/``pytest``/``ruff`` lines are what
+``.ci/run`` executes; the benchmark scripts run in the slow suite.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+PLACEHOLDER = re.compile(r"\b[A-Z]{2,}\b|\.\.\.|\[")
+
+
+def blocks(lang: str) -> list[str]:
+    return [body for kind, body in FENCE.findall(README) if kind == lang]
+
+
+def shell_commands() -> list[str]:
+    """Every command line of the bash blocks, ``&&`` chains split, comments dropped."""
+    out = []
+    for body in blocks("bash"):
+        for line in body.splitlines():
+            line = re.sub(r"\s+#.*$", "", line).strip()
+            if line and not line.startswith("#"):
+                out += [part.strip() for part in line.split("&&")]
+    return out
+
+
+def inline_commands() -> list[str]:
+    prose = FENCE.sub("", README)
+    return [c for c in re.findall(r"`(smcsim [^`]+)`", prose)]
+
+
+def smcsim_commands() -> list[str]:
+    found = [c for c in shell_commands() + inline_commands() if c.startswith("smcsim ")]
+    found = [c for c in found if c not in ("smcsim run", "smcsim compare")]  # names in prose
+    runnable = [c for c in found if not PLACEHOLDER.search(c.replace("smcsim ", "", 1))]
+    return list(dict.fromkeys(runnable))
+
+
+def run_cli(cmd: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "smcsim.cli", *shlex.split(cmd)[1:]]
+    return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_readme_has_blocks_and_commands_to_check():
+    assert len(blocks("python")) >= 3
+    assert len(smcsim_commands()) >= 8
+    assert any("--serve" in c for c in smcsim_commands())
+
+
+@pytest.mark.parametrize("index", range(len(blocks("python"))))
+def test_python_block_runs_as_written(index, tmp_path):
+    code = blocks("python")[index]
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def _serve(cmd: str, cwd: Path) -> None:
+    """A ``--serve`` command runs until Ctrl-C: wait for its address, then interrupt it."""
+    argv = [sys.executable, "-m", "smcsim.cli", *shlex.split(cmd)[1:]]
+    proc = subprocess.Popen(
+        argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 120
+        lines = []
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("serving the Rerun web viewer at http://127.0.0.1:"):
+                break
+        assert lines and lines[-1].startswith("serving"), "".join(lines) + proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize("cmd", smcsim_commands())
+def test_smcsim_command_runs_as_written(cmd, tmp_path):
+    if "--serve" in cmd:
+        _serve(cmd, tmp_path)
+        return
+    proc = run_cli(cmd, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for target in re.findall(r"--(?:json|rrd) (\S+)", cmd):
+        assert (tmp_path / target).is_file(), f"{cmd} did not write {target}"
+    assert not list(tmp_path.glob(".*.tmp")) and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_every_option_of_the_synopsis_exists():
+    synopsis = "\n".join(blocks("text"))
+    for command in ("list", "run", "compare"):
+        helptext = run_cli(f"smcsim {command} --help", ROOT).stdout
+        lines = [ln for ln in synopsis.splitlines() if ln.startswith(f"smcsim {command}")]
+        assert lines, command
+        start = synopsis.index(lines[0])
+        end = synopsis.find("\nsmcsim ", start + 1)
+        chunk = synopsis[start : end if end > 0 else None]
+        for option in re.findall(r"--[a-z][a-z-]*", chunk):
+            assert option in helptext, f"smcsim {command} has no {option}"
+
+
+def test_install_and_test_lines_are_what_ci_runs():
+    ci = (ROOT / ".ci" / "run").read_text()
+    others = [c for c in shell_commands() if not c.startswith(("smcsim ", "python benchmarks/"))]
+    for cmd in others:
+        word = cmd.split()[0]
+        assert word in ("pip", "pytest", "ruff"), f"unchecked README command: {cmd}"
+    assert "pip install --quiet '.[test]'" in ci and "\npytest" in ci
+    assert "ruff check ." in ci and "ruff format --check ." in ci
+
+
+def benchmark_commands() -> list[str]:
+    return [c for c in shell_commands() if c.startswith("python benchmarks/")]
+
+
+def test_benchmark_scripts_named_in_the_readme_exist():
+    assert benchmark_commands()
+    for cmd in benchmark_commands():
+        assert (ROOT / shlex.split(cmd)[1]).is_file(), cmd
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cmd", benchmark_commands())
+def test_benchmark_runs_as_written(cmd):
+    argv = [sys.executable, *shlex.split(cmd)[1:]]
+    proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr
