@@ -47,7 +47,7 @@ def cartpole(repeat: int, nthread: int) -> tuple[float, float, float]:
     model = setups[0].plant.model
 
     def closed_loop(setup=setups[0]):
-        simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
+        simulate(setup.spec, setup.controller)
 
     def closed_loop_sine():
         closed_loop(setups[1])
@@ -79,7 +79,7 @@ def vdp(repeat: int) -> tuple[float, float, float]:
     setup = sc.build(config, "pid-smc", n=N, batch={"x10": x10})
 
     def engine(compiled=None):
-        simulate(setup.plant, setup.controller, x0=setup.x0, compiled=compiled, **setup.kwargs)
+        simulate(setup.spec, setup.controller, compiled=compiled)
 
     def engine_numpy():
         engine(compiled=False)

@@ -27,7 +27,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeat + 1):
             t0 = time.perf_counter()
-            result = simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
+            result = simulate(setup.spec, setup.controller)
             t1 = time.perf_counter()
             recording = viz.open_recording(rrd=Path(tmp) / f"run{k}.rrd")
             rec = recording.stream

@@ -8,23 +8,20 @@ N(0, 0.1 rad/s), N(0, 0.05 m/s). Prints success count and swing-up time min/medi
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
-
-from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
-from smcsim.policy import make_policy, read_cartpole, run_policy
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from cartpoles import (
+from smcsim.models.foreign import (
     NAMES,
     foreign_models,
     hanging_state,
     perturbed_hanging,
     swingup_outcome,
 )
+
+from smcsim import scenarios as sc
+from smcsim.metrics import swingup_metrics
+from smcsim.plants.mjcf import read_cartpole
+from smcsim.policy import make_policy, run_policy
 
 FOREIGN = dict(
     zip(

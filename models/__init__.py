@@ -1,4 +1,7 @@
-"""MJCF models shipped with smcsim, found with :func:`model_path`."""
+"""MJCF models shipped with smcsim, found with :func:`model_path`.
+
+This folder is installed as ``smcsim.models`` (``package-dir`` in ``pyproject.toml``).
+"""
 
 from importlib import resources
 from pathlib import Path

@@ -10,18 +10,16 @@ import numpy as np
 P = TypeVar("P")
 
 
-def as_batch(value: float | np.ndarray, name: str) -> np.ndarray:
-    """``value`` as a float64 ``(n,)`` array or a plain float, finite, else ``ValueError``."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or an array of numbers, got {value!r}") from None
-    if arr.ndim > 1:
-        raise ValueError(f"{name} must be a scalar or a 1-D batch array, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    # plain floats keep scalar arithmetic cheap in the per-step laws
-    return float(arr) if arr.ndim == 0 else arr
+def interval(
+    low: float | None, high: float | None, *, low_open: bool = False, high_open: bool = False,
+    allow_inf: bool = False,
+) -> str:  # fmt: skip
+    """The allowed interval as printed in error messages, e.g. ``(0, 1e+06]``."""
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else f"{high:g}"
+    left = "(" if low_open or low is None else "["
+    right = ")" if high_open or (high is None and not allow_inf) else "]"
+    return f"{left}{lo}, {hi}{right}"
 
 
 def check_range(
@@ -32,24 +30,38 @@ def check_range(
     high: float | None = None,
     low_open: bool = False,
     high_open: bool = False,
-) -> np.ndarray:
-    """Check ``low <(=) value <(=) high`` elementwise; return it as a float or array."""
-    out = as_batch(value, name)
-    arr = np.asarray(out)
-    bad = np.zeros(arr.shape, dtype=bool)
+    allow_nan: bool = False,
+    allow_inf: bool = False,
+) -> float | np.ndarray:
+    """Check ``low <(=) value <(=) high`` elementwise; return it as a float or ``(n,)`` array.
+
+    The one range check of the package: ``ValueError`` naming ``name`` and the allowed
+    interval. ``nan`` passes only with ``allow_nan`` (meaning "the default"), ``+-inf``
+    only with ``allow_inf`` (a limit, meaning none), and then only inside the interval.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or an array of numbers, got {value!r}") from None
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D batch array, got shape {arr.shape}")
+    nan = np.isnan(arr)
+    if nan.any() and not allow_nan:
+        raise ValueError(f"{name} must be a number, got nan")
+    values = arr[~nan]
+    bad = np.zeros(values.shape, dtype=bool)
+    if not allow_inf:
+        bad |= np.isinf(values)
     if low is not None:
-        bad |= (arr <= low) if low_open else (arr < low)
+        bad |= (values <= low) if low_open else (values < low)
     if high is not None:
-        bad |= (arr >= high) if high_open else (arr > high)
+        bad |= (values >= high) if high_open else (values > high)
     if np.any(bad):
-        lo = "-inf" if low is None else f"{low:g}"
-        hi = "inf" if high is None else f"{high:g}"
-        left = "(" if low_open or low is None else "["
-        right = ")" if high_open or high is None else "]"
-        interval = f"{left}{lo}, {hi}{right}"
-        shown = arr if arr.ndim == 0 else arr[bad][:3]
-        raise ValueError(f"{name} must lie in {interval}, got {shown}")
-    return out
+        text = interval(low, high, low_open=low_open, high_open=high_open, allow_inf=allow_inf)
+        shown = values[bad][0] if values.ndim else values
+        raise ValueError(f"{name} must lie in {text}, got {shown:g}")
+    # plain floats keep scalar arithmetic cheap in the per-step laws
+    return float(arr) if arr.ndim == 0 else arr
 
 
 def select_rows(params: P, ids: np.ndarray) -> P:
@@ -60,3 +72,19 @@ def select_rows(params: P, ids: np.ndarray) -> P:
         if np.ndim(value) == 1:
             picked[f.name] = np.asarray(value)[ids]
     return replace(params, **picked) if picked else params
+
+
+def substeps(control_period: float, physics_step: float) -> int:
+    """Physics steps per control period; ``ValueError`` unless an integer multiple."""
+    if not (0 < control_period < np.inf and 0 < physics_step < np.inf):
+        raise ValueError(
+            f"control_period and physics_step must be > 0 s, got {control_period}, {physics_step}"
+        )
+    ratio = control_period / physics_step
+    nsub = round(ratio)
+    if nsub < 1 or abs(ratio - nsub) > 1e-9 * max(1.0, ratio):
+        raise ValueError(
+            f"control_period ({control_period} s) must be an integer multiple of "
+            f"physics_step ({physics_step} s)"
+        )
+    return nsub

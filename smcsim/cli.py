@@ -11,16 +11,15 @@ import argparse
 import signal
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from typing import Any
 
 from smcsim import __version__
 from smcsim import scenarios as sc
+from smcsim.cli_trace import Trace, add_trace_options
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
 from smcsim.io import atomic_write_json, check_output_path
-from smcsim.network import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_VIEWER, DEFAULT_WEB_PORT
 from smcsim.progress import fraction_callback
 from smcsim.report import format_value, metric_lines, unit_of
 
@@ -65,81 +64,12 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_output_path(args.rrd, "--rrd")
 
 
-class Trace:
-    """The Rerun recording of a command, opened before any simulation (errors come first).
-
-    The ``.rrd`` file is whole or absent: it replaces its target only in :meth:`close`.
-    """
-
-    def __init__(self, args: argparse.Namespace, plant: str) -> None:
-        self.recording = None
-        self.args = args
-        if not (args.rrd or args.serve or args.connect):
-            return
-        from smcsim import viz  # rerun is imported only when a trace is asked for
-
-        self.viz = viz
-        self.recording = viz.open_recording(
-            rrd=args.rrd,
-            serve=args.serve,
-            connect=args.connect,
-            bind=args.bind,
-            grpc_port=args.port,
-            web_port=args.web_port,
-        )
-        if args.serve and args.bind not in ("127.0.0.1", "::1", "localhost"):
-            print(
-                f"warning: serving on {args.bind}: anyone who can reach this address can "
-                "read the recording",
-                file=sys.stderr,
-            )
-        self.recording.stream.send_blueprint(viz.blueprint(plant))
-        self.count = 0
-
-    def log(self, setup: sc.Setup, result, label: str) -> None:
-        if self.recording is None:
-            return
-        model = getattr(setup.plant, "model", None)
-        self.viz.log_run(
-            self.recording.stream, result, label=label, model=model, color_index=self.count
-        )
-        self.count += 1
-
-    def abort(self) -> None:
-        """Drop a partial recording (an error or Ctrl-C before :meth:`close`)."""
-        if self.recording is not None:
-            self.recording.close(ok=False)
-            self.recording.stop_viewer()
-            self.recording = None
-
-    def close(self) -> None:
-        recording = self.recording
-        if recording is None:
-            return
-        recording.close(ok=True)
-        if self.args.rrd:
-            print(f"wrote {self.args.rrd} (open it with: rerun {self.args.rrd})")
-        if self.args.connect:
-            print(f"streamed to the viewer at {self.args.connect}")
-        if recording.url:
-            print(f"serving the Rerun web viewer at {recording.url} (Ctrl-C to stop)", flush=True)
-            try:
-                while recording.viewer is not None and recording.viewer.proc.poll() is None:
-                    time.sleep(0.5)
-            except KeyboardInterrupt:
-                pass
-        recording.stop_viewer()
-        self.recording = None
-
-
 def _run_one(
     config: sc.ScenarioConfig, controller: str, label: str
 ) -> tuple[sc.Setup, Any, dict[str, Any]]:
     setup = sc.build(config, controller)
     with fraction_callback(f"{config.name} {label}") as progress:
-        result = simulate(
-            setup.plant, setup.controller, x0=setup.x0, progress=progress, **setup.kwargs
-        )
+        result = simulate(setup.spec, setup.controller, progress=progress)
     if result.status[0].value != "ok":
         t_end = result.time[max(int(result.valid_samples[0]) - 1, 0)]
         print(
@@ -299,54 +229,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _port(text: str) -> int:
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 < port < 65536:
-        raise argparse.ArgumentTypeError(f"a port must lie in [1, 65535], got {port}")
-    return port
-
-
-def _add_trace_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--rrd", metavar="PATH", help="save the Rerun trace to this .rrd file (atomically)"
-    )
-    p.add_argument(
-        "--serve",
-        action="store_true",
-        help="serve a Rerun web viewer (on loopback unless --bind) and print its address",
-    )
-    p.add_argument(
-        "--bind",
-        default=DEFAULT_BIND,
-        metavar="ADDR",
-        help=f"address --serve listens on (default {DEFAULT_BIND}; another address exposes "
-        "the recording to whoever can reach it)",
-    )
-    p.add_argument(
-        "--port",
-        type=_port,
-        default=DEFAULT_GRPC_PORT,
-        help=f"gRPC port of --serve (default {DEFAULT_GRPC_PORT})",
-    )
-    p.add_argument(
-        "--web-port",
-        type=_port,
-        default=DEFAULT_WEB_PORT,
-        help=f"web viewer port of --serve (default {DEFAULT_WEB_PORT})",
-    )
-    p.add_argument(
-        "--connect",
-        nargs="?",
-        const=DEFAULT_VIEWER,
-        default=None,
-        metavar="ADDR",
-        help=f"stream to a running Rerun viewer (default address {DEFAULT_VIEWER})",
-    )
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smcsim", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"smcsim {__version__}")
@@ -377,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
             "'smcsim list --params SCENARIO'",
         )
         p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
-        _add_trace_options(p)
+        add_trace_options(p)
         p.set_defaults(func=func)
     return parser
 

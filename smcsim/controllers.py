@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -29,10 +29,12 @@ from smcsim.laws import (
     SlidingSurface,
     make_reaching_law,
 )
+from smcsim.plants.base import NominalModel
 
 __all__ = [
     "CONTROLLERS",
     "GAIN_KEYS",
+    "PAPER_GAINS",
     "ControlOutput",
     "ControllerState",
     "NominalModel",
@@ -41,16 +43,6 @@ __all__ = [
     "build_controller",
     "check_gains",
 ]
-
-
-class NominalModel(Protocol):
-    """What a model-based law believes: ``y^(r) = f(t, y, y') + g(t, y, y') u``."""
-
-    relative_degree: int
-
-    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(f, g)``, each ``(n,)``."""
-        ...
 
 
 class ControllerState(NamedTuple):
@@ -93,6 +85,9 @@ class SlidingModeController:
     model: NominalModel
     control_period: float
     boundary_layer: float | np.ndarray = 0.5
+
+    mode_names: ClassVar[tuple[str, ...]] = ("control",)
+    needs_plant_state: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         if self.surface.relative_degree != self.model.relative_degree:
@@ -140,6 +135,10 @@ class PIDController:
     input_sign: float
     control_period: float
 
+    mode_names: ClassVar[tuple[str, ...]] = ("control",)
+    needs_plant_state: ClassVar[bool] = False
+    boundary_layer: ClassVar[float] = float("nan")  # no surface
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", check_range(self.kp, "pid_kp", low=0.0))
         object.__setattr__(self, "ki", check_range(self.ki, "pid_ki", low=0.0))
@@ -165,6 +164,12 @@ class PIDController:
         new = ControllerState(integral=state.integral + e * self.control_period)
         return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), new
 
+
+# the paper's gains (cart-pole; the tank and Van der Pol change Ki), and the baselines' own
+PAPER_GAINS: dict[str, float] = {
+    "kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5, "alpha": 0.5, "phi": 0.5,
+    "lam": 10.0, "pid_kp": 40.0, "pid_ki": 10.0, "pid_kd": 4.0,
+}  # fmt: skip
 
 CONTROLLERS: dict[str, str] = {
     "pid": "plain PID on the error (model-free baseline)",

@@ -37,6 +37,15 @@ class Disturbance(Protocol):
         """Mean of ``d`` over ``[(k0 + j) h, (k0 + j + 1) h)`` for ``j < nsub``, ``(n, nsub)``."""
         ...
 
+    def reset(self, n: int) -> None:
+        """Start ``n`` runs afresh (a stateless disturbance does nothing)."""
+        ...
+
+
+class _Stateless:
+    def reset(self, n: int) -> None:
+        """Nothing to restart."""
+
 
 def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:
     k = k0 + np.arange(nsub)
@@ -44,13 +53,13 @@ def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class NoDisturbance:
+class NoDisturbance(_Stateless):
     def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
         return np.zeros((n, nsub))
 
 
 @dataclass(frozen=True)
-class SineDisturbance:
+class SineDisturbance(_Stateless):
     """``amplitude sin(omega t + phase)``, omega in rad/s (the paper's ``10 sin t``)."""
 
     amplitude: float
@@ -72,7 +81,7 @@ def _overlap(a: np.ndarray, b: np.ndarray, start: float, stop: float) -> np.ndar
 
 
 @dataclass(frozen=True)
-class StepDisturbance:
+class StepDisturbance(_Stateless):
     """``amplitude`` from ``time`` on (0 before)."""
 
     amplitude: float
@@ -85,7 +94,7 @@ class StepDisturbance:
 
 
 @dataclass(frozen=True)
-class Pulse:
+class Pulse(_Stateless):
     """Rectangular pulse of total ``area`` (units of d times s) over ``[time, time + width)``."""
 
     area: float
@@ -103,7 +112,7 @@ class Pulse:
 
 
 @dataclass(frozen=True)
-class Impulse:
+class Impulse(_Stateless):
     """Dirac impulse ``area delta(t - time)``: all of ``area`` on the sub-step holding ``time``."""
 
     area: float
@@ -157,5 +166,4 @@ class Sum:
 
     def reset(self, n: int) -> None:
         for part in self.parts:
-            if isinstance(part, Noise):
-                part.reset(n)
+            part.reset(n)

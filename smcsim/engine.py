@@ -11,25 +11,40 @@ stepped; the others go on.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
-from smcsim import fused, mjlog
-from smcsim._validate import select_rows
+from smcsim import fused, kernels, mjlog
+from smcsim._validate import substeps
 from smcsim.controllers import ControllerState, ControlOutput
-from smcsim.disturbances import Disturbance, NoDisturbance
+from smcsim.disturbances import Disturbance
+from smcsim.plants.cartpole import TRACK_MARGIN_M
 from smcsim.references import Reference
 from smcsim.result import SIGNALS, SimResult, Status
+from smcsim.spec import SimSpec
 
-__all__ = ["RUNAWAY", "simulate", "substeps"]
+__all__ = ["RUNAWAY", "Controller", "simulate", "substeps"]
 
-RUNAWAY = 1e6  # a state or control beyond this magnitude counts as diverged
+RUNAWAY = kernels.RUNAWAY  # a state or control beyond this magnitude counts as diverged
 MAX_TRACE_BYTES = 4 * 2**30  # recorded trace of one call
 
 
 class Controller(Protocol):
+    """A batched control law: explicit state, batch axis first.
+
+    ``control_period`` (s) is the period it integrates its state with; ``mode_names``
+    names the values of ``ControlOutput.mode``; ``boundary_layer`` is the ``phi`` used to
+    report reaching (NaN without a surface); ``needs_plant_state`` asks for the whole
+    plant state as ``plant_state=`` (the swing-up).
+    """
+
+    control_period: float
+    mode_names: tuple[str, ...]
+    needs_plant_state: bool
+    boundary_layer: float | np.ndarray
+
     def init(self, n: int) -> ControllerState: ...
 
     def step(
@@ -42,79 +57,41 @@ class Controller(Protocol):
     ) -> tuple[ControlOutput, ControllerState]: ...
 
 
-def substeps(control_period: float, physics_step: float) -> int:
-    """Physics steps per control period; ``ValueError`` unless an integer multiple."""
-    if not (0 < control_period < np.inf and 0 < physics_step < np.inf):
+def _check_controller(spec: SimSpec, controller: Controller) -> None:
+    period = getattr(controller, "control_period", None)
+    if period is None:
+        raise ValueError(f"{type(controller).__name__} has no control_period")
+    if abs(period - spec.control_period) > 1e-12 * max(1.0, spec.control_period):
         raise ValueError(
-            f"control_period and physics_step must be > 0 s, got {control_period}, {physics_step}"
+            f"the controller was built for a control period of {period} s but the simulation "
+            f"runs at {spec.control_period} s; build it for the simulation's period"
         )
-    ratio = control_period / physics_step
-    nsub = round(ratio)
-    if nsub < 1 or abs(ratio - nsub) > 1e-9 * max(1.0, ratio):
-        raise ValueError(
-            f"control_period ({control_period} s) must be an integer multiple of "
-            f"physics_step ({physics_step} s)"
-        )
-    return nsub
-
-
-class _AnalyticStepper:
-    def __init__(self, plant, x0: np.ndarray, h: float) -> None:
-        self.plant, self.h = plant, h
-
-    def advance(self, ids, x, u, d, k0):
-        x_new = (
-            self.plant.advance(x, u, d, k0, self.h) if ids is None else self._sub(ids, x, u, d, k0)
-        )
-        return x_new, np.zeros(x.shape[0], dtype=bool)
-
-    def _sub(self, ids, x, u, d, k0):
-        return _select_params(self.plant, ids).advance(x, u, d, k0, self.h)
-
-
-def _select_params(plant, ids: np.ndarray):
-    """The plant restricted to runs ``ids`` (its batched parameters sliced)."""
-    return replace(plant, params=select_rows(plant.params, ids))
 
 
 def simulate(
-    plant,
+    spec: SimSpec,
     controller: Controller,
     *,
-    x0: np.ndarray,
-    duration: float,
-    control_period: float,
-    physics_step: float,
-    reference: Reference,
-    disturbance: Disturbance | None = None,
-    control_limits: tuple[float, float] | None = None,
-    track_limit: float | None = None,
     progress: Callable[[float], None] | None = None,
-    output_units: str = "",
-    control_units: str = "",
-    mode_names: tuple[str, ...] = ("control",),
-    meta: dict | None = None,
     compiled: bool | None = None,
 ) -> SimResult:
-    """Simulate ``x0.shape[0]`` closed-loop runs for ``duration`` s.
+    """Simulate the ``spec.n`` closed-loop runs of ``spec`` for ``spec.duration`` s.
 
-    ``x0`` is ``(n, nx)`` in the plant's state order. ``control_limits`` (lo, hi) clips the
-    command; ``track_limit`` (m) marks a cart-pole run ``left_track`` once ``|x|`` comes
-    within 1 mm of it. ``progress`` is called with the fraction done, about 20 times.
-    ``compiled``: compute a library law (any reaching law, or the PID) in one compiled call
-    per period, and run an analytic plant's whole closed loop compiled
-    (:mod:`smcsim.fused`); ``None`` does so where supported, ``True`` insists (``ValueError``
-    for other controllers), ``False`` keeps every step in Python/numpy.
+    The controller must have been built for ``spec.control_period`` (``ValueError``
+    naming both otherwise). ``control_limits`` clips the command; ``track_limit`` marks a
+    cart-pole run ``left_track`` once ``|x|`` comes within ``TRACK_MARGIN_M`` of it.
+    ``progress`` is called with the fraction done, about 20 times. ``compiled``: compute a
+    library law (any reaching law, or the PID) in one compiled call per period, and run an
+    analytic plant's whole closed loop compiled (:mod:`smcsim.fused`); ``None`` does so
+    where supported, ``True`` insists (``ValueError`` for other controllers), ``False``
+    keeps every step in Python/numpy.
     """
-    x0 = np.atleast_2d(np.asarray(x0, dtype=np.float64))
-    if not np.all(np.isfinite(x0)):
-        raise ValueError("x0 must be finite")
-    if not 0 < duration < np.inf:
-        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration}")
-    nsub = substeps(control_period, physics_step)
-    nt = round(duration / control_period)
-    if nt < 1:
-        raise ValueError(f"duration ({duration} s) must be at least one control_period")
+    if not isinstance(spec, SimSpec):
+        raise ValueError(f"simulate takes a SimSpec, got {type(spec).__name__}")
+    _check_controller(spec, controller)
+    plant, x0 = spec.plant, spec.x0
+    nsub, nt = spec.nsub, spec.nt
+    control_period, physics_step = spec.control_period, spec.physics_step
     n, nx = x0.shape
     trace_bytes = 8 * n * nt * (nx + len(SIGNALS) + 1)  # states, signals, mode
     if trace_bytes > MAX_TRACE_BYTES:
@@ -123,9 +100,8 @@ def simulate(
             f"shorten duration, lengthen control_period or split the batch "
             f"(limit {MAX_TRACE_BYTES / 2**30:.0f} GiB)"
         )
-    disturbance = disturbance or NoDisturbance()
-    if hasattr(disturbance, "reset"):
-        disturbance.reset(n)
+    disturbance = spec.disturbance
+    disturbance.reset(n)
     time = np.arange(nt) * control_period
     state_t = np.empty((nt, n, nx))
     signals_t = np.empty((len(SIGNALS), nt, n))
@@ -138,12 +114,12 @@ def simulate(
     loop = _Loop(
         plant=plant,
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
-        x0=x0, time=time, nsub=nsub, physics_step=physics_step, reference=reference,
-        disturbance=disturbance, control_limits=control_limits, track_limit=track_limit,
-        progress=progress, state_t=state_t, signals_t=signals_t, mode_t=mode_t,
-        status=status, valid=valid,
+        x0=x0, time=time, nsub=nsub, physics_step=physics_step, reference=spec.reference,
+        disturbance=disturbance, control_limits=spec.control_limits,
+        track_limit=spec.track_limit, progress=progress, state_t=state_t,
+        signals_t=signals_t, mode_t=mode_t, status=status, valid=valid,
     )  # fmt: skip
-    whole_loop = law_compiled and track_limit is None and fused.supported(plant, controller)
+    whole_loop = law_compiled and spec.track_limit is None and fused.supported(plant, controller)
     with mjlog.capture() as messages:
         (_run_compiled if whole_loop else _run_python)(loop)
 
@@ -156,7 +132,7 @@ def simulate(
         for buf in rec.values():
             buf[i, valid[i] :] = np.nan
         mode[i, valid[i] :] = 0
-    boundary = getattr(controller, "boundary_layer", np.nan)
+    boundary = controller.boundary_layer
     return SimResult(
         time=time,
         state=state,
@@ -167,12 +143,12 @@ def simulate(
         physics_step=physics_step,
         state_names=tuple(plant.state_names),
         boundary_layer=np.broadcast_to(np.asarray(boundary, dtype=np.float64), (n,)).copy(),
-        control_limits=control_limits,
-        track_limit=track_limit,
-        output_units=output_units,
-        control_units=control_units,
-        mode_names=mode_names,
-        meta=dict(meta or {}),
+        control_limits=spec.control_limits,
+        track_limit=spec.track_limit,
+        output_units=spec.output_units,
+        control_units=spec.control_units,
+        mode_names=tuple(controller.mode_names),
+        meta=dict(spec.meta),
         warnings=mjlog.summarize(messages),
         **rec,
     )
@@ -216,8 +192,8 @@ def _run_compiled(loop: _Loop) -> None:
     for k0 in range(0, nt, chunk):
         k1 = min(nt, k0 + chunk)
         dist = np.ascontiguousarray(loop.disturbance.means(k0 * nsub, h, (k1 - k0) * nsub, n))
-        fused.run_chunk(
-            plant.advance_row, law.affine_row, x, z, k0, k1, nsub, h, law.period, ref, dist,
+        kernels.run_chunk(
+            plant.kernel, law.model_kind, x, z, k0, k1, nsub, h, law.period, ref, dist,
             truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
             plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
             loop.valid, alive,
@@ -247,13 +223,8 @@ def _run_python(loop: _Loop) -> None:
     )
     signals_t = loop.signals_t
     nt, (n, _nx) = time.size, x0.shape
-    stepper = (
-        plant.start(x0, physics_step)
-        if hasattr(plant, "start")
-        else _AnalyticStepper(plant, x0, physics_step)
-    )
-    oi, vi = plant.output_index, plant.velocity_index
-    output = getattr(plant, "output", None)
+    stepper = plant.start(x0, physics_step)
+    vi = plant.velocity_index
     rec_t = {name: signals_t[j] for j, name in enumerate(SIGNALS)}
     alive = np.ones(n, dtype=bool)
     everyone = True
@@ -263,7 +234,7 @@ def _run_python(loop: _Loop) -> None:
     lo, hi = control_limits if limited else (-np.inf, np.inf)
     report_every = max(1, nt // 20)
     zeros = np.zeros(n)
-    full_state = getattr(controller, "needs_plant_state", False)
+    full_state = bool(controller.needs_plant_state)
     chunk = max(1, min(nt, 20_000 // nsub))
     dchunk = np.empty((n, 0, nsub))
     dperiod = np.empty((n, 0))
@@ -281,7 +252,7 @@ def _run_python(loop: _Loop) -> None:
             dperiod = dchunk.mean(axis=2)
         dmeans = dchunk[:, k % chunk]
         t = time[k]
-        y = output(x) if output is not None else x[:, oi]
+        y = plant.output(x)
         y_dot = x[:, vi] if vi is not None else zeros
         ref = reference.sample(t)
         if full_state:
@@ -301,7 +272,7 @@ def _run_python(loop: _Loop) -> None:
         rec_t["applied"][k] = applied
         rec_t["disturbance"][k] = dperiod[:, k % chunk]
         rec_t["error_rate"][k] = ref[1] - y_dot if vi is not None else np.nan
-        if getattr(out, "mode", None) is not None:
+        if out.mode is not None:
             mode_t[k] = out.mode
         bad_u = ~(np.abs(applied) < RUNAWAY)
         if bad_u.any():
@@ -322,7 +293,7 @@ def _run_python(loop: _Loop) -> None:
         if not np.abs(x).max() < RUNAWAY:  # one reduction in the common case
             runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
         if track_limit is not None:
-            off = np.abs(x[:, 0]) >= track_limit - 1e-3
+            off = np.abs(x[:, 0]) >= track_limit - TRACK_MARGIN_M
             if off.any():
                 end(off & alive & ~runaway, k + 1, Status.LEFT_TRACK)
                 everyone = bool(alive.all())

@@ -40,17 +40,16 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 
 from smcsim import scenarios as sc
-from smcsim.plants.cartpole import (
-    CartPoleParams,
-    build_spec,
-    pole_torque_for_theta_accel,
-)
+from smcsim._validate import select_rows, substeps
+from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
+from smcsim.plants.mjcf import build_spec, tip_length
 from smcsim.result import SimResult, Status
 
 __all__ = ["ENVIRONMENTS", "CartPoleTask", "load", "rollout"]
 
 ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
 DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
+_PARAM_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping")
 
 
 class CartPoleTask(base.Task):
@@ -62,12 +61,12 @@ class CartPoleTask(base.Task):
         self.config = config
         self.plant = plant  # the simulated cart-pole's parameters (pole-channel torque)
         self.init_noise = init_noise
-        self._disturbance = sc._disturbance(config.values)
+        self._disturbance = sc.disturbance_of(config.values)
         self._step = 0
         v = config.values
         self._force_margin = v["force_limit"] if math.isfinite(v["force_limit"]) else 10.0
         self._track = v["track_limit"] if math.isfinite(v["track_limit"]) else None
-        self._nsub = round(v["control_period"] / v["physics_step"])
+        self._nsub = substeps(v["control_period"], v["physics_step"])
 
     def initialize_episode(self, physics) -> None:
         v = self.config.values
@@ -76,8 +75,7 @@ class CartPoleTask(base.Task):
         physics.named.data.qpos["hinge"] = v["theta0"] + noise[1]
         physics.named.data.qvel["slider"] = v["x_dot0"] + noise[2]
         physics.named.data.qvel["hinge"] = v["theta_dot0"] + noise[3]
-        if hasattr(self._disturbance, "reset"):
-            self._disturbance.reset(1)
+        self._disturbance.reset(1)
         self._step = 0
         super().initialize_episode(physics)
 
@@ -92,16 +90,10 @@ class CartPoleTask(base.Task):
         v = self.config.values
         physics.data.qfrc_applied[:] = 0.0
         theta = physics.named.data.qpos["hinge"][0]
-        if v["dist_channel"] == "pole":
-            physics.named.data.qfrc_applied["hinge"] = pole_torque_for_theta_accel(
-                self.plant, theta, d
-            )
-        elif v["dist_channel"] == "cart":
-            physics.named.data.qfrc_applied["slider"] = d
-        else:
-            tip = float(np.linalg.norm(physics.named.model.site_pos["tip"]))
-            physics.named.data.qfrc_applied["slider"] = d
-            physics.named.data.qfrc_applied["hinge"] = d * tip * np.cos(theta)
+        tip = tip_length(physics.model.ptr, self.plant)
+        slider, hinge = channel_gains(v["dist_channel"], self.plant, theta, tip)
+        physics.named.data.qfrc_applied["slider"] = d * slider
+        physics.named.data.qfrc_applied["hinge"] = d * hinge
 
     def get_observation(self, physics) -> collections.OrderedDict:
         theta = physics.named.data.qpos["hinge"][0]
@@ -128,7 +120,7 @@ class CartPoleTask(base.Task):
     def get_termination(self, physics):
         if (
             self._track is not None
-            and abs(physics.named.data.qpos["slider"][0]) >= self._track - 1e-3
+            and abs(physics.named.data.qpos["slider"][0]) >= self._track - TRACK_MARGIN_M
         ):
             return 0.0
         return None
@@ -155,16 +147,13 @@ def load(
     if math.isinf(config["force_limit"]):
         config = config.with_overrides({"force_limit": DEFAULT_FORCE_LIMIT})
     v = config.values
-    model_params = (v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
-    truth = CartPoleParams(*(
-        model if math.isnan(v[f"true_{name}"]) else v[f"true_{name}"]
-        for name, model in zip(("cart_mass", "pole_mass", "pole_inertia", "pole_com"),
-                               model_params, strict=True)
-    ))  # fmt: skip
+    sim = sc.build(config, "pid").spec  # the scenario's one builder: truth, limits, periods
+    truth = select_rows(sim.plant.effective_params(), np.array([0]))
+    truth = CartPoleParams(*(float(np.ravel(getattr(truth, f))[0]) for f in _PARAM_FIELDS))
     spec = build_spec(
-        track_limit=None if math.isinf(v["track_limit"]) else v["track_limit"],
-        force_limit=None if math.isinf(v["force_limit"]) else v["force_limit"],
-        physics_step=v["physics_step"],
+        track_limit=sim.track_limit,
+        force_limit=None if sim.control_limits is None else sim.control_limits[1],
+        physics_step=sim.physics_step,
         integrator=v["integrator"],
         params=truth,
     )

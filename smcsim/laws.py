@@ -3,7 +3,7 @@
 Every piece is a small frozen class that works on batches: gains may be scalars or
 ``(n,)`` arrays and every method takes and returns ``(n,)`` arrays.
 
-Sign convention (PAPER-NOTES section 1): the plant is ``y^(r) = f + g u + d`` with
+Sign convention (``docs/paper.md``, control law): the plant is ``y^(r) = f + g u + d`` with
 relative degree ``r`` in {1, 2}, the error is ``e = y_r - y`` (eq. 5) and a reaching law
 ``R(s)`` is the *target* of ``s'``, negative for positive ``s``.
 """
@@ -66,6 +66,10 @@ class ConstantRate:
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return -self.eps * self.switching(s)
 
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the general form ``-k s - ksc |s|^alpha sw(s)``."""
+        return 0.0, self.eps, 0.0
+
 
 @dataclass(frozen=True)
 class Exponential:
@@ -81,6 +85,10 @@ class Exponential:
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return -self.k * s - self.eps * self.switching(s)
+
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the general form ``-k s - ksc |s|^alpha sw(s)``."""
+        return self.k, self.eps, 0.0
 
 
 @dataclass(frozen=True)
@@ -102,6 +110,10 @@ class PowerRate:
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return -self.ksc * np.abs(s) ** self.alpha * self.switching(s)
 
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the general form ``-k s - ksc |s|^alpha sw(s)``."""
+        return 0.0, self.ksc, self.alpha
+
 
 @dataclass(frozen=True)
 class PowerRateExponential:
@@ -122,6 +134,10 @@ class PowerRateExponential:
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return -self.k * s - self.ksc * np.abs(s) ** self.alpha * self.switching(s)
+
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the general form ``-k s - ksc |s|^alpha sw(s)``."""
+        return self.k, self.ksc, self.alpha
 
 
 ReachingLaw = ConstantRate | Exponential | PowerRate | PowerRateExponential
@@ -156,7 +172,7 @@ class SlidingSurface:
     Relative degree 2: ``s = Kp e + Kd e' + Ki z`` with ``z = int e dt``; on ``s = 0`` the
     error obeys ``Kd z'' + Kp z' + Ki z = 0``, Hurwitz iff ``Kd, Kp > 0`` and ``Ki >= 0``
     (``Ki = 0`` gives the classic first-order surface ``lambda e + e'`` with
-    ``lambda = Kp / Kd``). Relative degree 1 (the tank, PAPER-NOTES section 1):
+    ``lambda = Kp / Kd``). Relative degree 1 (the tank, ``docs/paper.md``):
     ``s = Kp e + Ki z``, Hurwitz iff ``Kp > 0`` and ``Ki >= 0``; ``Kd`` is unused.
     """
 

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
 from smcsim.result import SimResult
 
 __all__ = ["METRIC_KEYS", "compute_metrics"]
@@ -175,7 +176,7 @@ def swingup_metrics(
     """
     nv = int(result.valid_samples[i])
     t = result.time[:nv]
-    theta = np.abs(np.pi - np.mod(np.pi - result.state_of("theta_rad")[i, :nv], 2 * np.pi))
+    theta = np.abs(wrap_angle(result.state_of("theta_rad")[i, :nv]))
     cart = np.abs(result.state_of("cart_position_m")[i, :nv])
     force = np.abs(result.applied[i, :nv])
     out: dict[str, float | bool | None] = dict.fromkeys(SWINGUP_KEYS)
@@ -189,7 +190,7 @@ def swingup_metrics(
         out["swingup_time_s"] = float(t[above[-1] + 1])
     out["max_abs_force_n"] = _num(force.max())
     out["force_within_limit"] = bool(force.max() <= force_limit * (1 + 1e-12))
-    hit = math.isfinite(track_limit) and bool(cart.max() >= track_limit - 1e-3)
+    hit = math.isfinite(track_limit) and bool(cart.max() >= track_limit - TRACK_MARGIN_M)
     out["slider_limit_hit"] = hit or result.status[i].value == "left_track"
     window = t >= t[-1] - final_window_s + 0.5 * result.control_period
     out["final_max_abs_theta_rad"] = _num(theta[window].max())

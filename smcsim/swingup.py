@@ -33,17 +33,16 @@ import numpy as np
 
 from smcsim._validate import check_range
 from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
-from smcsim.plants.cartpole import CartPoleParams
+from smcsim.plants.cartpole import CartPoleParams, wrap_angle
 
-__all__ = ["MODES", "SwingUpController", "SwingUpGains", "SwingUpState", "wrap_angle"]
+__all__ = ["MODES", "SWINGUP_K", "SwingUpController", "SwingUpGains", "SwingUpState"]
+
+# the balance law's reaching gain k after capture: the paper's k = 35 turns the saturated
+# law into a growing relay oscillation under a 10 N limit (see the tests)
+SWINGUP_K = 5.0
 
 MODES = ("swing-up", "capture", "balance")
 SWING, CAPTURE, BALANCE = 0, 1, 2
-
-
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Angle wrapped to ``(-pi, pi]``."""
-    return np.pi - np.mod(np.pi - theta, 2 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -113,7 +112,7 @@ class SwingUpController:
 
     @property
     def boundary_layer(self):
-        return getattr(self.balance, "boundary_layer", np.nan)
+        return self.balance.boundary_layer
 
     @property
     def control_period(self) -> float:

@@ -9,10 +9,10 @@ from scipy.integrate import solve_ivp
 from smcsim import scenarios as sc
 from smcsim.controllers import ControlOutput, SlidingModeController
 from smcsim.engine import simulate
-from smcsim.laws import PowerRateExponential, Saturation, SlidingSurface
 from smcsim.plants.tank import TankParams, TankPlant
 from smcsim.references import Constant, Sine
 from smcsim.result import Status
+from smcsim.spec import SimSpec
 
 K, KSC, ALPHA, PHI = 35.0, 1.5, 0.5, 0.5
 
@@ -30,10 +30,16 @@ class PaperSign:
     """Eq. 29 as printed: the same law with the leading minus sign."""
 
     inner: SlidingModeController
+    mode_names = ("control",)
+    needs_plant_state = False
 
     @property
     def boundary_layer(self):
         return self.inner.boundary_layer
+
+    @property
+    def control_period(self):
+        return self.inner.control_period
 
     def init(self, n):
         return self.inner.init(n)
@@ -59,7 +65,7 @@ def _vdp_sliding(period: float, paper_sign: bool = False) -> tuple[np.ndarray, n
     )
     setup = sc.build(config, "pid-smc")
     ctrl = PaperSign(setup.controller) if paper_sign else setup.controller
-    result = simulate(setup.plant, ctrl, x0=setup.x0, **setup.kwargs)
+    result = simulate(setup.spec, ctrl)
     return result.time, result.sliding[0]
 
 
@@ -164,19 +170,11 @@ def test_actuator_limit_and_zero_order_hold():
 def test_control_period_must_be_a_multiple_of_the_physics_step():
     with pytest.raises(ValueError, match="integer multiple"):
         sc.load("cartpole-balance", {"control_period": 0.0105})
-    surface = SlidingSurface(kp=1.0, ki=0.0, kd=1.0)
-    from smcsim.plants.vdp import VanDerPolNominal, VanDerPolPlant
+    from smcsim.plants.vdp import VanDerPolPlant
 
-    ctrl = SlidingModeController(
-        surface,
-        PowerRateExponential(1, 1, 0.5, Saturation(0.1)),
-        VanDerPolNominal(),
-        control_period=0.01,
-    )
     with pytest.raises(ValueError, match="integer multiple"):
-        simulate(
+        SimSpec(
             VanDerPolPlant(),
-            ctrl,
             x0=np.zeros((1, 2)),
             duration=1.0,
             control_period=0.01,
@@ -213,7 +211,7 @@ def test_constant_reference_gives_zero_derivatives():
 
 
 def test_mujoco_warnings_mark_only_the_run_that_raised_them():
-    from smcsim.plants.cartpole import build_model
+    from smcsim.plants.mjcf import build_model
     from smcsim.plants.mujoco_cartpole import MujocoCartPole
 
     # MuJoCo resets a simulation whose qvel or qacc blows up (after a warning)

@@ -6,14 +6,25 @@ import pytest
 from smcsim import scenarios as sc
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
-from smcsim.result import Status
+from smcsim.result import SIGNALS, Status
+
+COMPARED = ("state", *SIGNALS, "mode", "valid_samples")
+
+
+def assert_same_trajectories(fast, slow, rtol=1e-9):
+    """Every recorded signal, the mode and the valid samples agree (NaN where both are)."""
+    assert fast.status == slow.status
+    for field in COMPARED:
+        np.testing.assert_allclose(
+            getattr(fast, field), getattr(slow, field), rtol=rtol, atol=rtol, err_msg=field
+        )
 
 
 def both(name, controller, overrides, batch=None, n=1):
     config = sc.load(name, overrides)
     setup = sc.build(config, controller, n=n, batch=batch)
-    fast = simulate(setup.plant, setup.controller, x0=setup.x0, compiled=True, **setup.kwargs)
-    slow = simulate(setup.plant, setup.controller, x0=setup.x0, compiled=False, **setup.kwargs)
+    fast = simulate(setup.spec, setup.controller, compiled=True)
+    slow = simulate(setup.spec, setup.controller, compiled=False)
     return fast, slow
 
 
@@ -27,11 +38,7 @@ def both(name, controller, overrides, batch=None, n=1):
 )
 def test_compiled_equals_python_loop(name, overrides, controller):
     fast, slow = both(name, controller, overrides)
-    assert fast.status == slow.status
-    for field in ("state", "sliding", "control", "control_eq", "control_sw", "applied"):
-        np.testing.assert_allclose(
-            getattr(fast, field), getattr(slow, field), rtol=1e-9, atol=1e-9, err_msg=field
-        )
+    assert_same_trajectories(fast, slow)
     np.testing.assert_allclose(fast.disturbance, slow.disturbance, rtol=1e-12, atol=1e-12)
 
 
@@ -41,7 +48,7 @@ def test_every_reaching_law_compiles_alike(law, switching):
     fast, slow = both(
         "vdp-track", "pid-smc", {"duration": 3.0, "reaching_law": law, "switching": switching}
     )
-    np.testing.assert_allclose(fast.state, slow.state, rtol=1e-9, atol=1e-9)
+    assert_same_trajectories(fast, slow)
 
 
 def test_compiled_divergence_matches_python():
@@ -53,19 +60,17 @@ def test_compiled_divergence_matches_python():
         batch={"true_damping": np.array([3.0, 3e5]), "kd": np.array([0.8, 0.8])},
         n=2,
     )
-    assert fast.status == slow.status
-    assert fast.status[0] == Status.OK
-    np.testing.assert_array_equal(fast.valid_samples, slow.valid_samples)
+    assert fast.status == slow.status == (Status.OK, Status.DIVERGED)
+    assert fast.valid_samples[0] == fast.time.size  # the healthy run went on to the end
+    assert fast.valid_samples[1] < fast.time.size  # the other really diverged, early
+    assert np.isnan(fast.state[1, fast.valid_samples[1] :]).all()
+    assert_same_trajectories(fast, slow)
 
 
 @pytest.mark.parametrize("controller", list(CONTROLLERS))
 def test_compiled_law_on_the_mujoco_plant_equals_the_python_law(controller):
     fast, slow = both("cartpole-balance", controller, {"duration": 2.0, "true_pole_mass": 0.12})
-    assert fast.status == slow.status
-    for field in ("state", "sliding", "control", "applied"):
-        np.testing.assert_allclose(
-            getattr(fast, field), getattr(slow, field), rtol=1e-9, atol=1e-9, err_msg=field
-        )
+    assert_same_trajectories(fast, slow)
 
 
 def test_compiled_cartpole_model_matches_numpy():
@@ -75,14 +80,19 @@ def test_compiled_cartpole_model_matches_numpy():
     nominal = CartPoleNominal(CartPoleParams(hinge_damping=0.01))
     y, y_dot = rng.uniform(-3, 3, 50), rng.uniform(-5, 5, 50)
     f, g = nominal.affine(0.0, y, y_dot)
-    q = nominal.row_params(50)
-    rows = np.array([nominal.affine_row(y[i], y_dot[i], q[i]) for i in range(50)])
-    np.testing.assert_allclose(rows[:, 0], f, rtol=1e-12)
-    np.testing.assert_allclose(rows[:, 1], g, rtol=1e-12)
+    # the module docstring's equations with hinge damping b: theta'' = (num - (M+m) b w) / D
+    p = nominal.params
+    big, ml = p.cart_mass + p.pole_mass, p.pole_mass * p.pole_com
+    den = big * (p.pole_inertia + p.pole_mass * p.pole_com**2) - (ml * np.cos(y)) ** 2
+    num = big * ml * p.gravity * np.sin(y) - ml**2 * y_dot**2 * np.sin(y) * np.cos(y)
+    np.testing.assert_allclose(f, (num - big * 0.01 * y_dot) / den, rtol=1e-12)
+    np.testing.assert_allclose(g, -ml * np.cos(y) / den, rtol=1e-12)
+    f0, g0 = nominal.affine(0.0, 0.3, 1.0)  # a scalar gives 0-d arrays
+    assert f0.shape == g0.shape == ()
 
 
 def test_compiled_insists_on_a_library_law():
     config = sc.load("cartpole-swingup", {"duration": 0.1})
     setup = sc.build(config, "swingup")
     with pytest.raises(ValueError, match="no compiled form"):
-        simulate(setup.plant, setup.controller, x0=setup.x0, compiled=True, **setup.kwargs)
+        simulate(setup.spec, setup.controller, compiled=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import socket
 import stat
@@ -21,7 +22,8 @@ from smcsim import cli
 from smcsim import scenarios as sc
 from smcsim.controllers import build_controller
 from smcsim.io import atomic_write_json
-from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, build_model
+from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams
+from smcsim.plants.mjcf import build_model
 from smcsim.progress import fraction_callback
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -338,7 +340,7 @@ def test_version_and_help(capsys):
     assert "``" not in top and ":func:" not in top
     with pytest.raises(SystemExit):
         cli.main(["run", "--help"])
-    helptext = capsys.readouterr().out
+    helptext = "".join(capsys.readouterr().out.split())  # argparse wraps at hyphens
     for name in sc.SCENARIOS:
         assert name in helptext
 
@@ -410,15 +412,23 @@ def test_progress_is_a_tqdm_bar_on_a_terminal_and_quiet_otherwise(capsys):
 def test_license_ships_in_the_wheel(tmp_path):
     text = (ROOT / "LICENSE").read_text()
     assert "Apache License" in text and "Version 2.0" in text
+    source = tmp_path / "src"  # a clean copy: no stale build/ folder to borrow files from
+    skip = ("build", ".venv", "venv", ".git", "__pycache__", "*.egg-info", ".pytest_cache")
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*skip))
     proc = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(tmp_path), str(ROOT)],
+         "-w", str(tmp_path), str(source)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     (wheel,) = tmp_path.glob("smcsim-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
+    # every package of the source tree is in the wheel
+    for init in ROOT.glob("smcsim/**/__init__.py"):
+        assert str(init.relative_to(ROOT)) in names, init
+    for folder in ("models", "viz", "tuning"):
+        assert f"smcsim/{folder}/__init__.py" in names
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     assert "License-Expression: Apache-2.0" in zipfile.ZipFile(wheel).read(meta).decode()
 

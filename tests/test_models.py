@@ -10,12 +10,8 @@ import numpy as np
 import pytest
 from smcsim.models import model_path
 
-from smcsim.plants.cartpole import (
-    CartPoleNominal,
-    CartPoleParams,
-    build_model,
-    pole_torque_for_theta_accel,
-)
+from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, pole_torque_for_theta_accel
+from smcsim.plants.mjcf import build_model
 
 REPO = Path(__file__).resolve().parents[1]
 

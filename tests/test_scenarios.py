@@ -10,26 +10,37 @@ from smcsim.controllers import CONTROLLERS
 from smcsim.metrics import METRIC_KEYS
 from smcsim.result import Status
 
-SHORT = {"cartpole-balance": 2.0, "cartpole-impulse": 1.5, "tank-leak": 60.0, "vdp-track": 3.0}
+SHORT = {
+    "cartpole-balance": 2.0,
+    "cartpole-impulse": 1.5,
+    "cartpole-swingup": 4.0,
+    "tank-leak": 60.0,
+    "vdp-track": 3.0,
+}
+CASES = [(name, c) for name in SHORT for c in sc.SCENARIOS[name].controllers]
 
 
 def short(name, **extra):
     return sc.load(name, {"duration": SHORT.get(name, 2.0), "transient": 0.5, **extra})
 
 
-def test_every_scenario_has_a_short_setting():
-    assert set(SHORT) <= set(sc.SCENARIOS)
+def test_every_scenario_and_controller_is_in_the_invariant_suite():
+    assert set(SHORT) == set(sc.SCENARIOS)
+    assert {"swingup"} < {c for _, c in CASES} and set(CONTROLLERS) < {c for _, c in CASES}
     for name in sc.SCENARIOS:
         assert sc.SCENARIOS[name].description
 
 
-@pytest.mark.parametrize("name", list(SHORT))
-@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize(("name", "controller"), CASES)
 def test_invariants(name, controller):
     config = short(name)
+    if controller == "swingup" and math.isinf(config["force_limit"]):
+        with pytest.raises(ValueError, match="force_limit must be finite for the swing-up"):
+            sc.run(config, controller)
+        return
     result = sc.run(config, controller)
     nv = result.valid_samples[0]
-    assert result.status[0] in set(Status)
+    assert (nv == result.time.size) == (result.status[0] == Status.OK)
     assert np.all(np.isfinite(result.state[0, :nv]))
     assert np.all(np.isfinite(result.applied[0, :nv]))
     if result.control_limits is not None:
@@ -38,16 +49,19 @@ def test_invariants(name, controller):
     np.testing.assert_allclose(
         result.error[0, :nv], result.reference[0, :nv] - result.output[0, :nv]
     )
-    np.testing.assert_allclose(
-        result.control[0, :nv],
-        result.control_eq[0, :nv] + result.control_sw[0, :nv],
-        atol=1e-9,
-        rtol=1e-12,
-    )
+    if controller == "swingup":  # its command is saturated by design
+        assert np.all(np.abs(result.control[0, :nv]) <= config["force_limit"])
+    else:
+        np.testing.assert_allclose(
+            result.control[0, :nv],
+            result.control_eq[0, :nv] + result.control_sw[0, :nv],
+            atol=1e-9,
+            rtol=1e-12,
+        )
     metrics = sc.scenario_metrics(config, result)
-    assert tuple(metrics) == METRIC_KEYS
+    assert tuple(metrics)[: len(METRIC_KEYS)] == METRIC_KEYS
     for value in metrics.values():
-        assert value is None or math.isfinite(value)
+        assert value is None or isinstance(value, bool) or math.isfinite(value)
     again = sc.run(config, controller)
     np.testing.assert_array_equal(result.state, again.state)  # deterministic, same machine
 

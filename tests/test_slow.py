@@ -2,11 +2,18 @@
 
 import numpy as np
 import pytest
-from cartpoles import NAMES, foreign_cartpole, hanging_state, perturbed_hanging, swingup_outcome
+from smcsim.models.foreign import (
+    NAMES,
+    foreign_cartpole,
+    hanging_state,
+    perturbed_hanging,
+    swingup_outcome,
+)
 
 from smcsim import scenarios as sc
 from smcsim.metrics import swingup_metrics
-from smcsim.policy import make_policy, read_cartpole, run_policy
+from smcsim.plants.mjcf import read_cartpole
+from smcsim.policy import make_policy, run_policy
 
 pytestmark = pytest.mark.slow
 

@@ -3,14 +3,21 @@
 import mujoco
 import numpy as np
 import pytest
-from cartpoles import NAMES, foreign_cartpole, foreign_models, hanging_state, perturbed_hanging
+from smcsim.models.foreign import (
+    NAMES,
+    foreign_cartpole,
+    foreign_models,
+    hanging_state,
+    perturbed_hanging,
+)
 
 from smcsim import scenarios as sc
 from smcsim.metrics import swingup_metrics
-from smcsim.plants.cartpole import build_model
-from smcsim.policy import make_policy, read_cartpole, run_policy
+from smcsim.plants.cartpole import wrap_angle
+from smcsim.plants.mjcf import build_model, read_cartpole
+from smcsim.policy import make_policy, run_policy
 from smcsim.result import Status
-from smcsim.swingup import BALANCE, CAPTURE, SWING, SwingUpGains, wrap_angle
+from smcsim.swingup import BALANCE, CAPTURE, SWING, SwingUpGains
 
 FOREIGN = foreign_models()
 

@@ -52,7 +52,7 @@ def column(batches, name):
 def swingup_trace(tmp_path):
     config = sc.load("cartpole-swingup", {"duration": 4.0})
     setup = sc.build(config, "swingup")
-    result = simulate(setup.plant, setup.controller, x0=setup.x0, **setup.kwargs)
+    result = simulate(setup.spec, setup.controller)
     path = tmp_path / "swingup.rrd"
     with viz.open_recording(rrd=path) as recording:
         viz.log_run(recording.stream, result, label="swingup", model=setup.plant.model)

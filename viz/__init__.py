@@ -19,6 +19,8 @@ Entity paths (``LABEL`` is the controller, or ``swingup+pid-smc`` and so on):
 ``phase/LABEL/trajectory``, ``/state``, ``/sliding_line``  phase portrait (e, e')
 ``scene/...``                        3-D cart-pole from the model's geoms, tank or VdP state
 ===================================  ======================================================
+
+This folder is installed as ``smcsim.viz`` (``package-dir`` in ``pyproject.toml``).
 """
 
 from smcsim.viz.rerun_log import (

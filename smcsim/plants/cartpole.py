@@ -1,8 +1,10 @@
-"""Cart-pole: parameters, the analytic nominal model, and the MuJoCo model builder.
+"""Cart-pole algebra, below the plants and the controllers: parameters, the analytic
+nominal model, the pole-channel torque, angle wrapping and the track margin. No MuJoCo
+here (the MJCF lives in :mod:`smcsim.plants.mjcf`).
 
 Angle ``theta`` is measured from upright, positive tipping the pole towards +x; the
-force ``F`` (N) pushes the cart along +x. The correct equations (PAPER-NOTES section 2;
-the paper's eq. 48 drops the ``(M + m)`` factors and flips gravity) are::
+force ``F`` (N) pushes the cart along +x. The correct equations (``docs/paper.md``, eq. 48;
+the paper's eq. 48 drops the ``(M + m)`` factors and has wrong signs) are::
 
     D      = (M + m)(I + m l^2) - (m l cos theta)^2
     theta'' = [(M + m) m g l sin theta - (m l)^2 theta'^2 sin theta cos theta
@@ -14,21 +16,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
-import numba
 import numpy as np
 
+from smcsim import kernels
 from smcsim._validate import check_range
-from smcsim.models import model_path
-from smcsim.plants._rows import columns
+from smcsim.plants.base import CompiledNominal, columns
 
 __all__ = [
+    "CHANNELS",
+    "TRACK_MARGIN_M",
     "CartPoleNominal",
     "CartPoleParams",
-    "build_model",
-    "build_spec",
     "pole_torque_for_theta_accel",
+    "wrap_angle",
 ]
+
+# where a disturbance d enters: theta'' (rad/s^2), a force on the cart or at the pole tip (N)
+CHANNELS = ("pole", "cart", "tip")
+# a cart within this distance of the end of its track has hit the slider limit (m)
+TRACK_MARGIN_M = 1e-3
+
+
+def wrap_angle(theta: np.ndarray) -> np.ndarray:
+    """Angle wrapped to ``(-pi, pi]``."""
+    return np.pi - np.mod(np.pi - theta, 2 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -63,27 +74,18 @@ class CartPoleParams:
         return self.pole_inertia + self.pole_mass * self.pole_com**2
 
 
-@numba.njit(cache=True)
-def affine_row(y, y_dot, q):
-    """Compiled ``(f, g)`` of one run; ``q = (M, m, I, l, g, hinge damping)``."""
-    cart, pole, inertia, com, gravity, damping = q[0], q[1], q[2], q[3], q[4], q[5]
-    ml = pole * com
-    s, c = np.sin(y), np.cos(y)
-    mlc = ml * c
-    total = cart + pole
-    den = total * (inertia + pole * com**2) - mlc**2
-    num = total * ml * gravity * s - mlc * ml * y_dot**2 * s
-    if damping != 0.0:
-        num = num - total * damping * y_dot
-    return num / den, -mlc / den
-
-
 @dataclass(frozen=True)
-class CartPoleNominal:
-    """The analytic cart-pole as a controller sees it: output ``theta``, ``theta'' = f + g F``."""
+class CartPoleNominal(CompiledNominal):
+    """The analytic cart-pole as a controller sees it: output ``theta``, ``theta'' = f + g F``.
+
+    ``affine`` gives ``f(theta, theta')`` in rad/s^2 and ``g(theta)`` in rad/s^2 per N
+    (:func:`smcsim.kernels.cartpole_affine`); ``g`` vanishes at ``theta = +-pi/2``, where
+    the model-based laws are singular.
+    """
 
     params: CartPoleParams = CartPoleParams()
     relative_degree: int = 2
+    kernel = kernels.CARTPOLE
 
     def denominator(self, theta: np.ndarray) -> np.ndarray:
         p = self.params
@@ -92,26 +94,8 @@ class CartPoleNominal:
             ml * np.cos(theta)
         ) ** 2
 
-    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``f(theta, theta')`` in rad/s^2 and ``g(theta)`` in rad/s^2 per N.
-
-        ``g`` vanishes at ``theta = +-pi/2``: the model-based laws are singular there.
-        """
-        p = self.params
-        ml = p.pole_mass * p.pole_com
-        s, c = np.sin(y), np.cos(y)
-        mlc = ml * c
-        total = p.cart_mass + p.pole_mass
-        den = total * (p.pole_inertia + p.pole_mass * p.pole_com**2) - mlc**2
-        num = total * ml * p.gravity * s - mlc * ml * y_dot**2 * s
-        if np.any(p.hinge_damping):
-            num = num - total * p.hinge_damping * y_dot
-        return num / den, -mlc / den
-
-    affine_row = staticmethod(affine_row)
-
     def row_params(self, n: int) -> np.ndarray:
-        """``(n, 6)`` per-run parameters for :func:`affine_row`."""
+        """``(n, 6)`` per-run parameters of :func:`smcsim.kernels.cartpole_affine`."""
         p = self.params
         return columns(
             n, p.cart_mass, p.pole_mass, p.pole_inertia, p.pole_com, p.gravity, p.hinge_damping
@@ -146,77 +130,21 @@ def pole_torque_for_theta_accel(
     return d * (params.hinge_inertia - ml_cos**2 / (params.cart_mass + params.pole_mass))
 
 
-def build_model(
-    *,
-    track_limit: float | None = None,
-    force_limit: float | None = None,
-    physics_step: float = 0.001,
-    integrator: str = "Euler",
-    path: str | None = None,
-) -> mujoco.MjModel:
-    """Compile the shipped MJCF with a hard slider range and an actuator force limit.
+def channel_gains(
+    channel: str, params: CartPoleParams, theta: np.ndarray, tip_length: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised forces ``(slider N, hinge N m)`` per unit of a disturbance ``d``.
 
-    See :func:`build_spec` for the arguments.
+    ``pole``: the hinge torque that adds exactly ``d`` to ``theta''`` in the nominal model
+    (the paper's eq. 4 channel, ``d`` in rad/s^2); ``cart``: a force ``d`` (N) on the cart;
+    ``tip``: a horizontal force ``d`` (N) at ``tip_length`` (m) from the hinge, i.e.
+    ``(d, d L cos theta)``. ``theta`` is taken at the start of the control period.
     """
-    return build_spec(
-        track_limit=track_limit,
-        force_limit=force_limit,
-        physics_step=physics_step,
-        integrator=integrator,
-        path=path,
-    ).compile()
-
-
-def build_spec(
-    *,
-    track_limit: float | None = None,
-    force_limit: float | None = None,
-    physics_step: float = 0.001,
-    integrator: str = "Euler",
-    path: str | None = None,
-    params: CartPoleParams | None = None,
-) -> mujoco.MjSpec:
-    """The shipped MJCF as an :class:`mujoco.MjSpec` with the scenario's limits applied.
-
-    ``track_limit`` (m) makes the slider joint limited to ``[-track_limit, track_limit]``;
-    ``force_limit`` (N) clamps the motor to ``[-force_limit, force_limit]``; ``None`` leaves
-    each unlimited, as in the paper. ``params`` (scalars) replaces the masses, the pole's
-    inertia and centre of mass, gravity and hinge damping (a mismatched "true" plant).
-    """
-    if track_limit is not None:
-        check_range(track_limit, "track_limit", low=0.0, low_open=True)
-    if force_limit is not None:
-        check_range(force_limit, "force_limit", low=0.0, low_open=True)
-    check_range(physics_step, "physics_step", low=0.0, low_open=True, high=0.05)
-    integrators = {
-        "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-        "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    }
-    if integrator not in integrators:
-        raise ValueError(f"integrator must be one of {', '.join(integrators)}, got {integrator!r}")
-    spec = mujoco.MjSpec.from_file(str(path or model_path("cartpole.xml")))
-    spec.option.timestep = physics_step
-    spec.option.integrator = integrators[integrator]
-    slider = spec.joint("slider")
-    if track_limit is not None:
-        slider.range = [-track_limit, track_limit]
-        slider.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        rail = spec.geom("rail")
-        rail.fromto = [-track_limit - 0.2, 0, 0, track_limit + 0.2, 0, 0]
-    if force_limit is not None:
-        motor = spec.actuator("force")
-        motor.ctrlrange = [-force_limit, force_limit]
-        motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    if params is not None:
-        values = [np.ndim(getattr(params, f)) for f in ("cart_mass", "pole_mass", "pole_com")]
-        if any(values):
-            raise ValueError("build_spec takes scalar params; use MujocoCartPole for batches")
-        spec.body("cart").mass = float(params.cart_mass)
-        pole = spec.body("pole")
-        pole.mass = float(params.pole_mass)
-        pole.inertia = [float(params.pole_inertia)] * 3
-        pole.ipos = [0.0, 0.0, float(params.pole_com)]
-        spec.option.gravity = [0.0, 0.0, -float(params.gravity)]
-        spec.joint("hinge").damping = [float(params.hinge_damping), 0.0, 0.0]
-    return spec
+    theta = np.asarray(theta, dtype=np.float64)
+    if channel == "pole":
+        return np.zeros_like(theta), pole_torque_for_theta_accel(params, theta, 1.0)
+    if channel == "cart":
+        return np.ones_like(theta), np.zeros_like(theta)
+    if channel == "tip":
+        return np.ones_like(theta), tip_length * np.cos(theta)
+    raise ValueError(f"dist_channel must be one of {', '.join(CHANNELS)}, got {channel!r}")

@@ -2,7 +2,7 @@
 
 Each control period is one ``Batch.rollout`` call: the control is held (zero-order hold)
 and the disturbance enters as ``qfrc_applied`` per physics sub-step, so no Python runs per
-run per physics step. Disturbance channels (PAPER-NOTES section 2):
+run per physics step. Disturbance channels (:data:`smcsim.plants.cartpole.CHANNELS`):
 
 - ``pole``: hinge torque ``tau = d D(theta) / (M + m)``, exactly ``Delta theta'' = d`` in the
   nominal model (the paper's eq. 4 channel), ``d`` in rad/s^2;
@@ -23,11 +23,10 @@ import numpy as np
 from mujoco.batch import Batch, SimulationError
 
 from smcsim._validate import select_rows
-from smcsim.plants.cartpole import CartPoleParams, pole_torque_for_theta_accel
+from smcsim.plants.cartpole import CHANNELS, CartPoleParams, channel_gains, wrap_angle
+from smcsim.plants.mjcf import read_cartpole, tip_length
 
-__all__ = ["CHANNELS", "MujocoCartPole"]
-
-CHANNELS = ("pole", "cart", "tip")
+__all__ = ["MujocoCartPole"]
 _SPEC = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED)
 
 
@@ -50,34 +49,39 @@ class MujocoCartPole:
     state_names = ("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps")
     output_index = 1
     velocity_index = 3
+    kernel = None  # stepped by MuJoCo, never in a compiled whole loop
 
     def __post_init__(self) -> None:
         if self.channel not in CHANNELS:
             raise ValueError(
                 f"dist_channel must be one of {', '.join(CHANNELS)}, got {self.channel!r}"
             )
-        for name, kind in (
-            ("slider", mujoco.mjtJoint.mjJNT_SLIDE),
-            ("hinge", mujoco.mjtJoint.mjJNT_HINGE),
-        ):
-            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if jid < 0 or self.model.jnt_type[jid] != kind:
-                raise ValueError(
-                    f"the cart-pole model needs a {kind.name[6:].lower()} joint named {name!r}"
-                )
+        geometry = read_cartpole(self.model)  # ValueError unless it is a cart-pole
+        natural = geometry.angle_sign == 1.0 and geometry.angle_offset == 0.0
+        if not natural or geometry.track_center != 0.0:
+            raise ValueError(
+                "MujocoCartPole needs theta = qpos of the hinge from upright and the track "
+                "centred at 0; wrap other models with smcsim.make_policy"
+            )
+        for name in ("slider", "hinge"):
+            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+                raise ValueError(f"the cart-pole model needs a joint named {name!r}")
         if self.model.nu != 1:
             raise ValueError(f"the cart-pole model needs exactly one actuator, has {self.model.nu}")
+
+    def row_params(self, n: int, h: float) -> np.ndarray:
+        raise TypeError("the MuJoCo cart-pole has no compiled kernel")
 
     def output(self, x: np.ndarray) -> np.ndarray:
         """The measured output: ``theta`` (rad), wrapped if ``wrap_output``."""
         theta = x[:, 1]
-        return np.pi - np.mod(np.pi - theta, 2 * np.pi) if self.wrap_output else theta
+        return wrap_angle(theta) if self.wrap_output else theta
 
     def effective_params(self) -> CartPoleParams:
         """The physical parameters the simulation runs with (model's, or ``params``)."""
         if self.params is not None:
             return self.params
-        return params_of_model(self.model)
+        return read_cartpole(self.model).params
 
     def start(self, x0: np.ndarray, physics_step: float) -> _Stepper:
         if abs(physics_step - self.model.opt.timestep) > 1e-12:
@@ -86,19 +90,6 @@ class MujocoCartPole:
                 f"{self.model.opt.timestep} s"
             )
         return _Stepper(self, x0)
-
-
-def params_of_model(model: mujoco.MjModel) -> CartPoleParams:
-    """Cart-pole parameters read from a compiled model (bodies ``cart`` and ``pole``)."""
-    pole = model.body("pole")
-    cart = model.body("cart")
-    return CartPoleParams(
-        cart_mass=float(cart.mass[0]),
-        pole_mass=float(pole.mass[0]),
-        pole_inertia=float(pole.inertia[0]),
-        pole_com=float(np.linalg.norm(pole.ipos)),
-        gravity=float(-model.opt.gravity[2]),
-    )
 
 
 class _Stepper:
@@ -121,12 +112,7 @@ class _Stepper:
         self.params = params
         if plant.params is not None:
             self._apply_params(params)
-        tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
-        self.tip_length = (
-            float(np.linalg.norm(model.site_pos[tip]))
-            if tip >= 0
-            else 2.0 * float(np.mean(params.pole_com))
-        )
+        self.tip_length = tip_length(model, params)
         qpos = self.batch.bind("qpos")
         qvel = self.batch.bind("qvel")
         qpos[:, self.qpos_slider] = x0[:, 0]
@@ -186,16 +172,10 @@ class _Stepper:
         self._qfrc_dirty = True
         control = self._buffer(m, nsub)
         control[:, :, 0] = u[:, None]
-        ch = self.plant.channel
-        if ch == "pole":
-            params = self.params if ids is None else select_rows(self.params, ids)
-            scale = pole_torque_for_theta_accel(params, x[:, 1], 1.0)
-            control[:, :, self._hinge_col] = d * scale[:, None]
-        elif ch == "cart":
-            control[:, :, self._slider_col] = d
-        else:
-            control[:, :, self._slider_col] = d
-            control[:, :, self._hinge_col] = d * (self.tip_length * np.cos(x[:, 1]))[:, None]
+        params = self.params if ids is None else select_rows(self.params, ids)
+        slider, hinge = channel_gains(self.plant.channel, params, x[:, 1], self.tip_length)
+        control[:, :, self._slider_col] = d * slider[:, None]
+        control[:, :, self._hinge_col] = d * hinge[:, None]
         return self._run(
             ids,
             lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids),

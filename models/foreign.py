@@ -1,4 +1,8 @@
-"""Cart-pole models that differ from ours, built with MjSpec, for the policy tests."""
+"""Cart-pole models unlike ours, built with MjSpec: the foreign models that
+:func:`smcsim.make_policy` is checked on (by the tests and the swing-up benchmark).
+
+Installed as ``smcsim.models.foreign``.
+"""
 
 import mujoco
 import numpy as np
@@ -103,7 +107,7 @@ def perturbed_hanging(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]
 
 def swingup_outcome(out: dict, track_limit: float) -> tuple[float | None, bool]:
     """Swing-up time and success of a :func:`smcsim.policy.run_policy` trace."""
-    from smcsim.swingup import wrap_angle
+    from smcsim.plants.cartpole import wrap_angle
 
     theta = np.abs(wrap_angle(out["state"][:, 1]))
     x = np.abs(out["state"][:, 0])

@@ -1,0 +1,142 @@
+"""What the engine and the laws require of a plant and of a nominal model.
+
+:class:`Plant` is the engine's side: state names, which state is the output and which
+its rate, and ``start(x0, physics_step)`` returning a :class:`Stepper` that advances a
+batch by one control period. :class:`AnalyticPlant` implements it for the compiled
+analytic plants (``kernel`` selects the kernel in :mod:`smcsim.kernels`), which the
+engine can also run whole in compiled code; the MuJoCo cart-pole implements it with
+``mujoco.batch``. :class:`NominalModel` is what a model-based law believes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from smcsim import kernels
+from smcsim._validate import select_rows
+
+__all__ = [
+    "AnalyticPlant",
+    "CompiledNominal",
+    "NominalModel",
+    "Plant",
+    "Stepper",
+    "columns",
+]
+
+
+class Stepper(Protocol):
+    """A batch in flight."""
+
+    def advance(
+        self, ids: np.ndarray | None, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Runs ``ids`` (``None``: all) over ``d.shape[1]`` physics steps with ``u`` held,
+        from physics step ``k0``: their new states ``(m, nx)`` and a ``(m,)`` flag of runs
+        the simulator gave up on."""
+        ...
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A simulated plant: the engine's only view of it."""
+
+    state_names: tuple[str, ...]
+    output_index: int
+    velocity_index: int | None
+    kernel: int | None  # a kind of smcsim.kernels for a compiled whole loop, or None
+
+    def output(self, x: np.ndarray) -> np.ndarray:
+        """The measured output of states ``(n, nx)``, ``(n,)``."""
+        ...
+
+    def row_params(self, n: int, h: float) -> np.ndarray:
+        """``(n, k)`` parameter rows of the compiled kernel (only where ``kernel``)."""
+        ...
+
+    def start(self, x0: np.ndarray, physics_step: float) -> Stepper: ...
+
+
+class NominalModel(Protocol):
+    """What a model-based law believes: ``y^(r) = f(t, y, y') + g(t, y, y') u``."""
+
+    relative_degree: int
+
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f, g)``, each ``(n,)``."""
+        ...
+
+
+class CompiledNominal:
+    """A nominal model whose ``(f, g)`` is kernel ``kernel`` of :mod:`smcsim.kernels`
+    on the rows of :meth:`row_params`; subclasses define both."""
+
+    kernel: ClassVar[int]
+
+    def row_params(self, n: int) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def affine(self, t: float, y: np.ndarray, y_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f, g)`` shaped like ``y`` (a scalar gives 0-d arrays); per-run parameters
+        apply to a ``(n,)`` batch."""
+        y, y_dot = np.broadcast_arrays(np.asarray(y, np.float64), np.asarray(y_dot, np.float64))
+        flat = np.ascontiguousarray(y).ravel()
+        f, g = kernels.affine_batch(
+            self.kernel, flat, np.ascontiguousarray(y_dot).ravel(), self.row_params(flat.size)
+        )
+        return f.reshape(y.shape), g.reshape(y.shape)
+
+
+class AnalyticPlant:
+    """A compiled analytic plant (a frozen dataclass with a ``params`` field).
+
+    Subclasses set ``kernel``, ``state_names``, ``output_index``, ``velocity_index`` and
+    ``row_params``; the stepping is shared.
+    """
+
+    kernel: ClassVar[int]
+    state_names: ClassVar[tuple[str, ...]]
+    output_index: ClassVar[int] = 0
+    velocity_index: ClassVar[int | None] = None
+
+    def row_params(self, n: int, h: float) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def output(self, x: np.ndarray) -> np.ndarray:
+        return x[:, self.output_index]
+
+    def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
+        """States ``(n, nx)`` advanced over ``d.shape[1]`` sub-steps of ``h`` s from ``k0``."""
+        return kernels.advance_batch(
+            self.kernel,
+            np.ascontiguousarray(x, dtype=np.float64),
+            np.ascontiguousarray(u, dtype=np.float64),
+            np.ascontiguousarray(d, dtype=np.float64),
+            int(k0),
+            float(h),
+            self.row_params(x.shape[0], h),
+        )
+
+    def start(self, x0: np.ndarray, physics_step: float) -> _AnalyticStepper:
+        return _AnalyticStepper(self, physics_step)
+
+
+class _AnalyticStepper:
+    def __init__(self, plant: AnalyticPlant, h: float) -> None:
+        self.plant, self.h = plant, h
+
+    def advance(self, ids, x, u, d, k0):
+        plant = self.plant
+        if ids is not None:  # the plant restricted to runs ids (batched parameters sliced)
+            plant = replace(plant, params=select_rows(plant.params, ids))  # type: ignore[type-var]
+        return plant.advance(x, u, d, k0, self.h), np.zeros(x.shape[0], dtype=bool)
+
+
+def columns(n: int, *values) -> np.ndarray:
+    """``(n, len(values))`` float table, each scalar or ``(n,)`` value broadcast to a column."""
+    return np.stack(
+        [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in values], axis=1
+    )

@@ -1,0 +1,236 @@
+"""The cart-pole family: the MuJoCo plant with the paper's Table 1 parameters.
+
+The "true" plant is the MJCF model stepped in MuJoCo with per-run ``true_*`` masses,
+inertia and centre of mass; the controller keeps the nominal model of ``cart_mass``,
+``pole_mass``, ``pole_inertia`` and ``pole_com``. ``theta`` is measured from upright.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.plants.cartpole import CHANNELS, TRACK_MARGIN_M, CartPoleNominal, CartPoleParams
+from smcsim.plants.mjcf import INTEGRATORS, build_model
+from smcsim.plants.mujoco_cartpole import MujocoCartPole
+from smcsim.references import Constant
+from smcsim.scenarios.core import (
+    Batch,
+    Family,
+    Scenario,
+    Values,
+    disturbance_of,
+    per_run,
+    register,
+    true_value,
+)
+from smcsim.scenarios.params import Param, gain, state
+from smcsim.spec import SimSpec
+from smcsim.swingup import SWINGUP_K, SwingUpController
+
+__all__ = ["CARTPOLE", "params"]
+
+TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
+
+
+def params() -> dict[str, Param]:
+    return {
+        "theta0": state(0.2, "initial pole angle from upright (rad)", 100.0),
+        "theta_dot0": state(0.0, "initial pole rate (rad/s)", 1000.0),
+        "x0": state(0.0, "initial cart position (m; inside the track)", 100.0),
+        "x_dot0": state(0.0, "initial cart velocity (m/s)", 100.0),
+        "force_limit": Param(
+            math.inf,
+            "actuator force limit (N; inf = none, as in the paper)",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
+        "track_limit": Param(
+            math.inf,
+            "half track length, a hard slider limit (m; inf = none)",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
+        "dist_channel": Param(
+            "pole",
+            "where d enters: pole (theta'' in rad/s^2), cart or tip (N)",
+            choices=CHANNELS,
+            kind=str,
+        ),
+        "integrator": Param("Euler", "MuJoCo integrator", choices=tuple(INTEGRATORS), kind=str),
+        "pid_kp": gain(PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad)", low=0.0),
+        "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s))", low=0.0),
+        "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad)", low=0.0),
+        "balance_law": Param(
+            "pid-smc",
+            "balance law of the swing-up controller after capture",
+            choices=tuple(CONTROLLERS),
+            kind=str,
+        ),
+        "cart_mass": Param(1.0, "controller's model: cart mass (kg)", low=0.0, low_open=True),
+        "pole_mass": Param(0.1, "controller's model: pole mass (kg)", low=0.0, low_open=True),
+        "pole_inertia": Param(
+            0.006, "controller's model: pole inertia about its centre of mass (kg m^2)", low=0.0
+        ),
+        "pole_com": Param(
+            0.3, "controller's model: hinge to pole centre of mass (m)", low=0.0, low_open=True
+        ),
+        "true_cart_mass": gain(
+            math.nan,
+            "plant's cart mass (kg; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+        "true_pole_mass": gain(
+            math.nan,
+            "plant's pole mass (kg; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+        "true_pole_inertia": gain(
+            math.nan, "plant's pole inertia (kg m^2; nan = the model's)", low=0.0, allow_nan=True
+        ),
+        "true_pole_com": gain(
+            math.nan,
+            "plant's centre-of-mass distance (m; nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+    }
+
+
+def check(v: Values) -> None:
+    if v["physics_step"] > 0.05:
+        raise ValueError("physics_step must be <= 0.05 s for the cart-pole")
+    if abs(v["x0"]) >= v["track_limit"] - TRACK_MARGIN_M:
+        raise ValueError(
+            f"x0 must lie inside the track, |x0| < track_limit - {TRACK_MARGIN_M * 1e3:g} mm = "
+            f"{v['track_limit'] - TRACK_MARGIN_M:g} m, got {v['x0']}"
+        )
+
+
+def _limit(value: float) -> float | None:
+    return None if math.isinf(value) else float(value)
+
+
+def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
+    """The MuJoCo cart-pole of ``v`` for ``n`` runs (``true_*`` per run where given)."""
+    nominal = CartPoleParams(v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
+    mismatch = any(not math.isnan(v[k]) for k in TRUE_KEYS) or any(k in batch for k in TRUE_KEYS)
+    force_limit, track_limit = _limit(v["force_limit"]), _limit(v["track_limit"])
+    model = build_model(
+        track_limit=track_limit,
+        force_limit=force_limit,
+        physics_step=v["physics_step"],
+        integrator=v["integrator"],
+    )
+    truth = None
+    if mismatch:
+        truth = CartPoleParams(
+            true_value(v, batch, "true_cart_mass", nominal.cart_mass, n),
+            true_value(v, batch, "true_pole_mass", nominal.pole_mass, n),
+            true_value(v, batch, "true_pole_inertia", nominal.pole_inertia, n),
+            true_value(v, batch, "true_pole_com", nominal.pole_com, n),
+        )
+    plant = MujocoCartPole(
+        model, params=truth, channel=v["dist_channel"], wrap_output=controller == "swingup"
+    )
+    x0 = np.stack([per_run(v, batch, k, n) for k in ("x0", "theta0", "x_dot0", "theta_dot0")], 1)
+    return SimSpec(
+        plant=plant,
+        nominal=CartPoleNominal(nominal),
+        x0=x0,
+        duration=v["duration"],
+        control_period=v["control_period"],
+        physics_step=v["physics_step"],
+        reference=Constant(0.0),
+        disturbance=disturbance_of(v),
+        control_limits=None if force_limit is None else (-force_limit, force_limit),
+        track_limit=track_limit,
+        output_units="rad",
+        control_units="N",
+        input_sign=-1.0,  # near upright g < 0: pushing the cart forward tips the pole back
+        meta=MappingProxyType({"nominal": nominal}),
+    )
+
+
+def build_swingup(v: Values, spec: SimSpec, gains: dict[str, Any]) -> SwingUpController:
+    """The swing-up with ``balance_law`` after capture, on the nominal model."""
+    if spec.control_limits is None:
+        raise ValueError("force_limit must be finite for the swing-up controller")
+    balance = build_controller(
+        v["balance_law"],
+        model=spec.nominal,
+        gains=gains,
+        control_period=spec.control_period,
+        input_sign=spec.input_sign,
+    )
+    return SwingUpController(
+        params=spec.meta["nominal"],
+        balance=balance,
+        force_limit=spec.control_limits[1],
+        track_limit=spec.track_limit,
+    )
+
+
+CARTPOLE = Family(
+    "cartpole", params, build_spec, check, MappingProxyType({"swingup": build_swingup})
+)
+
+register(
+    Scenario(
+        "cartpole-balance",
+        CARTPOLE,
+        "Pole from 0.2 rad, d = 10 sin t in the pole channel, paper gains, no force or track "
+        "limit (the cart drifts freely, as in the paper), 10 s.",
+        {"dist": "sine", "dist_amp": 10.0, "dist_omega": 1.0},
+        (10.0, 0.01, 0.001),
+        paper_table=MappingProxyType(
+            {
+                "smc": {"rise_time_s": 0.35, "settling_time_s": 0.55},
+                "pid-smc-eq": {"rise_time_s": 0.1, "settling_time_s": 0.125},
+                "pid-smc": {"rise_time_s": 0.02, "settling_time_s": 0.02},
+            }
+        ),
+    )
+)
+register(
+    Scenario(
+        "cartpole-impulse",
+        CARTPOLE,
+        "Pole upright at rest, the paper's 1000 delta(10 t) = impulse of area 100 rad/s in the "
+        "pole channel at t = 1 s, applied literally (one physics step); dist=pulse with "
+        "dist_width gives the finite version. Paper gains, no limits, 5 s.",
+        {"theta0": 0.0, "dist": "impulse", "dist_amp": 100.0, "dist_time": 1.0},
+        (5.0, 0.01, 0.001),
+    )
+)
+register(
+    Scenario(
+        "cartpole-swingup",
+        CARTPOLE,
+        "Pole hanging at rest (theta = pi), force limit 10 N, track +-1.5 m as a hard slider "
+        "limit, no disturbance, 10 s; swing-up controller with the PID-SMC (paper surface, "
+        "k = 5) after capture. Success: force within the limit, slider limit never hit, "
+        "|theta| < 0.05 rad and |x| < 0.1 m over the last 2 s.",
+        {
+            "theta0": math.pi,
+            "force_limit": 10.0,
+            "track_limit": 1.5,
+            "k": SWINGUP_K,
+            "transient": 8.0,
+        },
+        (10.0, 0.01, 0.001),
+        default_controller="swingup",
+        swingup_criteria=True,
+    )
+)

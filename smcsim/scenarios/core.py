@@ -1,0 +1,320 @@
+"""The scenario registry and the one path from parameters to a simulation.
+
+A :class:`Family` is a kind of plant: its parameter table, its consistency checks, a
+typed builder ``build_spec(values, batch, n, controller) -> SimSpec`` and any controllers
+of its own (the cart-pole's swing-up). A :class:`Scenario` is a family with defaults
+and a description. :func:`load` validates overrides before anything runs; :func:`build`
+makes the :class:`~smcsim.spec.SimSpec` and the controller for it; :func:`run`
+simulates. The CLI, the environments, the benchmarks and the tuning and study commands
+all go through :func:`build`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from smcsim._validate import substeps
+from smcsim.controllers import CONTROLLERS, build_controller
+from smcsim.disturbances import (
+    Disturbance,
+    Impulse,
+    NoDisturbance,
+    Noise,
+    Pulse,
+    SineDisturbance,
+    StepDisturbance,
+    Sum,
+)
+from smcsim.engine import Controller, simulate
+from smcsim.metrics import compute_metrics, swingup_metrics
+from smcsim.result import SimResult
+from smcsim.scenarios.params import Param, common_params
+from smcsim.spec import SimSpec
+
+__all__ = [
+    "FAMILIES",
+    "SCENARIOS",
+    "Family",
+    "Scenario",
+    "ScenarioConfig",
+    "Setup",
+    "build",
+    "disturbance_of",
+    "load",
+    "register",
+    "run",
+    "scenario_metrics",
+]
+
+Values = Mapping[str, Any]
+Batch = Mapping[str, np.ndarray]
+# extra controller of a family: (values, spec, gains) -> controller
+ControllerBuilder = Callable[[Values, SimSpec, dict[str, Any]], Controller]
+
+
+@dataclass(frozen=True)
+class Family:
+    """A kind of plant: parameters, checks, a typed builder and its own controllers."""
+
+    name: str
+    params: Callable[[], dict[str, Param]]
+    build_spec: Callable[[Values, Batch, int, str], SimSpec]
+    check: Callable[[Values], None] = lambda values: None
+    controllers: Mapping[str, ControllerBuilder] = field(default_factory=dict)
+
+
+FAMILIES: dict[str, Family] = {}
+SCENARIOS: dict[str, Scenario] = {}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    family: Family
+    description: str
+    defaults: Mapping[str, Any]
+    common: tuple[float, float, float]  # duration, control period, physics step
+    step_response: bool = True
+    paper_table: Mapping[str, Mapping[str, float]] | None = None
+    default_controller: str = "pid-smc"
+    swingup_criteria: bool = False
+
+    @property
+    def plant(self) -> str:
+        """The family's name (``cartpole``, ``tank``, ``vdp``)."""
+        return self.family.name
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """Controller names this scenario accepts (the library's, then the family's own)."""
+        return (*CONTROLLERS, *self.family.controllers)
+
+    def schema(self) -> dict[str, Param]:
+        schema = common_params(*self.common)
+        schema.update(self.family.params())
+        for key, value in self.defaults.items():
+            schema[key] = replace(schema[key], default=value)
+        return schema
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """A scenario with validated values for every parameter."""
+
+    scenario: Scenario
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> ScenarioConfig:
+        schema = self.scenario.schema()
+        values = dict(self.values)
+        for key, raw in overrides.items():
+            if key not in schema:
+                raise ValueError(
+                    f"unknown parameter {key!r} for scenario {self.name}; valid keys: "
+                    f"{', '.join(sorted(schema))}"
+                )
+            values[key] = schema[key].parse(key, raw)
+        _check_common(values)
+        self.scenario.family.check(values)
+        return ScenarioConfig(self.scenario, MappingProxyType(values))
+
+
+def register(scenario: Scenario) -> Scenario:
+    if scenario.name in SCENARIOS:
+        raise ValueError(f"scenario {scenario.name!r} is already registered")
+    known = set(common_params(1, 1, 1)) | set(scenario.family.params())
+    unknown = set(scenario.defaults) - known
+    if unknown:
+        raise ValueError(f"scenario {scenario.name}: unknown default keys {sorted(unknown)}")
+    FAMILIES.setdefault(scenario.family.name, scenario.family)
+    SCENARIOS[scenario.name] = scenario
+    return scenario
+
+
+def load(name: str, overrides: Mapping[str, Any] | None = None) -> ScenarioConfig:
+    """A validated scenario configuration by name, with ``overrides`` applied."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
+    scenario = SCENARIOS[name]
+    base = ScenarioConfig(
+        scenario, MappingProxyType({k: p.default for k, p in scenario.schema().items()})
+    )
+    return base.with_overrides(overrides or {})
+
+
+def _check_common(v: Values) -> None:
+    substeps(v["control_period"], v["physics_step"])
+    if v["control_period"] > v["duration"]:
+        raise ValueError("control_period must not exceed duration")
+
+
+# ----------------------------------------------------------------------------- building
+
+
+def disturbance_of(v: Values) -> Disturbance:
+    """The disturbance the values describe (``dist`` and ``noise_std``)."""
+    kind, amp = v["dist"], v["dist_amp"]
+    parts: list[Disturbance] = []
+    if kind == "sine":
+        parts.append(SineDisturbance(amp, v["dist_omega"]))
+    elif kind == "step":
+        parts.append(StepDisturbance(amp, v["dist_time"]))
+    elif kind == "impulse":
+        parts.append(Impulse(amp, v["dist_time"]))
+    elif kind == "pulse":
+        parts.append(Pulse(amp, v["dist_time"], v["dist_width"]))
+    if v["noise_std"] > 0:
+        parts.append(Noise(v["noise_std"], v["seed"]))
+    if not parts:
+        return NoDisturbance()
+    return parts[0] if len(parts) == 1 else Sum(tuple(parts))
+
+
+def per_run(v: Values, batch: Batch, key: str, n: int) -> np.ndarray:
+    """``(n,)`` values of ``key``: the batch's own, or the scalar broadcast."""
+    return np.broadcast_to(np.asarray(batch.get(key, v[key]), dtype=np.float64), (n,)).copy()
+
+
+def true_value(v: Values, batch: Batch, key: str, nominal: float, n: int) -> np.ndarray:
+    """``(n,)`` values of a ``true_*`` key, ``nan`` meaning the nominal value."""
+    arr = per_run(v, batch, key, n)
+    return np.where(np.isnan(arr), nominal, arr)
+
+
+GAIN_NAMES = ("kp", "ki", "kd", "k", "ksc", "alpha", "phi", "lam", "pid_kp", "pid_ki", "pid_kd")
+
+
+def gains_of(v: Values, batch: Batch, n: int) -> dict[str, Any]:
+    """The controller's gains: scalars, or ``(n,)`` where the batch gives them per run."""
+    gains: dict[str, Any] = {
+        key: per_run(v, batch, key, n) if key in batch else v[key] for key in GAIN_NAMES
+    }
+    gains["reaching_law"] = v["reaching_law"]
+    gains["switching"] = v["switching"]
+    return gains
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A scenario built for ``n`` runs: the spec and the controller built for it."""
+
+    spec: SimSpec
+    controller: Controller
+
+    @property
+    def plant(self):
+        return self.spec.plant
+
+
+def _check_batch(config: ScenarioConfig, batch: Batch, n: int) -> None:
+    schema = config.scenario.schema()
+    for key, arr in batch.items():
+        if key not in schema or not schema[key].batchable:
+            allowed = sorted(k for k, p in schema.items() if p.batchable)
+            raise ValueError(f"{key!r} cannot vary per run; batchable keys: {', '.join(allowed)}")
+        arr = np.asarray(arr, dtype=np.float64)
+        if arr.shape not in ((), (n,)):
+            raise ValueError(f"batch[{key!r}] must have shape ({n},), got {arr.shape}")
+        schema[key].check(key, arr)
+
+
+def build(
+    config: ScenarioConfig,
+    controller: str,
+    *,
+    n: int = 1,
+    batch: Batch | None = None,
+) -> Setup:
+    """The spec of ``n`` runs of ``config`` and the named controller built for it.
+
+    ``batch`` gives per-run values of batchable parameters (gains, initial states,
+    ``true_*`` plant parameters), each ``(n,)``.
+    """
+    if not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"n must be a whole number of runs >= 1, got {n!r}")
+    batch = dict(batch or {})
+    _check_batch(config, batch, n)
+    scenario = config.scenario
+    if controller not in scenario.controllers:
+        raise ValueError(
+            f"unknown controller {controller!r} for {config.name}; controllers: "
+            f"{', '.join(scenario.controllers)}"
+        )
+    v = config.values
+    spec = scenario.family.build_spec(v, batch, n, controller)
+    gains = gains_of(v, batch, n)
+    own = scenario.family.controllers.get(controller)
+    if own is not None:
+        ctrl = own(v, spec, gains)
+    else:
+        ctrl = build_controller(
+            controller,
+            model=spec.nominal,
+            gains=gains,
+            control_period=spec.control_period,
+            input_sign=spec.input_sign,
+        )
+    meta = {
+        **spec.meta,
+        "scenario": config.name,
+        "controller": controller,
+        "plant": scenario.plant,
+        "sliding_slope": _sliding_slope(ctrl),
+    }
+    return Setup(replace(spec, meta=meta), ctrl)
+
+
+def _sliding_slope(controller: Any) -> float | None:
+    """``Kp / Kd`` of the (first run's) surface: the sliding line ``e' = -slope e`` at z = 0."""
+    law = getattr(controller, "balance", controller)
+    surface = getattr(law, "surface", None)
+    if surface is None or surface.relative_degree != 2:
+        return None
+    return float(np.ravel(surface.kp)[0] / np.ravel(surface.kd)[0])
+
+
+def run(
+    config: ScenarioConfig,
+    controller: str | None = None,
+    *,
+    n: int = 1,
+    batch: Batch | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
+    """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values).
+
+    ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``).
+    """
+    setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
+    return simulate(setup.spec, setup.controller, progress=progress)
+
+
+def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:
+    """The scenario's metrics of run ``i``, as ``smcsim run`` reports them.
+
+    :func:`smcsim.compute_metrics` with the scenario's ``transient`` and kind of reference,
+    plus the swing-up criteria where the scenario has them. Every key is present; one that
+    does not apply is ``None``.
+    """
+    out: dict[str, Any] = compute_metrics(
+        result, i, transient_s=config["transient"], step_response=config.scenario.step_response
+    )
+    if config.scenario.swingup_criteria:
+        out.update(
+            swingup_metrics(
+                result, i, force_limit=config["force_limit"], track_limit=config["track_limit"]
+            )
+        )
+    return out

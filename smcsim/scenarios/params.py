@@ -1,0 +1,141 @@
+"""Scenario parameters: one :class:`Param` per key, with its default, unit, range and meaning.
+
+The parameters every scenario has (times, gains, reaching law, disturbance) are here;
+each plant family adds its own table (:mod:`smcsim.scenarios.cartpole` and siblings).
+Values are checked with the package's one range check, :func:`smcsim._validate.check_range`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from smcsim._validate import check_range, interval
+from smcsim.controllers import PAPER_GAINS
+from smcsim.laws import REACHING_LAWS
+
+__all__ = ["GAIN_MAX", "Param", "common_params", "gain", "state"]
+
+GAIN_MAX = 1e6  # no gain of these laws is meaningful beyond this
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scenario parameter: default, type, allowed range or choices, and meaning.
+
+    Numbers must be finite unless ``allow_inf`` (a limit, ``inf`` meaning none); ``nan``
+    is accepted only where ``allow_nan`` (a "true" plant parameter, ``nan`` meaning the
+    controller model's value). ``batchable`` parameters may take one value per run.
+    """
+
+    default: Any
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] | None = None
+    kind: type = float
+    batchable: bool = False
+    allow_inf: bool = False
+    allow_nan: bool = False
+
+    def parse(self, key: str, raw: Any) -> Any:
+        """``raw`` (a string from ``--set`` or a value) as this parameter's type, checked."""
+        if self.choices is not None:
+            value = str(raw)
+            if value not in self.choices:
+                raise ValueError(f"{key} must be one of {', '.join(self.choices)}, got {value!r}")
+            return value
+        if self.kind is str:
+            return str(raw)
+        try:
+            value = self.kind(raw)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{key} must be a {self.kind.__name__}, got {raw!r}") from None
+        self.check(key, np.asarray(value, dtype=float))
+        return value
+
+    def check(self, key: str, arr: np.ndarray) -> None:
+        check_range(
+            arr, key, low=self.low, high=self.high, low_open=self.low_open,
+            allow_nan=self.allow_nan, allow_inf=self.allow_inf,
+        )  # fmt: skip
+
+    def interval(self) -> str:
+        return interval(self.low, self.high, low_open=self.low_open, allow_inf=self.allow_inf)
+
+    def describe(self) -> str:
+        if self.choices:
+            allowed = "|".join(self.choices)
+        elif self.low is None and self.high is None and not self.allow_inf:
+            allowed = f"any finite {self.kind.__name__}"
+        else:
+            allowed = self.interval()
+        if self.allow_nan:
+            allowed += ", or nan"
+        return f"{self.doc}; allowed: {allowed}"
+
+
+def gain(default: float, doc: str, **kw: Any) -> Param:
+    """A per-run (batchable) gain, at most :data:`GAIN_MAX` unless ``high`` says otherwise."""
+    return Param(default, doc, batchable=True, **{"high": GAIN_MAX, **kw})
+
+
+def state(default: float, doc: str, bound: float) -> Param:
+    """An initial-state value, per run, within ``[-bound, bound]``."""
+    return Param(default, doc, low=-bound, high=bound, batchable=True)
+
+
+def common_params(duration: float, control_period: float, physics_step: float) -> dict[str, Param]:
+    """The parameters of every scenario; the gains default to the paper's cart-pole gains."""
+    g = PAPER_GAINS
+    return {
+        "duration": Param(duration, "simulated time (s)", low=0.0, low_open=True),
+        "control_period": Param(
+            control_period, "control period, zero-order hold (s)", low=0.0, low_open=True
+        ),
+        "physics_step": Param(physics_step, "integration step (s)", low=1e-5),
+        "transient": Param(1.0, "time after which rmse and max_abs_error are taken (s)", low=0.0),
+        "kp": gain(g["kp"], "surface gain Kp", low=0.0, low_open=True),
+        "ki": gain(g["ki"], "surface gain Ki", low=0.0),
+        "kd": gain(g["kd"], "surface gain Kd (unused for the tank)", low=0.0, low_open=True),
+        "k": gain(g["k"], "reaching-law linear gain k (1/s)", low=0.0),
+        "ksc": gain(g["ksc"], "switching gain ksc", low=0.0),
+        "alpha": gain(
+            g["alpha"], "power-rate exponent alpha (not given in the paper)", low=0.0, high=2.0
+        ),
+        "phi": gain(
+            g["phi"],
+            "boundary-layer width phi (units of s; not given in the paper)",
+            low=0.0,
+            low_open=True,
+        ),
+        "lam": gain(g["lam"], "1-SMC surface slope lambda (1/s)", low=0.0, low_open=True),
+        "reaching_law": Param(
+            "power-exponential", "reaching law of pid-smc", choices=REACHING_LAWS, kind=str
+        ),
+        "switching": Param(
+            "sat", "switching function of pid-smc", choices=("sat", "sign"), kind=str
+        ),
+        "dist": Param(
+            "none",
+            "disturbance shape",
+            choices=("none", "sine", "step", "impulse", "pulse"),
+            kind=str,
+        ),
+        "dist_amp": Param(
+            0.0,
+            "sine/step amplitude, or impulse/pulse area (units of d, times s for areas)",
+            low=-1e6,
+            high=1e6,
+        ),
+        "dist_omega": Param(1.0, "sine frequency (rad/s)", low=0.0, low_open=True),
+        "dist_time": Param(1.0, "step/impulse/pulse onset (s)", low=0.0),
+        "dist_width": Param(0.05, "pulse width (s)", low=0.0, low_open=True),
+        "noise_std": Param(
+            0.0, "std of additive white disturbance noise per physics step (units of d)", low=0.0
+        ),
+        "seed": Param(0, "noise seed", kind=int, low=0),
+    }

@@ -1,0 +1,104 @@
+"""The conical tank family (Section VI.2): level in cm, inflow in L/h.
+
+The "true" tank may have another discharge coefficient (``true_discharge``) and a leak
+that opens at ``leak_time``; the controller keeps ``discharge``.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+
+from smcsim.plants.tank import TankNominal, TankParams, TankPlant
+from smcsim.references import Steps
+from smcsim.scenarios.core import (
+    Batch,
+    Family,
+    Scenario,
+    Values,
+    disturbance_of,
+    per_run,
+    register,
+    true_value,
+)
+from smcsim.scenarios.params import Param, gain
+from smcsim.spec import SimSpec
+
+__all__ = ["TANK", "params"]
+
+
+def params() -> dict[str, Param]:
+    return {
+        "level0": Param(20.0, "initial level (cm)", low=0.5, high=70.0, batchable=True),
+        "ref_levels": Param("30,35", "set points (cm), comma separated", kind=str),
+        "ref_times": Param("0,400", "times the set points start (s), comma separated", kind=str),
+        "leak_k": Param(5.0, "leak coefficient ((L/h)/sqrt(cm))", low=0.0),
+        "leak_time": Param(800.0, "time the leak opens (s)", low=0.0),
+        "discharge": Param(
+            55.0,
+            "controller's model: discharge coefficient ((L/h)/sqrt(cm))",
+            low=0.0,
+            low_open=True,
+        ),
+        "true_discharge": gain(
+            math.nan,
+            "plant's discharge coefficient (nan = the model's)",
+            low=0.0,
+            low_open=True,
+            allow_nan=True,
+        ),
+        "pid_kp": gain(20.0, "PID baseline Kp ((L/h)/cm)", low=0.0),
+        "pid_ki": gain(0.5, "PID baseline Ki ((L/h)/(cm s))", low=0.0),
+        "pid_kd": gain(0.0, "PID baseline Kd ((L/h) s/cm)", low=0.0),
+    }
+
+
+def _floats(text: str, key: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{key} must be comma-separated numbers, got {text!r}") from None
+
+
+def check(v: Values) -> None:
+    levels, times = _floats(v["ref_levels"], "ref_levels"), _floats(v["ref_times"], "ref_times")
+    if len(levels) != len(times):
+        raise ValueError("ref_levels and ref_times must have the same number of entries")
+    if any(not 0.5 <= lv <= 70.0 for lv in levels):
+        raise ValueError(f"ref_levels must lie in [0.5, 70] cm, got {levels}")
+    Steps(times, levels)  # validates the times
+
+
+def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
+    truth = TankParams(discharge=true_value(v, batch, "true_discharge", v["discharge"], n))
+    return SimSpec(
+        plant=TankPlant(truth, leak_k=v["leak_k"], leak_time_s=v["leak_time"]),
+        nominal=TankNominal(TankParams(discharge=v["discharge"])),
+        x0=per_run(v, batch, "level0", n)[:, None],
+        duration=v["duration"],
+        control_period=v["control_period"],
+        physics_step=v["physics_step"],
+        reference=Steps(
+            _floats(v["ref_times"], "ref_times"), _floats(v["ref_levels"], "ref_levels")
+        ),
+        disturbance=disturbance_of(v),
+        control_limits=(0.0, float(truth.inflow_max_lph)),
+        output_units="cm",
+        control_units="L/h",
+        input_sign=1.0,
+    )
+
+
+TANK = Family("tank", params, build_spec, check, MappingProxyType({}))
+
+register(
+    Scenario(
+        "tank-leak",
+        TANK,
+        "Level from 20 cm: set point 30 cm, 35 cm from 400 s, a leak 5 sqrt(h) L/h opens at "
+        "800 s; inflow limited to [0, 400] L/h; paper gains (Ki 4.2), 0.1 s control period, "
+        "1200 s.",
+        {"ki": 4.2, "transient": 100.0},
+        (1200.0, 0.1, 0.01),
+    )
+)

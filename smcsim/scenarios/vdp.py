@@ -1,0 +1,79 @@
+"""The forced Van der Pol family (Section VI.3): dimensionless state, time in s.
+
+The "true" oscillator may have another stiffness and damping (``true_stiffness``,
+``true_damping``); the controller keeps the paper's ``a = 2``, ``mu = 3``.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+
+import numpy as np
+
+from smcsim.plants.vdp import VanDerPolNominal, VanDerPolParams, VanDerPolPlant
+from smcsim.references import Sine
+from smcsim.scenarios.core import (
+    Batch,
+    Family,
+    Scenario,
+    Values,
+    disturbance_of,
+    per_run,
+    register,
+    true_value,
+)
+from smcsim.scenarios.params import Param, gain, state
+from smcsim.spec import SimSpec
+
+__all__ = ["VDP", "params"]
+
+
+def params() -> dict[str, Param]:
+    return {
+        "x10": state(math.pi / 60, "initial x1", 100.0),
+        "x20": state(0.0, "initial x2", 100.0),
+        "ref_amp": Param(0.1, "reference amplitude of y_d = a sin(w t)", low=-100.0, high=100.0),
+        "ref_omega": Param(1.0, "reference frequency (rad/s)", low=0.0, low_open=True),
+        "true_stiffness": gain(math.nan, "plant's stiffness a in -a x1 (nan = 2)", allow_nan=True),
+        "true_damping": gain(
+            math.nan, "plant's damping mu in mu (1 - x1^2) x2 (nan = 3)", allow_nan=True
+        ),
+        "pid_kp": gain(100.0, "PID baseline Kp", low=0.0),
+        "pid_ki": gain(50.0, "PID baseline Ki", low=0.0),
+        "pid_kd": gain(20.0, "PID baseline Kd", low=0.0),
+    }
+
+
+def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
+    nominal = VanDerPolParams()
+    truth = VanDerPolParams(
+        true_value(v, batch, "true_stiffness", nominal.stiffness, n),
+        true_value(v, batch, "true_damping", nominal.damping, n),
+    )
+    return SimSpec(
+        plant=VanDerPolPlant(truth),
+        nominal=VanDerPolNominal(nominal),
+        x0=np.stack([per_run(v, batch, "x10", n), per_run(v, batch, "x20", n)], axis=1),
+        duration=v["duration"],
+        control_period=v["control_period"],
+        physics_step=v["physics_step"],
+        reference=Sine(v["ref_amp"], v["ref_omega"]),
+        disturbance=disturbance_of(v),
+        input_sign=1.0,
+    )
+
+
+VDP = Family("vdp", params, build_spec, controllers=MappingProxyType({}))
+
+register(
+    Scenario(
+        "vdp-track",
+        VDP,
+        "Van der Pol from [pi/60, 0], y_d = 0.1 sin t, d = 10 sin t, paper gains (Ki 8), "
+        "0.01 s control period, 20 s; rmse/max error after 2 s.",
+        {"ki": 8.0, "dist": "sine", "dist_amp": 10.0, "transient": 2.0},
+        (20.0, 0.01, 0.001),
+        step_response=False,
+    )
+)

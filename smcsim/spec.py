@@ -1,0 +1,93 @@
+"""A simulation, fully specified: :class:`SimSpec` is what :func:`smcsim.simulate` runs.
+
+A scenario's builder (:mod:`smcsim.scenarios`) makes one from validated parameters; a
+user may also make one by hand. Every fact is checked once, here: the initial states
+must be finite and as wide as the plant's state, the control period an integer
+multiple of the physics step, the duration at least one period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from smcsim._validate import substeps
+from smcsim.disturbances import Disturbance, NoDisturbance
+from smcsim.plants.base import NominalModel, Plant
+from smcsim.references import Reference
+
+__all__ = ["SimSpec"]
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    """``n`` closed-loop runs of one plant.
+
+    ``plant`` is the "true" plant (per-run parameters allowed), ``nominal`` the model a
+    model-based controller is built on (``None`` for a plant without one), ``x0`` the
+    ``(n, nx)`` initial states in the plant's state order, ``input_sign`` the sign of the
+    plant's input gain at the operating point (for a model-free PID). Times in s; the
+    limits in control units (``control_limits``) and m (``track_limit``, a cart-pole's
+    half track).
+    """
+
+    plant: Plant
+    x0: np.ndarray
+    duration: float
+    control_period: float
+    physics_step: float
+    reference: Reference
+    nominal: NominalModel | None = None
+    disturbance: Disturbance = field(default_factory=NoDisturbance)
+    control_limits: tuple[float, float] | None = None
+    track_limit: float | None = None
+    output_units: str = ""
+    control_units: str = ""
+    input_sign: float = 1.0
+    meta: Any = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.plant, Plant):
+            raise ValueError(f"plant must implement smcsim.plants.base.Plant, got {self.plant!r}")
+        x0 = np.atleast_2d(np.asarray(self.x0, dtype=np.float64))
+        width = len(self.plant.state_names)
+        if x0.ndim != 2 or x0.shape[1] != width:
+            raise ValueError(
+                f"x0 must have shape (n, {width}) for states {', '.join(self.plant.state_names)}, "
+                f"got {np.shape(self.x0)}"
+            )
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("x0 must be finite")
+        object.__setattr__(self, "x0", x0)
+        if not 0 < self.duration < np.inf:
+            raise ValueError(
+                f"duration must be a finite number of seconds > 0, got {self.duration}"
+            )
+        substeps(self.control_period, self.physics_step)
+        if self.nt < 1:
+            raise ValueError(f"duration ({self.duration} s) must be at least one control_period")
+        if self.input_sign not in (-1.0, 1.0):
+            raise ValueError(f"input_sign must be -1 or +1, got {self.input_sign!r}")
+        if self.control_limits is not None:
+            lo, hi = self.control_limits
+            if not lo < hi:
+                raise ValueError(f"control_limits must be (lo, hi) with lo < hi, got {(lo, hi)}")
+        object.__setattr__(self, "meta", MappingProxyType(dict(self.meta)))
+
+    @property
+    def n(self) -> int:
+        """Number of runs."""
+        return self.x0.shape[0]
+
+    @property
+    def nsub(self) -> int:
+        """Physics steps per control period."""
+        return substeps(self.control_period, self.physics_step)
+
+    @property
+    def nt(self) -> int:
+        """Control periods simulated."""
+        return round(self.duration / self.control_period)

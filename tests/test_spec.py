@@ -1,0 +1,144 @@
+"""One typed path from a scenario to a simulation: the spec checks each fact once."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import smcsim
+from smcsim import scenarios as sc
+from smcsim.controllers import build_controller
+from smcsim.engine import simulate
+from smcsim.plants.base import AnalyticPlant, Plant
+from smcsim.plants.mujoco_cartpole import MujocoCartPole
+from smcsim.plants.vdp import VanDerPolPlant
+from smcsim.references import Sine
+from smcsim.spec import SimSpec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_a_controller_built_for_another_period_is_refused_naming_both():
+    setup = sc.build(sc.load("vdp-track", {"duration": 1.0}), "pid-smc")
+    other = build_controller(
+        "pid-smc",
+        model=setup.spec.nominal,
+        gains=sc.core.gains_of(sc.load("vdp-track").values, {}, 1),
+        control_period=0.02,
+        input_sign=1.0,
+    )
+    with pytest.raises(ValueError, match=r"built for a control period of 0\.02 s .* at 0\.01 s"):
+        simulate(setup.spec, other)
+    assert simulate(setup.spec, setup.controller).status[0].value == "ok"
+
+
+@pytest.mark.parametrize("width", [1, 3])
+def test_a_spec_with_the_wrong_state_width_is_refused(width):
+    with pytest.raises(ValueError, match=r"x0 must have shape \(n, 2\) for states x1, x2"):
+        SimSpec(
+            VanDerPolPlant(),
+            x0=np.zeros((4, width)),
+            duration=1.0,
+            control_period=0.01,
+            physics_step=0.001,
+            reference=Sine(0.1),
+        )
+
+
+def test_simulate_takes_only_a_spec():
+    setup = sc.build(sc.load("vdp-track", {"duration": 1.0}), "pid")
+    with pytest.raises(ValueError, match="simulate takes a SimSpec"):
+        simulate(setup.spec.plant, setup.controller)
+
+
+def test_every_plant_implements_the_protocol():
+    cart = sc.build(sc.load("cartpole-balance", {"duration": 0.1}), "pid").spec.plant
+    assert isinstance(cart, MujocoCartPole) and isinstance(cart, Plant) and cart.kernel is None
+    for name in ("tank-leak", "vdp-track"):
+        plant = sc.build(sc.load(name, {"duration": 1.0}), "pid").spec.plant
+        assert isinstance(plant, AnalyticPlant) and isinstance(plant, Plant)
+        assert plant.kernel is not None
+
+
+def test_no_package_module_is_over_400_lines():
+    for folder in ("smcsim", "viz", "tuning", "models"):
+        for path in (ROOT / folder).rglob("*.py"):
+            lines = len(path.read_text().splitlines())
+            assert lines <= 400, f"{path.relative_to(ROOT)} has {lines} lines"
+
+
+def test_the_package_path_is_not_extended():
+    code = (
+        "import importlib.util, smcsim\n"
+        "for name in ('smcsim.tests', 'smcsim.benchmarks', 'smcsim.smcsim'):\n"
+        "    assert importlib.util.find_spec(name) is None, name\n"
+        "import smcsim.viz, smcsim.tuning, smcsim.models\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert len(smcsim.__path__) == 1
+
+
+def test_benchmarks_import_no_test_module():
+    for path in (ROOT / "benchmarks").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr == "path":
+                assert getattr(node.value, "id", None) != "sys", f"{path.name} edits sys.path"
+            if isinstance(node, ast.ImportFrom | ast.Import):
+                names = (
+                    [node.module]
+                    if isinstance(node, ast.ImportFrom)
+                    else [a.name for a in node.names]
+                )
+                assert not any(n and n.split(".")[0] in ("tests", "cartpoles") for n in names)
+
+
+# the README's layer drawing, top to bottom: a module imports only its row or those below
+LAYERS = [
+    ["cli", "cli_trace", "report", "progress"],
+    ["envs"],
+    ["scenarios"],
+    ["policy"],
+    ["engine"],
+    ["spec", "fused"],
+    ["swingup", "controllers", "laws"],
+    ["metrics", "disturbances", "references", "mjlog"],
+    ["plants.mujoco_cartpole", "plants.mjcf", "models"],
+    ["plants.tank", "plants.vdp"],
+    ["plants.cartpole", "plants.base"],
+    ["kernels"],
+    ["result", "io", "network", "_validate"],
+]
+
+
+def _layer(module: str) -> int:
+    for depth, row in enumerate(LAYERS):
+        if any(module == name or module.startswith(name + ".") for name in row):
+            return depth
+    raise AssertionError(f"smcsim.{module} is not in the README's layer drawing")
+
+
+def test_each_module_imports_only_its_layer_or_below():
+    for path in sorted((ROOT / "smcsim").rglob("*.py")):
+        rel = path.relative_to(ROOT / "smcsim").with_suffix("")
+        module = ".".join(p for p in rel.parts if p != "__init__")
+        if module in ("", "plants"):  # the package roots
+            continue
+        here = _layer(module)
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module == "smcsim":
+                names = [f"smcsim.{a.name}" for a in node.names if not a.name.startswith("__")]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for name in names:
+                if name.startswith("smcsim.") and not name.startswith("smcsim.viz"):
+                    target = name.removeprefix("smcsim.")
+                    assert _layer(target) >= here, f"smcsim.{module} imports {name} (above it)"
