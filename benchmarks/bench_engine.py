@@ -43,7 +43,8 @@ def cartpole(repeat: int, nthread: int) -> tuple[float, float, float]:
         setup = sc.build(
             sc.load("cartpole-balance", overrides), "pid-smc", n=N, batch={"theta0": theta0}
         )
-        setups.append(replace(setup, plant=replace(setup.plant, nthread=nthread)))
+        plant = replace(setup.spec.plant, nthread=nthread)
+        setups.append(replace(setup, spec=replace(setup.spec, plant=plant)))
     model = setups[0].plant.model
 
     def closed_loop(setup=setups[0]):

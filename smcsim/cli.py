@@ -8,6 +8,7 @@ checked before any simulation starts. Traces go to Rerun only when asked (``--rr
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import threading
@@ -17,6 +18,7 @@ from typing import Any
 from smcsim import __version__
 from smcsim import scenarios as sc
 from smcsim.cli_trace import Trace, add_trace_options
+from smcsim.cli_tune import add_tune_parser
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
 from smcsim.io import atomic_write_json, check_output_path
@@ -27,7 +29,7 @@ __all__ = ["main"]
 
 DESCRIPTION = (
     "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
-    "Commands: list, run, compare."
+    "Commands: list, run, compare, tune."
 )
 TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
 TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
@@ -125,8 +127,26 @@ def _controller(config: sc.ScenarioConfig, name: str | None) -> str:
     return controller
 
 
+def _load(args: argparse.Namespace) -> sc.ScenarioConfig:
+    """The scenario with ``--gains FILE`` (a tune result) and then ``--set`` applied."""
+    gains: dict[str, Any] = {}
+    if getattr(args, "gains", None):
+        try:
+            with open(args.gains) as fh:
+                data = json.load(fh)
+        except (OSError, ValueError) as err:
+            raise CliError(f"--gains {args.gains}: cannot read a JSON file ({err})") from None
+        gains = data.get("best_gains") if isinstance(data, dict) else None
+        if not isinstance(gains, dict):
+            raise CliError(
+                f"--gains {args.gains}: no best_gains (write one with smcsim tune --json)"
+            )
+    config = sc.load(args.scenario, gains)
+    return config.with_overrides(_parse_sets(args.set))
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    config = sc.load(args.scenario, _parse_sets(args.set))
+    config = _load(args)
     controller = _controller(config, args.controller)
     _check_outputs(args)
     trace = Trace(args, config.scenario.plant)
@@ -180,7 +200,7 @@ def _table_keys(config: sc.ScenarioConfig) -> tuple[str, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    config = sc.load(args.scenario, _parse_sets(args.set))
+    config = _load(args)
     paper = config.scenario.paper_table or {}
     keys = _table_keys(config)
     _check_outputs(args)
@@ -259,8 +279,14 @@ def build_parser() -> argparse.ArgumentParser:
             "'smcsim list --params SCENARIO'",
         )
         p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
+        p.add_argument(
+            "--gains",
+            metavar="PATH",
+            help="run with the best_gains of a 'smcsim tune --json' file (before --set)",
+        )
         add_trace_options(p)
         p.set_defaults(func=func)
+    add_tune_parser(sub, add_trace_options)
     return parser
 
 

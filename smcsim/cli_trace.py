@@ -73,8 +73,10 @@ class Trace:
         if self.args.connect:
             print(f"streamed to the viewer at {self.args.connect}")
         if recording.url:
-            print(f"serving the Rerun web viewer at {recording.url} (Ctrl-C to stop)", flush=True)
-            try:
+            try:  # Ctrl-C is the expected way out, from the moment the address is printed
+                print(
+                    f"serving the Rerun web viewer at {recording.url} (Ctrl-C to stop)", flush=True
+                )
                 while recording.viewer is not None and recording.viewer.proc.poll() is None:
                     time.sleep(0.5)
             except KeyboardInterrupt:

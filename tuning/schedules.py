@@ -3,7 +3,7 @@
 ``i`` (and ``t``) is the iteration index, 0-based. Eq. 16 names ``i`` "the current number
 particle"; read as the particle index the inertia would differ across the swarm within
 one iteration, which the text's description (global search early, local late) does not
-support, so the iteration index is used (PAPER-NOTES section 5).
+support, so the iteration index is used (``docs/paper.md``, MPSO).
 """
 
 from __future__ import annotations

@@ -30,10 +30,18 @@ from smcsim.scenarios.core import (
 )
 from smcsim.scenarios.params import Param, gain, state
 from smcsim.spec import SimSpec
-from smcsim.swingup import SWINGUP_K, SwingUpController
+from smcsim.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 
 __all__ = ["CARTPOLE", "params"]
 
+# the swing-up's own gains, tunable per run (SwingUpGains field: meaning)
+SWING_GAINS = {
+    "energy_gain": "swing-up energy gain k_E ((m/s^2)/J)",
+    "cart_kx": "swing-up cart recentring spring (1/s^2)",
+    "cart_kv": "swing-up cart recentring damper (1/s)",
+    "lean_kx": "balance outer loop: lean per cart offset (rad/m)",
+    "lean_kv": "balance outer loop: lean per cart velocity (rad/(m/s))",
+}
 TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
 
 
@@ -67,6 +75,10 @@ def params() -> dict[str, Param]:
         "pid_kp": gain(PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad)", low=0.0),
         "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s))", low=0.0),
         "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad)", low=0.0),
+        **{
+            f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=0.0)
+            for name, doc in SWING_GAINS.items()
+        },
         "balance_law": Param(
             "pid-smc",
             "balance law of the swing-up controller after capture",
@@ -163,8 +175,11 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     )
 
 
-def build_swingup(v: Values, spec: SimSpec, gains: dict[str, Any]) -> SwingUpController:
-    """The swing-up with ``balance_law`` after capture, on the nominal model."""
+def build_swingup(
+    v: Values, batch: Batch, n: int, spec: SimSpec, gains: dict[str, Any]
+) -> SwingUpController:
+    """The swing-up with ``balance_law`` after capture, on the nominal model; the
+    ``swing_*`` gains may be per run."""
     if spec.control_limits is None:
         raise ValueError("force_limit must be finite for the swing-up controller")
     balance = build_controller(
@@ -179,7 +194,12 @@ def build_swingup(v: Values, spec: SimSpec, gains: dict[str, Any]) -> SwingUpCon
         balance=balance,
         force_limit=spec.control_limits[1],
         track_limit=spec.track_limit,
-    )
+        gains=SwingUpGains(**{
+            name: per_run(v, batch, f"swing_{name}", n) if f"swing_{name}" in batch
+            else v[f"swing_{name}"]
+            for name in SWING_GAINS
+        }),
+    )  # fmt: skip
 
 
 CARTPOLE = Family(

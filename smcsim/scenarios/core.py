@@ -53,8 +53,8 @@ __all__ = [
 
 Values = Mapping[str, Any]
 Batch = Mapping[str, np.ndarray]
-# extra controller of a family: (values, spec, gains) -> controller
-ControllerBuilder = Callable[[Values, SimSpec, dict[str, Any]], Controller]
+# extra controller of a family: (values, batch, n, spec, gains) -> controller
+ControllerBuilder = Callable[[Values, Batch, int, SimSpec, dict[str, Any]], Controller]
 
 
 @dataclass(frozen=True)
@@ -257,7 +257,7 @@ def build(
     gains = gains_of(v, batch, n)
     own = scenario.family.controllers.get(controller)
     if own is not None:
-        ctrl = own(v, spec, gains)
+        ctrl = own(v, batch, n, spec, gains)
     else:
         ctrl = build_controller(
             controller,

@@ -1,0 +1,89 @@
+"""Speed of tuning at the paper's budget (50 particles x 90 iterations), measured in one run.
+
+- ``vdp-track``: the whole ``smcsim tune`` command in a fresh process with an empty numba
+  cache, so the time includes start-up and compilation (target: under 5 s).
+- ``cartpole-balance`` (10 s episodes, 1 ms physics, 10 ms control, MuJoCo): the tuning
+  run's wall time beside 90 batched closed-loop calls of the engine alone on the same
+  batch of 50 (target: under 40 s, close to the engine's own throughput), and the
+  optimiser's share of the wall time (target: under 5 %).
+
+Usage: ``python benchmarks/bench_tuning.py [--scenario-iters N]`` (``N < 90`` for a quick look).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from smcsim.tuning import tune
+
+import smcsim
+from smcsim.engine import simulate
+
+PARAMS = ["kp", "ki", "kd", "k", "ksc"]
+
+
+def vdp_command(iters: int) -> tuple[float, float, dict]:
+    """Wall time of the command with an empty numba cache, then again with it warm."""
+    walls = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "t.json")
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(tmp, "numba")}
+        cmd = [sys.executable, "-m", "smcsim.cli", "tune", "vdp-track", "--iters", str(iters),
+               "--json", out]  # fmt: skip
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+        with open(out) as fh:
+            return walls[0], walls[1], json.load(fh)
+
+
+def cartpole(iters: int) -> tuple[float, float, dict]:
+    config = smcsim.load("cartpole-balance")
+    setup = smcsim.build(config, "pid-smc", n=50, batch={"kp": np.full(50, 105.0)})
+    simulate(setup.spec, setup.controller)  # warm up
+    calls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        simulate(setup.spec, setup.controller)
+        calls.append(time.perf_counter() - t0)
+    engine = min(calls) * iters
+    t0 = time.perf_counter()
+    report, _, _ = tune(config, "pid-smc", params=PARAMS, iters=iters, validation=[])
+    return time.perf_counter() - t0, engine, report
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario-iters", type=int, default=90)
+    args = parser.parse_args()
+    iters = args.scenario_iters
+    print(f"paper budget: 50 particles x {iters} iterations = {50 * iters} episodes")
+    cold, warm, report = vdp_command(iters)
+    print(f"vdp-track, whole command, empty numba cache (compiles)   {cold:6.2f} s  (target < 5 s)")
+    print(f"vdp-track, whole command, numba cache warm               {warm:6.2f} s")
+    print(
+        f"  the tuning loop itself                                 {report['wall_time_s']:6.2f} s"
+    )
+    print(f"  optimiser share of the tuning loop                     "
+          f"{100 * report['optimizer_time_fraction']:5.2f} %")  # fmt: skip
+    wall, engine, report = cartpole(iters)
+    print(
+        f"cartpole-balance, tuning run                             {wall:6.2f} s  (target < 40 s)"
+    )
+    print(f"  the engine alone, {iters} calls of 50 runs, paper gains  {engine:6.2f} s")
+    print(f"  engine time / tuning time                              {engine / wall:6.2f}"
+          "  (> 1: runs that diverge stop early)")  # fmt: skip
+    print(f"  optimiser share of the wall time                       "
+          f"{100 * report['optimizer_time_fraction']:5.2f} %  (target < 5 %)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""The optimiser table of the README: every method on the same budget over 5 seeds.
+
+For each scenario and method, ``smcsim.tuning.tune`` at the paper's budget (50 x 90) with
+seeds 0-4; the mean and spread of the best cost (ISE on the tuning case) and of the
+held-out validation cost, and the wall time, beside the paper's gains. A held-out case
+that diverges costs a penalty of order 1e18, so the table gives the median case and
+counts the failed ones. Results are kept
+in ``--json`` (atomically, after every run), so an interrupted table resumes where it
+stopped. Scenarios may be split across processes with ``--scenarios``.
+
+Usage: ``python benchmarks/tuning_table.py --json tuning_table.json``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+from smcsim.tuning import METHODS, tune
+
+import smcsim
+from smcsim.io import atomic_write_json
+
+SCENARIOS = ("vdp-track", "cartpole-balance", "tank-leak")
+FAILED = 1e17  # a held-out run that diverged or left its track costs at least this
+PARAMS = {
+    "vdp-track": ["kp", "ki", "kd", "k", "ksc"],
+    "cartpole-balance": ["kp", "ki", "kd", "k", "ksc"],
+    "tank-leak": ["kp", "ki", "k", "ksc"],  # Kd is unused on a first-order plant
+}
+
+
+def run_all(path: str, scenarios, seeds, iters: int) -> dict:
+    done = {}
+    if os.path.exists(path):
+        with open(path) as fh:
+            done = json.load(fh)
+    for name in scenarios:
+        config = smcsim.load(name)
+        for method in METHODS:
+            for seed in seeds:
+                key = f"{name}|{method}|{seed}"
+                if key in done:
+                    continue
+                report, _, _ = tune(
+                    config, "pid-smc", params=PARAMS[name], method=method, seed=seed, iters=iters
+                )
+                done[key] = {
+                    "best_cost": report["best_cost"],
+                    "validation": report["validation"]["best_mean"],
+                    "validation_cases": report["validation"]["best"],
+                    "paper_validation_cases": report["validation"]["paper"],
+                    "paper_cost": report["paper_cost"],
+                    "paper_validation": report["validation"]["paper_mean"],
+                    "wall_time_s": report["wall_time_s"],
+                    "best_gains": report["best_gains"],
+                }
+                atomic_write_json(path, done)
+                print(f"{key}: best {report['best_cost']:.4g}, held-out "
+                      f"{report['validation']['best_mean']:.4g}, {report['wall_time_s']:.1f} s",
+                      flush=True)  # fmt: skip
+    return done
+
+
+def table(done: dict) -> str:
+    lines = [
+        "| scenario | optimiser | best ISE, mean ± sd | held-out ISE, median case, mean ± sd "
+        "| held-out runs that failed | wall (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in SCENARIOS:
+        rows = {k: v for k, v in done.items() if k.startswith(name + "|")}
+        if not rows:
+            continue
+        first = next(iter(rows.values()))
+        paper = np.array(first["paper_validation_cases"])
+        lines.append(
+            f"| `{name}` | paper's gains | {first['paper_cost']:.4g} | "
+            f"{np.median(paper):.4g} | {int(np.sum(paper >= FAILED))} of {paper.size} | – |"
+        )
+        for method in METHODS:
+            runs = [v for k, v in rows.items() if k.split("|")[1] == method]
+            if not runs:
+                continue
+            best = np.array([r["best_cost"] for r in runs])
+            cases = np.array([r["validation_cases"] for r in runs])  # (seeds, cases)
+            median = np.median(cases, axis=1)
+            failed = int(np.sum(cases >= FAILED))
+            wall = np.mean([r["wall_time_s"] for r in runs])
+            lines.append(
+                f"| | {method} ({len(runs)} seeds) | {best.mean():.4g} ± {best.std():.2g} | "
+                f"{median.mean():.4g} ± {median.std():.2g} | {failed} of {cases.size} | "
+                f"{wall:.1f} |"
+            )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", default="tuning_table.json", help="results file (resumable)")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--iters", type=int, default=90)
+    args = parser.parse_args()
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    done = run_all(args.json, scenarios, range(args.seeds), args.iters)
+    print(table(done))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,180 @@
+"""``smcsim tune``: the paper's offline gain tuning from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim.io import atomic_write_json, check_output_path
+from smcsim.progress import bar
+
+__all__ = ["add_tune_parser", "cmd_tune", "parse_pairs"]
+
+
+def parse_pairs(items: Sequence[str], option: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"{option} expects name=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
+    out = {}
+    for name, text in parse_pairs(items, "--bounds").items():
+        lo, sep, hi = text.partition(":")
+        try:
+            out[name] = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError(f"--bounds {name}= expects lo:hi, got {text!r}") from None
+        if not sep:
+            raise ValueError(f"--bounds {name}= expects lo:hi, got {text!r}")
+    return out
+
+
+def _floats(items: Sequence[str], option: str) -> dict[str, float]:
+    out = {}
+    for name, text in parse_pairs(items, option).items():
+        try:
+            out[name] = float(text)
+        except ValueError:
+            raise ValueError(f"{option} {name}= expects a number, got {text!r}") from None
+    return out
+
+
+def _flat(groups) -> list[str]:
+    return [item for group in groups for item in ([group] if isinstance(group, str) else group)]
+
+
+def add_tune_parser(sub, trace_options) -> None:
+    from smcsim.tuning import METHODS
+
+    p = sub.add_parser(
+        "tune",
+        help="tune a controller's gains (the paper's MPSO, PSO, DE or CMA-ES)",
+        description="Tune gains offline on a scenario; defaults are the paper's budget "
+        "(50 particles, 5 subpopulations, 90 iterations) and cost (ISE, eq. 17).",
+    )
+    p.add_argument("scenario", help=f"one of: {', '.join(sc.SCENARIOS)}")
+    p.add_argument(
+        "--controller", default=None, help="controller to tune (default: the scenario's)"
+    )
+    p.add_argument("--optimizer", default="mpso", choices=METHODS)
+    p.add_argument("--particles", type=int, default=50, help="population size (default 50)")
+    p.add_argument("--iters", type=int, default=90, help="iterations (default 90)")
+    p.add_argument("--subpops", type=int, default=5, help="MPSO subpopulations (default 5)")
+    p.add_argument("--params", default=None, help="comma-separated gains to tune")
+    p.add_argument("--bounds", nargs="+", action="append", default=[], metavar="NAME=LO:HI")
+    p.add_argument("--bounds-preset", choices=("paper",), default=None,
+                   help="paper: [-5, 5] for every parameter, linear (Section III)")  # fmt: skip
+    p.add_argument("--log", default=None, help="comma-separated parameters searched in log10")
+    p.add_argument(
+        "--cost",
+        choices=("ise", "swingup"),
+        default=None,
+        help="ise (eq. 17; default) or swingup (default for cartpole-swingup)",
+    )
+    p.add_argument(
+        "--weights", nargs="+", action="append", default=[], metavar="TERM=W",
+        help="extra cost terms: reach, tv, effort",
+    )  # fmt: skip
+    p.add_argument(
+        "--case", nargs="+", action="append", default=[], metavar="KEY=VALUE",
+        help="a tuning case (repeatable); the costs of all cases are averaged",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")
+    p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
+    p.add_argument(
+        "--set", nargs="+", action="append", default=[], metavar="KEY=VALUE",
+        help="override scenario parameters",
+    )  # fmt: skip
+    trace_options(p)
+    p.set_defaults(func=cmd_tune)
+
+
+def _print_report(report: dict[str, Any]) -> None:
+    print(
+        f"scenario {report['scenario']}, controller {report['controller']}, optimizer "
+        f"{report['optimizer']}: {report['evaluations']} evaluations in "
+        f"{report['wall_time_s']:.1f} s ({report['status']})"
+    )
+    names = report["params"]
+    width = max(len(n) for n in names)
+    print(f"  {'gain':{width}s}  {'tuned':>11s}  {'paper':>11s}")
+    for n in names:
+        print(f"  {n:{width}s}  {report['best_gains'][n]:11.5g}  {report['paper_gains'][n]:11.5g}")
+    val = report["validation"]
+    best, paper = report["best_cost"], report["paper_cost"]
+    print(f"  cost (tuning cases)     tuned {best:.5g}  paper {paper:.5g}")
+    if val["cases"]:
+        tuned, paper = val["best_mean"], val["paper_mean"]
+        print(f"  cost (held-out, mean)   tuned {tuned:.5g}  paper {paper:.5g}")
+    print(f"  optimiser share of wall time {100 * report['optimizer_time_fraction']:.1f} %")
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from smcsim.cli_trace import Trace
+    from smcsim.tuning import tune
+    from smcsim.tuning.problem import default_params
+
+    config = sc.load(args.scenario, parse_pairs(_flat(args.set), "--set"))
+    controller = args.controller or config.scenario.default_controller
+    if controller not in config.scenario.controllers:
+        raise ValueError(
+            f"unknown controller {controller!r} for {config.name}; controllers: "
+            f"{', '.join(config.scenario.controllers)}"
+        )
+    params = args.params.split(",") if args.params else list(default_params(controller))
+    log = args.log.split(",") if args.log else None
+    cost = args.cost or ("swingup" if config.scenario.swingup_criteria else "ise")
+    cases = [parse_pairs(group, "--case") for group in args.case] or [{}]
+    for option, value in (("--json", args.json), ("--checkpoint", args.checkpoint)):
+        if value:
+            check_output_path(value, option)
+    if args.resume and not args.checkpoint:
+        raise ValueError("--resume needs --checkpoint PATH")
+    trace = Trace(args, config.scenario.plant)
+    try:
+        with bar(f"tune {config.name}", args.iters, unit="it") as progress:
+
+            def on_iteration(entry: dict[str, float]) -> None:
+                progress.update(1)
+                progress.set_postfix(best=f"{entry['best']:.4g}", mean=f"{entry['mean']:.4g}")
+
+            report, result, problem = tune(
+                config, controller, params=params, method=args.optimizer,
+                particles=args.particles, iters=args.iters, subpops=args.subpops,
+                seed=args.seed, bounds=_bounds(_flat(args.bounds)), log=log,
+                preset=args.bounds_preset, cases=cases, cost=cost,
+                weights=_floats(_flat(args.weights), "--weights"),
+                checkpoint=args.checkpoint, resume=args.resume, on_iteration=on_iteration,
+            )  # fmt: skip
+        _print_report(report)
+        if args.json:
+            atomic_write_json(args.json, report)
+            print(f"wrote {args.json}")
+        if trace.recording is not None:
+            from smcsim.engine import simulate
+            from smcsim.viz.tuning import log_tuning
+
+            setup = sc.build(config.with_overrides(report["best_gains"]), controller)
+            run = simulate(setup.spec, setup.controller)
+            log_tuning(trace.recording.stream, report, result, problem.space)
+            trace.log(setup, run, f"tuned-{controller}")
+    except BaseException:
+        trace.abort()
+        raise
+    trace.close()
+    if not np.isfinite(report["best_cost"]) or report["best_cost"] >= 1e17:
+        print("warning: no feasible point was found", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,255 @@
+"""Gain tuning: optimisers, the batched cost, checkpoints that survive a kill, the CLI."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from smcsim.tuning import (
+    METHODS,
+    Space,
+    TuningProblem,
+    c1_schedule,
+    c2_schedule,
+    inertia_schedule,
+    minimize,
+    tune,
+)
+from smcsim.tuning.problem import DIVERGED, INFEASIBLE
+
+import smcsim
+from smcsim.cli import main
+
+
+def sphere(x):
+    return np.sum((x - 0.3) ** 2, axis=1)
+
+
+def rosenbrock(x):
+    return np.sum(100 * (x[:, 1:] - x[:, :-1] ** 2) ** 2 + (1 - x[:, :-1]) ** 2, axis=1)
+
+
+# method: (sphere tolerance in 4-D, Rosenbrock tolerance in 2-D) at the paper's budget
+TOLERANCES = {
+    "pso": (1e-6, 1e-4),
+    "de": (1e-8, 1e-8),
+    "cmaes": (1e-12, 1e-12),
+    "mpso": (0.2, 0.05),  # the printed schedules: a poor optimiser, as the paper's C2 predicts
+}
+
+
+@pytest.mark.parametrize("method", list(TOLERANCES))
+def test_each_optimiser_reaches_the_minimum(method):
+    sphere_tol, rosen_tol = TOLERANCES[method]
+    res = minimize(sphere, [[-5, 5]] * 4, method=method, seed=1)
+    assert res.fun < sphere_tol and res.nfev <= 50 * 90
+    res = minimize(rosenbrock, [[-5, 5]] * 2, method=method, seed=1)
+    assert res.fun < rosen_tol and res.nfev <= 50 * 90
+    if rosen_tol < 1e-3:
+        np.testing.assert_allclose(res.x, [1.0, 1.0], atol=0.05)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_seed_same_result_and_no_global_random_state(method):
+    np.random.seed(123)  # noqa: NPY002
+    before = np.random.random()  # noqa: NPY002
+    np.random.seed(123)  # noqa: NPY002
+    a = minimize(rosenbrock, [[-2, 2]] * 3, method=method, seed=7, particles=20, iters=15)
+    assert np.random.random() == before  # noqa: NPY002
+    b = minimize(rosenbrock, [[-2, 2]] * 3, method=method, seed=7, particles=20, iters=15)
+    c = minimize(rosenbrock, [[-2, 2]] * 3, method=method, seed=8, particles=20, iters=15)
+    assert a.fun == b.fun and np.array_equal(a.x, b.x)
+    assert [h["best"] for h in a.history] == [h["best"] for h in b.history]
+    assert not np.array_equal(a.x, c.x)
+    assert a.history[-1]["best"] == a.fun and a.nfev <= 20 * 15
+
+
+def test_the_swarm_uses_the_paper_schedules_per_iteration():
+    """Two particles in their own subpopulations, a cost that never improves after the
+    first evaluation: pbest = gbest = x0 and eq. 14 as printed is the recurrence
+    v_{k+1} = w_k v_k + (C1_k + C2_k) (x0 - x_k), with eq. 16's schedules at iteration k."""
+    seen = []
+
+    def worse_and_worse(x):
+        seen.append(x.copy())
+        return np.full(x.shape[0], float(len(seen)))
+
+    minimize(worse_and_worse, [[-1, 1]], method="mpso-literal", seed=0, particles=2,
+             subpops=2, regroup=0, iters=12)  # fmt: skip
+    xs = np.array(seen)[:, :, 0]  # (iterations, particles)
+    x0, v = xs[0], xs[1] - xs[0]  # the first move is v0 (x = pbest there)
+    x = xs[1]
+    for k in range(1, len(xs) - 1):
+        v = inertia_schedule(k, 12) * v + (c1_schedule(k) + c2_schedule(k)) * (x0 - x)
+        x = x + v
+        np.testing.assert_allclose(xs[k + 1], x, rtol=1e-12, atol=1e-12)
+
+
+def test_the_printed_mpso_diverges_on_a_stagnation_test():
+    """Every particle's best and the swarm's best stuck at 0 (a flat cost with its minimum
+    there): eq. 14 as printed is a linear recurrence that grows once C1 + C2 > 2 (1 + w)."""
+
+    def stuck_at_zero(x):  # any move away from 0 is worse than 0, which is never sampled
+        return 1.0 + np.sum(np.abs(x), axis=1)
+
+    lit = minimize(stuck_at_zero, [[-1, 1]] * 2, method="mpso-literal", seed=0, iters=90)
+    ours = minimize(stuck_at_zero, [[-1, 1]] * 2, method="mpso", seed=0, iters=90)
+    spread = [h["position_spread"] for h in lit.history]
+    assert spread[-1] > 1e6 * spread[0]  # the swarm oscillates with growing amplitude
+    assert ours.history[-1]["position_spread"] <= 2.0  # clamped and boxed: stays bounded
+    w = inertia_schedule(np.arange(90), 90)
+    unstable = c1_schedule(np.arange(90)) + c2_schedule(np.arange(90)) > 2 * (1 + w)
+    assert unstable[29:].all() and not unstable[:29].any()  # from iteration 29 on
+
+
+def test_infeasible_and_diverged_points_are_penalised_not_fatal():
+    config = smcsim.load("vdp-track", {"duration": 2.0})
+    space = Space.make(["kp", "kd"], bounds={"kp": (-5, 200), "kd": (-5, 5)}, log=[])
+    problem = TuningProblem(config, "pid-smc", space)
+    rows = np.array([[105.0, 0.8], [105.0, -0.8], [np.nan, 0.8], [105.0, 1e-9]])
+    f = problem.score(rows)
+    assert np.all(np.isfinite(f))
+    assert f[0] < 1.0  # a good point
+    assert f[1] == INFEASIBLE and f[2] == INFEASIBLE  # Kd <= 0: a singular surface; NaN
+    assert DIVERGED <= f[3] < INFEASIBLE or f[3] < 1e16
+    assert np.all(f[0] < f[1:])
+
+
+def test_the_paper_box_cannot_hold_the_papers_gains():
+    config = smcsim.load("vdp-track", {"duration": 1.0})
+    report, _, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
+                        preset="paper", particles=6, iters=2, validation=[])  # fmt: skip
+    assert report["paper_in_box"] is False  # Kp = 105 and k = 35 lie outside [-5, 5]
+    default, _, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
+                         particles=6, iters=2, validation=[])  # fmt: skip
+    assert default["paper_in_box"] is True
+
+
+def test_a_short_tuning_run_beats_the_papers_gains_held_out_too():
+    config = smcsim.load("vdp-track", {"duration": 10.0})
+    report, res, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
+                          particles=20, iters=15, seed=2)  # fmt: skip
+    assert report["best_cost"] < report["paper_cost"]
+    assert report["validation"]["best_mean"] < report["validation"]["paper_mean"]
+    assert res.nfev == 20 * 15 and len(report["history"]) == 15
+    assert [h["best"] for h in report["history"]] == sorted(
+        [h["best"] for h in report["history"]], reverse=True
+    )
+
+
+def test_resume_equals_uninterrupted_in_process(tmp_path):
+    config = smcsim.load("vdp-track", {"duration": 2.0})
+    kwargs = dict(params=["kp", "kd"], particles=8, iters=6, seed=4, validation=[])
+    whole, _, _ = tune(config, "pid-smc", method="pso", **kwargs)
+    ck = tmp_path / "ck.npz"
+    calls = []
+
+    def stop_after_three(entry):
+        calls.append(entry)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune(config, "pid-smc", method="pso", checkpoint=ck, on_iteration=stop_after_three,
+             **kwargs)  # fmt: skip
+    resumed, _, _ = tune(config, "pid-smc", method="pso", checkpoint=ck, resume=True, **kwargs)
+    assert resumed["replayed_iterations"] == 3
+    assert resumed["best_gains"] == whole["best_gains"]
+    assert resumed["history"] == whole["history"]
+    with pytest.raises(ValueError, match="from another run: its optimizer"):
+        tune(config, "pid-smc", method="mpso", checkpoint=ck, resume=True, **kwargs)
+    with pytest.raises(ValueError, match="from another run: its scenario"):
+        tune(smcsim.load("tank-leak", {"duration": 10.0}), "pid-smc", method="pso",
+             checkpoint=ck, resume=True, **kwargs)  # fmt: skip
+
+
+def _tune_argv(tmp_path, name, *extra):
+    return [
+        sys.executable, "-m", "smcsim.cli", "tune", "vdp-track", "--set", "duration=3",
+        "--particles", "10", "--iters", "12", "--seed", "5", "--json", str(tmp_path / name),
+        *extra,
+    ]  # fmt: skip
+
+
+def test_a_killed_tuning_run_resumes_to_the_same_result(tmp_path):
+    ck = tmp_path / "ck.npz"
+    whole = subprocess.run(_tune_argv(tmp_path, "whole.json"), capture_output=True, text=True,
+                           timeout=600)  # fmt: skip
+    assert whole.returncode == 0, whole.stderr
+    proc = subprocess.Popen(_tune_argv(tmp_path, "killed.json", "--checkpoint", str(ck)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if ck.exists():
+            with np.load(ck) as data:
+                if int(data["count"]) >= 4:
+                    break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "killed.json").exists()
+    with np.load(ck) as data:
+        logged = int(data["count"])
+    assert 4 <= logged < 12, "the run must be killed mid-way"
+    resumed = subprocess.run(
+        _tune_argv(tmp_path, "resumed.json", "--checkpoint", str(ck), "--resume"),
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    a = json.loads((tmp_path / "whole.json").read_text())
+    b = json.loads((tmp_path / "resumed.json").read_text())
+    assert b["replayed_iterations"] == logged
+    for key in ("best_gains", "best_cost", "history", "validation", "evaluations"):
+        assert a[key] == b[key], key
+
+
+def test_tune_cli_json_and_gains_file(tmp_path, capsys):
+    out = tmp_path / "t.json"
+    argv = ["tune", "vdp-track", "--set", "duration=2", "--particles", "6", "--iters", "3",
+            "--params", "kp,kd", "--bounds", "kp=50:200", "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    assert set(data["best_gains"]) == {"kp", "kd"} and 50 <= data["best_gains"]["kp"] <= 200
+    for key in ("best_cost", "history", "validation", "evaluations", "wall_time_s"):
+        assert key in data
+    assert {"best", "mean", "spread"} <= set(data["history"][0])
+    capsys.readouterr()
+    assert main(["run", "vdp-track", "--set", "duration=2", "--gains", str(out),
+                 "--json", str(tmp_path / "r.json")]) == 0  # fmt: skip
+    params = json.loads((tmp_path / "r.json").read_text())["parameters"]
+    assert params["kp"] == data["best_gains"]["kp"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--params", "kp,bogus"], "cannot tune bogus"),
+        (["--bounds", "kp=3"], "--bounds kp= expects lo:hi"),
+        (["--bounds", "kp=5:1"], "bounds of kp must be finite with low < high"),
+        (["--resume"], "--resume needs --checkpoint"),
+        (["--checkpoint", "/nonexistent/ck.npz"], "--checkpoint /nonexistent/ck.npz: folder"),
+        (["--optimizer", "mpso", "--subpops", "0"], "subpops must be"),
+    ],
+)
+def test_tune_errors_are_one_line(argv, message, capsys):
+    code = main(["tune", "vdp-track", "--set", "duration=1", "--particles", "4", "--iters", "2",
+                 *argv])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_tune_rrd_holds_cost_curves_swarm_and_best_run(tmp_path, capsys):
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "t.rrd"
+    assert main(["tune", "vdp-track", "--set", "duration=1", "--particles", "5", "--iters", "3",
+                 "--params", "kp,kd,k", "--rrd", str(path)]) == 0  # fmt: skip
+    paths = {c.entity_path for c in RrdReader(str(path)).stream().to_chunks()}
+    assert {"/tuning/cost/best", "/tuning/cost/mean", "/tuning/swarm"} <= paths
+    assert "/states/tuned-pid-smc/output" in paths

@@ -1,0 +1,311 @@
+"""A scenario's gains as an optimisation problem: search space, batched cost, validation.
+
+:class:`Space` maps the optimiser's box (linear, or ``log10`` for a parameter on a log
+scale) to gain values. :class:`TuningProblem` scores a whole population in one batched
+engine call per distinct scenario configuration (all particles x all cases of a
+configuration at once): no Python runs per particle per physics step.
+
+Cost of one run (``cost="ise"``, the paper's eq. 17): ``ISE`` plus the optional weighted
+terms ``reach * reaching_time_s + tv * control_tv + effort * int u^2 dt``; for
+``cartpole-swingup`` (``cost="swingup"``) the swing-up time if the run succeeds by the
+scenario's criteria, else ``2 duration`` plus the final angle error. Several cases are
+averaged per particle. A point that cannot be run (a gain outside its parameter's range,
+e.g. ``Kd <= 0``, so a non-Hurwitz or singular surface; NaN) costs ``INFEASIBLE``; a run
+that diverges or leaves its track costs ``DIVERGED`` scaled up by the share of the run it
+missed. Both are finite and rank below every run that completed, whose cost is at most
+``RUNAWAY^2 * duration`` (< 1e16 here); they are never an exception.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim.metrics import swingup_metrics
+from smcsim.result import SimResult, Status
+
+__all__ = [
+    "DEFAULT_BOUNDS",
+    "DIVERGED",
+    "INFEASIBLE",
+    "PAPER_BOX",
+    "Space",
+    "TuningProblem",
+    "default_params",
+    "validation_cases",
+]
+
+INFEASIBLE = 4e18
+DIVERGED = 1e18
+# default search ranges (and whether on a log scale) of every tunable gain
+DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    "kp": (1.0, 1000.0, True),
+    "ki": (0.01, 100.0, True),
+    "kd": (0.05, 10.0, True),
+    "k": (0.1, 200.0, True),
+    "ksc": (0.01, 50.0, True),
+    "alpha": (0.0, 1.5, False),
+    "phi": (0.01, 5.0, True),
+    "lam": (0.5, 100.0, True),
+    "pid_kp": (0.01, 1000.0, True),
+    "pid_ki": (0.01, 1000.0, True),
+    "pid_kd": (0.01, 1000.0, True),
+    "swing_energy_gain": (5.0, 500.0, True),
+    "swing_cart_kx": (0.1, 30.0, True),
+    "swing_cart_kv": (0.1, 30.0, True),
+    "swing_lean_kx": (0.01, 1.0, True),
+    "swing_lean_kv": (0.01, 1.0, True),
+}
+# the paper's search box, [-5, 5] for every parameter (Section III). It cannot hold the
+# paper's own Kp = 105 or k = 35, and half of it is infeasible (negative gains).
+PAPER_BOX = (-5.0, 5.0)
+# the gains each controller uses, tuned by default
+CONTROLLER_PARAMS = {
+    "pid-smc": ("kp", "ki", "kd", "k", "ksc"),
+    "pid-smc-eq": ("kp", "ki", "kd", "ksc"),
+    "smc": ("lam", "ksc"),
+    "pid": ("pid_kp", "pid_ki", "pid_kd"),
+    "swingup": ("swing_energy_gain", "swing_cart_kx", "swing_cart_kv", "k"),
+}
+
+
+def default_params(controller: str) -> tuple[str, ...]:
+    return CONTROLLER_PARAMS[controller]
+
+
+@dataclass(frozen=True)
+class Space:
+    """``names`` with box ``low, high`` in gain units; ``log`` ones are searched in log10."""
+
+    names: tuple[str, ...]
+    low: np.ndarray
+    high: np.ndarray
+    log: np.ndarray
+
+    @classmethod
+    def make(
+        cls,
+        names: Sequence[str],
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        log: Sequence[str] | None = None,
+        preset: str | None = None,
+    ) -> Space:
+        """Default ranges, ``preset="paper"`` ([-5, 5], linear), then ``bounds`` and
+        ``log`` overrides. ``ValueError`` naming the parameter for a bad one."""
+        bounds, names = dict(bounds or {}), tuple(names)
+        if not names:
+            raise ValueError("--params names no parameter to tune")
+        unknown = [n for n in (*names, *bounds) if n not in DEFAULT_BOUNDS]
+        if unknown:
+            raise ValueError(
+                f"cannot tune {', '.join(unknown)}; tunable: {', '.join(DEFAULT_BOUNDS)}"
+            )
+        extra = set(bounds) - set(names)
+        if extra:
+            raise ValueError(f"--bounds names parameters not in --params: {', '.join(extra)}")
+        if preset not in (None, "paper"):
+            raise ValueError(f"the only bounds preset is 'paper', got {preset!r}")
+        lo, hi, lg = [], [], []
+        for name in names:
+            low, high, is_log = DEFAULT_BOUNDS[name]
+            if preset == "paper":
+                (low, high), is_log = PAPER_BOX, False
+            if name in bounds:
+                low, high = bounds[name]
+            if log is not None:
+                is_log = name in log
+            if not (np.isfinite(low) and np.isfinite(high) and low < high):
+                raise ValueError(
+                    f"bounds of {name} must be finite with low < high, got {low}:{high}"
+                )
+            if is_log and low <= 0:
+                raise ValueError(
+                    f"{name} is on a log scale: its lower bound must be > 0, got {low}"
+                )
+            lo.append(low)
+            hi.append(high)
+            lg.append(is_log)
+        if log is not None and set(log) - set(names):
+            raise ValueError(f"--log names parameters not in --params: {set(log) - set(names)}")
+        return cls(names, np.array(lo), np.array(hi), np.array(lg, dtype=bool))
+
+    @property
+    def box(self) -> np.ndarray:
+        """The optimiser's ``(d, 2)`` box (log10 of the range for log parameters)."""
+        lo = np.where(self.log, np.log10(np.where(self.log, self.low, 1.0)), self.low)
+        hi = np.where(self.log, np.log10(np.where(self.log, self.high, 1.0)), self.high)
+        return np.stack([lo, hi], axis=1)
+
+    def values(self, z: np.ndarray) -> np.ndarray:
+        """Gain values of optimiser points ``(n, d)``."""
+        z = np.atleast_2d(z)
+        with np.errstate(over="ignore"):
+            return np.where(self.log, 10.0**z, z)
+
+    def point(self, gains: Mapping[str, float]) -> np.ndarray:
+        """The optimiser point of named gain values."""
+        v = np.array([gains[n] for n in self.names], dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.log, np.log10(v), v)
+
+
+@dataclass
+class TuningProblem:
+    """The batched cost of ``params`` of ``controller`` on ``config`` over ``cases``.
+
+    Each case is a dict of parameter overrides (initial states, disturbances, ``true_*``
+    errors); batchable ones vary per run inside one engine call, the others make one call
+    per distinct configuration. ``weights``: ``reach``, ``tv``, ``effort``.
+    """
+
+    config: sc.ScenarioConfig
+    controller: str
+    space: Space
+    cases: Sequence[Mapping[str, Any]] = ({},)
+    cost: str = "ise"
+    weights: Mapping[str, float] = field(default_factory=dict)
+    evaluations: int = 0
+
+    def __post_init__(self) -> None:
+        if self.cost not in ("ise", "swingup"):
+            raise ValueError(f"cost must be ise or swingup, got {self.cost!r}")
+        if self.cost == "swingup" and not self.config.scenario.swingup_criteria:
+            raise ValueError("cost swingup needs a scenario with swing-up criteria")
+        bad = set(self.weights) - {"reach", "tv", "effort"}
+        if bad:
+            raise ValueError(f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort")
+        schema = self.config.scenario.schema()
+        self._schema = schema
+        self._groups = self._group_cases(schema)
+        sc.build(self.config, self.controller)  # the controller exists for this scenario
+
+    def _group_cases(self, schema) -> list[tuple[sc.ScenarioConfig, list[dict[str, Any]]]]:
+        groups: dict[tuple, tuple[sc.ScenarioConfig, list]] = {}
+        for case in self.cases or ({},):
+            fixed = (
+                {k: v for k, v in case.items() if not schema[k].batchable}
+                if all(k in schema for k in case)
+                else None
+            )
+            if fixed is None:
+                unknown = [k for k in case if k not in schema]
+                raise ValueError(f"unknown case parameter {unknown[0]!r} for {self.config.name}")
+            per_run = {k: float(v) for k, v in case.items() if schema[k].batchable}
+            key = tuple(sorted(fixed.items()))
+            if key not in groups:
+                groups[key] = (self.config.with_overrides(fixed), [])
+            groups[key][1].append(per_run)
+        return list(groups.values())
+
+    def feasible(self, values: np.ndarray) -> np.ndarray:
+        """Rows whose every value lies in its scenario parameter's range."""
+        ok = np.all(np.isfinite(values), axis=1)
+        for j, name in enumerate(self.space.names):
+            param = self._schema[name]
+            col = values[:, j]
+            with np.errstate(invalid="ignore"):
+                if param.low is not None:
+                    ok &= (col > param.low) if param.low_open else (col >= param.low)
+                if param.high is not None:
+                    ok &= col <= param.high
+        return ok
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        """Mean cost over the cases of each point ``(n, d)`` of the optimiser's space."""
+        return self.score(self.space.values(np.asarray(z, dtype=np.float64)))
+
+    def score(self, values: np.ndarray, cases: Sequence[Mapping[str, Any]] | None = None):
+        """Mean cost over ``cases`` (default: the problem's) of gain rows ``(n, d)``."""
+        if cases is not None:
+            other = TuningProblem(
+                self.config, self.controller, self.space, cases, self.cost, self.weights
+            )
+            return other.score(values)
+        values = np.atleast_2d(values)
+        n = values.shape[0]
+        out = np.full(n, INFEASIBLE)
+        ok = np.flatnonzero(self.feasible(values))
+        if ok.size == 0:
+            return out
+        total = np.zeros(ok.size)
+        count = 0
+        for config, runs in self._groups:
+            m = len(runs)
+            batch = {name: np.repeat(values[ok, j], m) for j, name in enumerate(self.space.names)}
+            for key in {k for r in runs for k in r}:
+                base = config[key]
+                batch[key] = np.tile([r.get(key, base) for r in runs], ok.size)
+            result = sc.run(config, self.controller, n=ok.size * m, batch=batch)
+            self.evaluations += ok.size * m
+            total += self._run_costs(config, result).reshape(ok.size, m).sum(axis=1)
+            count += m
+        out[ok] = total / count
+        return out
+
+    def _run_costs(self, config: sc.ScenarioConfig, result: SimResult) -> np.ndarray:
+        dt, nt = result.control_period, result.time.size
+        valid = result.valid_samples
+        done = np.array([s == Status.OK for s in result.status])
+        if self.cost == "swingup":
+            cost = np.empty(result.n)
+            for i in range(result.n):
+                m = swingup_metrics(
+                    result, i, force_limit=config["force_limit"], track_limit=config["track_limit"]
+                )
+                if m["success"]:
+                    cost[i] = m["swingup_time_s"]
+                else:
+                    cost[i] = 2 * config["duration"] + (m["final_max_abs_theta_rad"] or np.pi)
+        else:
+            e = np.nan_to_num(result.error, nan=0.0)
+            cost = np.sum(e**2, axis=1) * dt
+            w = self.weights
+            if w.get("tv"):
+                u = np.nan_to_num(result.applied, nan=0.0)
+                cost = cost + w["tv"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+            if w.get("effort"):
+                u = np.nan_to_num(result.applied, nan=0.0)
+                cost = cost + w["effort"] * np.sum(u**2, axis=1) * dt
+            if w.get("reach"):
+                phi = result.boundary_layer[:, None]
+                with np.errstate(invalid="ignore"):
+                    inside = np.abs(result.sliding) <= phi
+                first = np.where(inside.any(axis=1), inside.argmax(axis=1), nt)
+                cost = cost + w["reach"] * first * dt
+        return np.where(done, cost, DIVERGED * (2.0 - valid / nt))
+
+
+def validation_cases(config: sc.ScenarioConfig) -> list[dict[str, Any]]:
+    """Held-out cases for a scenario: other initial states, disturbance amplitudes and
+    true-plant parameter errors than the tuning case (the scenario as configured)."""
+    family = config.scenario.plant
+    if family == "cartpole" and config.scenario.swingup_criteria:
+        return [
+            {"theta_dot0": 0.5},
+            {"x0": 0.3},
+            {"true_pole_mass": config["pole_mass"] * 1.1},
+            {"true_cart_mass": config["cart_mass"] * 0.9},
+        ]
+    if family == "cartpole":
+        return [
+            {"theta0": -0.3},
+            {"theta0": 0.1, "true_pole_mass": config["pole_mass"] * 1.2},
+            {"true_cart_mass": config["cart_mass"] * 0.8},
+            {"dist_amp": 0.5 * config["dist_amp"] if config["dist_amp"] else 5.0},
+        ]
+    if family == "tank":
+        return [
+            {"level0": 15.0},
+            {"true_discharge": config["discharge"] * 0.9},
+            {"level0": 25.0, "true_discharge": config["discharge"] * 1.1},
+        ]
+    return [
+        {"x10": -0.1},
+        {"true_damping": 3.5},
+        {"true_stiffness": 2.5, "x20": 0.2},
+        {"dist_amp": 5.0},
+    ]

@@ -1,0 +1,217 @@
+"""A whole tuning run: optimise, checkpoint every iteration, resume, validate, report.
+
+Checkpoints log every population the optimiser evaluated with its costs (an ``.npz``
+written atomically after each iteration). Every optimiser here is deterministic for a
+seed, so ``resume`` replays the run from the start answering each cost call from the log
+(checking that the population is the logged one, bit for bit) and goes on live where
+the log ends: a resumed run ends with exactly the result of an uninterrupted one. A
+checkpoint of another scenario, controller, optimiser, parameter space, seed or budget
+is refused.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from smcsim.tuning.optimizers import OptimizeResult, minimize
+from smcsim.tuning.problem import Space, TuningProblem, validation_cases
+
+from smcsim import scenarios as sc
+from smcsim.io import atomic_write_bytes
+
+__all__ = ["Checkpoint", "tune"]
+
+
+class Checkpoint:
+    """The log of evaluated populations, replayed on resume and saved after each call."""
+
+    def __init__(self, path: str | Path | None, meta: Mapping[str, Any], resume: bool) -> None:
+        self.path = Path(path) if path is not None else None
+        self.meta = json.loads(json.dumps(dict(meta)))
+        self.xs: list[np.ndarray] = []
+        self.fs: list[np.ndarray] = []
+        self.replayed = 0
+        self.loaded = 0  # iterations read from an earlier run's checkpoint
+        if resume:
+            if self.path is None:
+                raise ValueError("--resume needs --checkpoint PATH")
+            if self.path.exists():
+                self._load()
+                self.loaded = len(self.xs)
+
+    def _load(self) -> None:
+        try:
+            with np.load(self.path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                count = int(data["count"])
+                self.xs = [data[f"x{k}"] for k in range(count)]
+                self.fs = [data[f"f{k}"] for k in range(count)]
+        except (OSError, KeyError, ValueError) as err:
+            raise ValueError(f"--checkpoint {self.path}: not a tuning checkpoint ({err})") from None
+        diff = [k for k in self.meta if meta.get(k) != self.meta[k]]
+        if diff:
+            k = diff[0]
+            raise ValueError(
+                f"--checkpoint {self.path} is from another run: its {k} is {meta.get(k)!r}, "
+                f"this run's is {self.meta[k]!r}"
+            )
+
+    @property
+    def logged(self) -> int:
+        return len(self.xs)
+
+    def wrap(self, cost: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+        def logged_cost(x: np.ndarray) -> np.ndarray:
+            if self.replayed < len(self.xs):
+                expected = self.xs[self.replayed]
+                if expected.shape != x.shape or not np.array_equal(expected, x):
+                    raise ValueError(
+                        f"--checkpoint {self.path}: iteration {self.replayed} does not replay "
+                        "(the code or the options changed since it was written)"
+                    )
+                f = self.fs[self.replayed]
+                self.replayed += 1
+                return f.copy()
+            f = np.asarray(cost(x), dtype=np.float64)
+            self.xs.append(x.copy())
+            self.fs.append(f.copy())
+            self.replayed += 1
+            self._save()
+            return f
+
+        return logged_cost
+
+    def _save(self) -> None:
+        if self.path is None:
+            return
+        arrays = {f"x{k}": x for k, x in enumerate(self.xs)}
+        arrays.update({f"f{k}": f for k, f in enumerate(self.fs)})
+        buf = io.BytesIO()
+        np.savez(buf, meta=json.dumps(self.meta), count=len(self.xs), **arrays)
+        atomic_write_bytes(self.path, buf.getvalue(), "--checkpoint")
+
+
+def _in_box(problem: TuningProblem, space: Space, gains: dict, row: np.ndarray) -> bool:
+    """Whether the gains are feasible and inside the search box."""
+    z = space.point(gains)
+    inside = np.all((z >= space.box[:, 0]) & (z <= space.box[:, 1]))
+    return bool(problem.feasible(row)[0] and inside)
+
+
+def _in_box(problem: TuningProblem, space: Space, gains: dict, row: np.ndarray) -> bool:
+    """Whether the gains are feasible and inside the search box."""
+    z = space.point(gains)
+    inside = np.all((z >= space.box[:, 0]) & (z <= space.box[:, 1]))
+    return bool(problem.feasible(row)[0] and inside)
+
+
+def tune(
+    config: sc.ScenarioConfig,
+    controller: str,
+    *,
+    params: Sequence[str],
+    method: str = "mpso",
+    particles: int = 50,
+    iters: int = 90,
+    subpops: int = 5,
+    seed: int = 0,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    log: Sequence[str] | None = None,
+    preset: str | None = None,
+    cases: Sequence[Mapping[str, Any]] = ({},),
+    validation: Sequence[Mapping[str, Any]] | None = None,
+    cost: str = "ise",
+    weights: Mapping[str, float] | None = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
+) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
+    """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
+    optimiser's result and the problem. See :mod:`smcsim.tuning` for the options."""
+    space = Space.make(params, bounds, log, preset)
+    problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
+    meta = {
+        "scenario": config.name,
+        "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
+        "controller": controller,
+        "optimizer": method,
+        "params": list(space.names),
+        "box": space.box.tolist(),
+        "particles": particles,
+        "iters": iters,
+        "subpops": subpops,
+        "seed": seed,
+        "cost": cost,
+        "weights": dict(weights or {}),
+        "cases": [dict(c) for c in cases],
+    }
+    ck = Checkpoint(checkpoint, meta, resume)
+    cost_time = [0.0]
+    history: list[dict[str, float]] = []
+
+    def timed(z: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        f = problem(z)
+        cost_time[0] += time.perf_counter() - t0
+        return f
+
+    logged = ck.wrap(timed)
+
+    def reporting(z: np.ndarray) -> np.ndarray:
+        f = logged(z)
+        finite = f[f < 1e17]
+        entry = {
+            "iteration": len(history),
+            "best": float(min(np.min(f), history[-1]["best"] if history else np.inf)),
+            "mean": float(np.mean(finite)) if finite.size else float("nan"),
+        }
+        history.append(entry)
+        if on_iteration is not None:
+            on_iteration(entry)
+        return f
+
+    t0 = time.perf_counter()
+    res = minimize(
+        reporting, space.box, method=method, particles=particles, iters=iters, seed=seed,
+        subpops=subpops,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    best = dict(zip(space.names, space.values(res.x)[0].tolist(), strict=True))
+    paper = {name: float(config[name]) for name in space.names}
+    paper_row = np.array([[paper[n] for n in space.names]])
+    best_row = np.array([[best[n] for n in space.names]])
+    held_out = list(validation if validation is not None else validation_cases(config))
+    per_case_best = [float(problem.score(best_row, [c])[0]) for c in held_out]
+    per_case_paper = [float(problem.score(paper_row, [c])[0]) for c in held_out]
+    report = {
+        **meta,
+        "best_gains": best,
+        "best_cost": float(res.fun),
+        "paper_gains": paper,
+        "paper_cost": float(problem.score(paper_row)[0]),
+        "paper_in_box": _in_box(problem, space, paper, paper_row),
+        "history": [
+            {**h, "spread": float(r["spread"]), "evaluations": int(r["evaluations"])}
+            for h, r in zip(history, res.history, strict=True)
+        ],
+        "validation": {
+            "cases": held_out,
+            "best": per_case_best,
+            "paper": per_case_paper,
+            "best_mean": float(np.mean(per_case_best)) if held_out else None,
+            "paper_mean": float(np.mean(per_case_paper)) if held_out else None,
+        },
+        "evaluations": res.nfev,
+        "episodes": problem.evaluations,
+        "status": res.status,
+        "wall_time_s": wall,
+        "replayed_iterations": ck.loaded,
+        "optimizer_time_fraction": max(0.0, (wall - cost_time[0]) / wall) if wall > 0 else 0.0,
+    }
+    return report, res, problem
