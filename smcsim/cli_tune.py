@@ -69,7 +69,12 @@ def add_tune_parser(sub, trace_options) -> None:
     p.add_argument("--optimizer", default="mpso", choices=METHODS)
     p.add_argument("--particles", type=int, default=50, help="population size (default 50)")
     p.add_argument("--iters", type=int, default=90, help="iterations (default 90)")
-    p.add_argument("--subpops", type=int, default=5, help="MPSO subpopulations (default 5)")
+    p.add_argument(
+        "--subpops",
+        type=int,
+        default=None,
+        help="MPSO subpopulations (default 5, at most --particles)",
+    )
     p.add_argument("--params", default=None, help="comma-separated gains to tune")
     p.add_argument("--bounds", nargs="+", action="append", default=[], metavar="NAME=LO:HI")
     p.add_argument("--bounds-preset", choices=("paper",), default=None,

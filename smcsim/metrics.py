@@ -97,7 +97,7 @@ def compute_metrics(
     """The metrics of run ``i`` over its valid samples.
 
     ``step_response=False`` (sinusoidal references) leaves rise, settling time and
-    overshoot ``None``; they mean little there (PAPER-NOTES section 4).
+    overshoot ``None``; they mean little there (``docs/paper.md``, scenario protocols).
     """
     nv = int(result.valid_samples[i])
     m: dict[str, float | None] = dict.fromkeys(METRIC_KEYS)

@@ -1,7 +1,7 @@
 """Swing-up from hanging: energy pumping, sliding-mode capture, and the cart kept on its track.
 
 The paper's law cannot swing the pole up by itself: ``g(theta)`` vanishes at
-``theta = +-pi/2`` and the law leaves the cart free (PAPER-NOTES section 2). This hybrid
+``theta = +-pi/2`` and the law leaves the cart free (``docs/paper.md``, point 7). This hybrid
 controller has three modes, part of the trace:
 
 ``swing-up`` (0)

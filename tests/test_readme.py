@@ -97,15 +97,23 @@ def _serve(cmd: str, cwd: Path) -> None:
             proc.wait()
 
 
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """One folder for the README's commands, run in order: a later one may read an earlier
+    one's file (``--gains tuned.json``)."""
+    return tmp_path_factory.mktemp("readme")
+
+
 @pytest.mark.parametrize("cmd", smcsim_commands())
-def test_smcsim_command_runs_as_written(cmd, tmp_path):
+def test_smcsim_command_runs_as_written(cmd, workdir):
+    tmp_path = workdir
     if "--serve" in cmd:
         _serve(cmd, tmp_path)
         return
     proc = run_cli(cmd, tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    for target in re.findall(r"--(?:json|rrd) (\S+)", cmd):
+    for target in re.findall(r"--(?:json|rrd|checkpoint) (\S+)", cmd):
         assert (tmp_path / target).is_file(), f"{cmd} did not write {target}"
     assert not list(tmp_path.glob(".*.tmp")) and not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
@@ -129,7 +137,7 @@ def test_install_and_test_lines_are_what_ci_runs():
     for cmd in others:
         word = cmd.split()[0]
         assert word in ("pip", "pytest", "ruff"), f"unchecked README command: {cmd}"
-    assert "pip install --quiet '.[test]'" in ci and "\npytest" in ci
+    assert "pip install --quiet -e '.[test]'" in ci and "\npytest" in ci
     assert "ruff check ." in ci and "ruff format --check ." in ci
 
 

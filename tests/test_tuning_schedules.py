@@ -1,4 +1,4 @@
-"""MPSO schedules (eq. 16) against the values PAPER-NOTES derives by hand."""
+"""MPSO schedules (eq. 16) against values derived by hand (``docs/paper.md``, point 8)."""
 
 import numpy as np
 import pytest

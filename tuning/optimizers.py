@@ -112,7 +112,7 @@ def _as_bounds(bounds: Any) -> np.ndarray:
 def _swarm(
     track: _Tracker, bounds: np.ndarray, rng: np.random.Generator, *, particles: int,
     literal: bool, schedule: bool, subpops: int, regroup: int, w: float, c1: float, c2: float,
-    vmax: float | None, k_max: int,
+    vmax: float | None, k_max: int, box: bool,
 ) -> None:  # fmt: skip
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo
@@ -143,7 +143,7 @@ def _swarm(
             limit = vmax * width
             v = np.clip(v, -limit, limit)
         x = x + v
-        if not literal:
+        if box:
             out = (x < lo) | (x > hi)
             x = np.clip(x, lo, hi)
             v = np.where(out, 0.0, v)  # a particle stopped by a wall loses that velocity
@@ -202,12 +202,13 @@ def minimize(
     particles: int = 50,
     iters: int = 90,
     seed: int | np.random.Generator | None = 0,
-    subpops: int = 5,
+    subpops: int | None = None,
     regroup: int = 10,
     w: float = 0.7298,
     c1: float = 1.49618,
     c2: float = 1.49618,
     vmax: float | None = 0.2,
+    box: str = "clip",
     sigma: float = 0.3,
     keep_positions: bool = True,
 ) -> OptimizeResult:
@@ -215,10 +216,19 @@ def minimize(
 
     ``budget`` is the number of evaluations (default ``particles * iters``, the paper's
     50 x 90; the initial population is the first iteration). ``seed`` is an int or a
-    ``Generator``. See the module docstring for each method's options.
+    ``Generator``. Swarm options: ``w``, ``c1``, ``c2`` (standard PSO's inertia and
+    accelerations), ``subpops`` (MPSO; default 5, at most ``particles``) and
+    ``regroup``, ``vmax`` (velocity clamp as a fraction of the box width, ``None`` for
+    none), ``box`` (``clip``: a particle leaving
+    the box is put back on its wall and loses that velocity component; ``none``). CMA-ES:
+    ``sigma``, its initial step as a fraction of the box width.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if box not in ("clip", "none"):
+        raise ValueError(f"box must be clip or none, got {box!r}")
+    if vmax is not None and not vmax > 0:
+        raise ValueError(f"vmax must be > 0 (a fraction of the box width) or None, got {vmax}")
     b = _as_bounds(bounds)
     for name, value, low in (("particles", particles, 2), ("iters", iters, 1)):
         if not isinstance(value, int | np.integer) or value < low:
@@ -226,6 +236,7 @@ def minimize(
     budget = particles * iters if budget is None else budget
     if not isinstance(budget, int | np.integer) or budget < particles:
         raise ValueError(f"budget must be an integer >= particles ({particles}), got {budget!r}")
+    subpops = min(5, particles) if subpops is None else subpops
     if not isinstance(subpops, int | np.integer) or not 1 <= subpops <= particles:
         raise ValueError(f"subpops must be an integer in [1, particles], got {subpops!r}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
@@ -237,6 +248,7 @@ def minimize(
             schedule=method != "pso", subpops=subpops if method != "pso" else 1,
             regroup=regroup, w=w, c1=c1, c2=c2,
             vmax=None if method == "mpso-literal" else vmax, k_max=iters,
+            box=box == "clip" and method != "mpso-literal",
         )  # fmt: skip
     elif method == "de":
         status = _de(track, b, rng, particles)

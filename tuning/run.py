@@ -119,7 +119,7 @@ def tune(
     method: str = "mpso",
     particles: int = 50,
     iters: int = 90,
-    subpops: int = 5,
+    subpops: int | None = None,
     seed: int = 0,
     bounds: Mapping[str, tuple[float, float]] | None = None,
     log: Sequence[str] | None = None,

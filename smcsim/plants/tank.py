@@ -1,4 +1,4 @@
-"""Conical tank level loop (Section VI.2), in the units of PAPER-NOTES section 3.
+"""Conical tank level loop (Section VI.2), in the units of ``docs/paper.md`` (point 3).
 
 Level ``h`` in cm, time in s, inflow ``F_in`` in L/h (1 L/h = 1/3.6 cm^3/s), discharge
 coefficient ``k`` in (L/h)/sqrt(cm), so that the steady level is ``(F_in / k)^2`` cm (the
