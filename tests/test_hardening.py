@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import read_until
 
 import smcsim
 from smcsim import cli
@@ -98,17 +99,8 @@ def served(tmp_path):
         "--port", str(grpc), "--web-port", str(web),
     )  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if line.startswith("serving"):
-            break
-    assert lines and lines[-1].startswith("serving"), "".join(lines) + proc.stderr.read()
-    yield proc, grpc, web, rrd, lines[-1]
+    line = read_until(proc, "serving")
+    yield proc, grpc, web, rrd, line
     if proc.poll() is None:
         proc.kill()
         proc.wait()

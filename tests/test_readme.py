@@ -13,10 +13,10 @@ import shlex
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from helpers import read_until
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
@@ -79,16 +79,7 @@ def _serve(cmd: str, cwd: Path) -> None:
         argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        deadline = time.monotonic() + 120
-        lines = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if line.startswith("serving the Rerun web viewer at http://127.0.0.1:"):
-                break
-        assert lines and lines[-1].startswith("serving"), "".join(lines) + proc.stderr.read()
+        read_until(proc, "serving the Rerun web viewer at http://127.0.0.1:")
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0
     finally:
