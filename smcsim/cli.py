@@ -29,7 +29,7 @@ __all__ = ["main"]
 
 DESCRIPTION = (
     "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
-    "Commands: list, run, compare, tune."
+    "Commands: list, run, compare, tune, figures."
 )
 TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
 TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
@@ -287,7 +287,21 @@ def build_parser() -> argparse.ArgumentParser:
         add_trace_options(p)
         p.set_defaults(func=func)
     add_tune_parser(sub, add_trace_options)
+    p = sub.add_parser("figures", help="regenerate the paper's result figures as PNG")
+    p.add_argument("--out", default=".", metavar="DIR", help="folder to write into (default .)")
+    p.add_argument(
+        "--only", type=int, nargs="+", metavar="N", help="only these figures (3-7, 9, 10, 11)"
+    )
+    p.set_defaults(func=cmd_figures)
     return parser
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from smcsim.figures import write_figures
+
+    for path in write_figures(args.out, args.only):
+        print(f"wrote {path}")
+    return 0
 
 
 def _terminate(signum: int, frame: Any) -> None:

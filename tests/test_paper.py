@@ -186,3 +186,18 @@ def test_point6_alpha_below_one_reaches_in_finite_time_above_one_only_asymptotic
     s0, t = _reaching_times(1.0, eps, ksc)
     np.testing.assert_allclose(t, np.log(s0 / eps) / ksc, rtol=0.01)  # grows like ln(1/eps)
     assert np.all(np.diff(t) == pytest.approx(np.log(10) / ksc, rel=0.01))
+
+
+def test_figures_are_written_as_png(tmp_path, capsys):
+    from matplotlib.image import imread
+
+    from smcsim.cli import main
+
+    assert main(["figures", "--out", str(tmp_path), "--only", "4", "9"]) == 0
+    for n in (4, 9):
+        image = imread(tmp_path / f"fig{n}.png")
+        assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 400
+    assert not list(tmp_path.glob(".*.tmp"))
+    assert main(["figures", "--out", str(tmp_path), "--only", "8"]) == 2
+    assert "no figure 8; figures: 3, 4, 5, 6, 7, 9, 10, 11" in capsys.readouterr().err
+    assert main(["figures", "--out", str(tmp_path / "missing")]) == 2

@@ -99,7 +99,7 @@ def test_benchmarks_import_no_test_module():
 
 # the README's layer drawing, top to bottom: a module imports only its row or those below
 LAYERS = [
-    ["cli", "cli_trace", "cli_tune", "report", "progress"],
+    ["cli", "cli_trace", "cli_tune", "figures", "report", "progress"],
     ["tuning"],
     ["envs"],
     ["scenarios"],
