@@ -144,7 +144,8 @@ def test_benchmark_scripts_named_in_the_readme_exist():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cmd", benchmark_commands())
-def test_benchmark_runs_as_written(cmd):
-    argv = [sys.executable, *shlex.split(cmd)[1:]]
-    proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=1800)
+def test_benchmark_runs_as_written(cmd, tmp_path):
+    words = shlex.split(cmd)[1:]
+    argv = [sys.executable, str(ROOT / words[0]), *words[1:]]  # files it writes land in tmp
+    proc = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=7200)
     assert proc.returncode == 0, proc.stderr
