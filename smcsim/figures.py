@@ -174,15 +174,20 @@ def draw(number: int):
 
 
 def write_figures(out: str | Path, only: list[int] | None = None) -> list[Path]:
-    """Write ``fig<N>.png`` for each figure (or those in ``only``) into ``out``."""
+    """Write ``fig<N>.png`` for each figure (or those in ``only``) into ``out`` (created
+    if missing)."""
     out = Path(out)
-    if not out.is_dir():
-        raise OSError(f"--out {out}: is not an existing folder")
+    if out.exists() and not out.is_dir():
+        raise OSError(f"--out {out}: is a file, expected a folder")
     plt = _plt()
     numbers = only or list(FIGURES)
     for n in numbers:
         if n not in FIGURES:
             raise ValueError(f"no figure {n}; figures: {', '.join(map(str, FIGURES))}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"--out {out}: cannot create the folder ({err.strerror})") from None
     paths = []
     for n in numbers:
         fig = FIGURES[n](plt)

@@ -200,4 +200,7 @@ def test_figures_are_written_as_png(tmp_path, capsys):
     assert not list(tmp_path.glob(".*.tmp"))
     assert main(["figures", "--out", str(tmp_path), "--only", "8"]) == 2
     assert "no figure 8; figures: 3, 4, 5, 6, 7, 9, 10, 11" in capsys.readouterr().err
-    assert main(["figures", "--out", str(tmp_path / "missing")]) == 2
+    (tmp_path / "a-file").write_text("")
+    assert main(["figures", "--out", str(tmp_path / "a-file")]) == 2
+    assert main(["figures", "--out", str(tmp_path / "new" / "dir"), "--only", "4"]) == 0
+    assert (tmp_path / "new" / "dir" / "fig4.png").is_file()
