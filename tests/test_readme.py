@@ -95,7 +95,15 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("readme")
 
 
-@pytest.mark.parametrize("cmd", smcsim_commands())
+# commands that take minutes (a tuning run at the paper's budget on the MuJoCo cart-pole)
+SLOW = ("smcsim tune cartpole",)
+
+
+@pytest.mark.parametrize(
+    "cmd",
+    [pytest.param(c, marks=pytest.mark.slow) if c.startswith(SLOW) else c
+     for c in smcsim_commands()],
+)  # fmt: skip
 def test_smcsim_command_runs_as_written(cmd, workdir):
     tmp_path = workdir
     if "--serve" in cmd:
