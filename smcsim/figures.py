@@ -83,17 +83,17 @@ def fig4(plt):
 
 
 def _impulse(plt, title: str, until: float | None):
-    _, runs = _runs("cartpole-impulse", ("pid", "smc", "pid-smc"))
+    config, runs = _runs("cartpole-impulse", ("pid", "smc", "pid-smc"))
+    t0 = config["dist_time"]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for c, r in runs.items():
         _line(ax, r, r.output, LABELS[c])
     if until is not None:
-        ax.set_xlim(0.9, until)
+        ax.set_xlim(t0 - 0.05, until)
         ax.set_ylim(-2.5, 2.5)
-    ax.axvline(1.0, color="grey", linestyle=":", linewidth=1)
-    ax.annotate(
-        "impulse of area 100 (1000 delta(10 t))", (1.02, -2.0 if until else -20), fontsize=8
-    )
+    ax.axvline(t0, color="grey", linestyle=":", linewidth=1)
+    where = (t0 + 0.02, -2.0 if until else -20)
+    ax.annotate(f"impulse of area 100 (1000 delta(10 t)) at t = {t0:g} s", where, fontsize=8)
     _finish(ax, "time (s)", "theta (rad)", title)
     return fig
 
@@ -103,7 +103,7 @@ def fig5(plt):
 
 
 def fig6(plt):
-    return _impulse(plt, "Fig. 6: transient after d = 1000 delta(10 t)", 2.0)
+    return _impulse(plt, "Fig. 6: transient after d = 1000 delta(10 t)", 1.0)
 
 
 def fig7(plt):

@@ -12,6 +12,7 @@ from smcsim.result import Status
 
 SHORT = {
     "cartpole-balance": 2.0,
+    "cartpole-balance-surface": 1.0,
     "cartpole-impulse": 1.5,
     "cartpole-swingup": 4.0,
     "tank-leak": 60.0,

@@ -202,6 +202,15 @@ def build_swingup(
     )  # fmt: skip
 
 
+# the paper's Table 2: rise and 2 % settling time of theta (s)
+TABLE_2 = MappingProxyType(
+    {
+        "smc": {"rise_time_s": 0.35, "settling_time_s": 0.55},
+        "pid-smc-eq": {"rise_time_s": 0.1, "settling_time_s": 0.125},
+        "pid-smc": {"rise_time_s": 0.02, "settling_time_s": 0.02},
+    }
+)
+
 CARTPOLE = Family(
     "cartpole", params, build_spec, check, MappingProxyType({"swingup": build_swingup})
 )
@@ -211,16 +220,29 @@ register(
         "cartpole-balance",
         CARTPOLE,
         "Pole from 0.2 rad, d = 10 sin t in the pole channel, paper gains, no force or track "
-        "limit (the cart drifts freely, as in the paper), 10 s.",
+        "limit (the cart drifts freely, as in the paper), 10 s. The paper's text starts "
+        "hanging, where its law cannot act (g = 0 at +-pi/2): Table 2 can only come from "
+        "near upright.",
         {"dist": "sine", "dist_amp": 10.0, "dist_omega": 1.0},
         (10.0, 0.01, 0.001),
-        paper_table=MappingProxyType(
-            {
-                "smc": {"rise_time_s": 0.35, "settling_time_s": 0.55},
-                "pid-smc-eq": {"rise_time_s": 0.1, "settling_time_s": 0.125},
-                "pid-smc": {"rise_time_s": 0.02, "settling_time_s": 0.02},
-            }
-        ),
+        paper_table=TABLE_2,
+    )
+)
+register(
+    Scenario(
+        "cartpole-balance-surface",
+        CARTPOLE,
+        "Table 2 started on the sliding surface: cartpole-balance with theta' (0) = "
+        "-(Kp / Kd) 0.2 = -26.25 rad/s, so s(0) = 0 and no reaching phase; what is left is "
+        "the surface's own decay (time constant Kd / Kp = 7.6 ms) under d = 10 sin t.",
+        {
+            "dist": "sine",
+            "dist_amp": 10.0,
+            "dist_omega": 1.0,
+            "theta_dot0": -PAPER_GAINS["kp"] / PAPER_GAINS["kd"] * 0.2,
+        },
+        (10.0, 0.01, 0.001),
+        paper_table=TABLE_2,
     )
 )
 register(
@@ -228,9 +250,9 @@ register(
         "cartpole-impulse",
         CARTPOLE,
         "Pole upright at rest, the paper's 1000 delta(10 t) = impulse of area 100 rad/s in the "
-        "pole channel at t = 1 s, applied literally (one physics step); dist=pulse with "
-        "dist_width gives the finite version. Paper gains, no limits, 5 s.",
-        {"theta0": 0.0, "dist": "impulse", "dist_amp": 100.0, "dist_time": 1.0},
+        "pole channel at t = 0, as in the paper, applied literally (one physics step); "
+        "dist=pulse with dist_width gives the finite version. Paper gains, no limits, 5 s.",
+        {"theta0": 0.0, "dist": "impulse", "dist_amp": 100.0, "dist_time": 0.0},
         (5.0, 0.01, 0.001),
     )
 )
