@@ -21,7 +21,6 @@ ITERATION = "iteration"
 def log_tuning(rec: rr.RecordingStream, report: dict[str, Any], result, space) -> None:
     """Cost curves and swarm positions of a tuning run (``result`` from the optimiser)."""
     history = report["history"]
-    steps = rr.TimeColumn(ITERATION, sequence=[h["iteration"] for h in history])
     for name, color in (("best", PALETTE[0]), ("mean", PALETTE[1])):
         values = np.array([h[name] for h in history], dtype=np.float64)
         values = np.where(values < 1e17, values, np.nan)  # penalties would flatten the plot
@@ -49,4 +48,3 @@ def log_tuning(rec: rr.RecordingStream, report: dict[str, Any], result, space) -
         indexes=[rr.TimeColumn(ITERATION, sequence=np.arange(len(counts)))],
         columns=cls.columns(positions=points).partition(counts),
     )
-    del steps
