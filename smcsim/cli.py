@@ -18,7 +18,7 @@ from typing import Any
 from smcsim import __version__
 from smcsim import scenarios as sc
 from smcsim.cli_trace import Trace, add_trace_options
-from smcsim.cli_tune import add_tune_parser
+from smcsim.cli_tune import add_tune_parser, flat, parse_pairs
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
 from smcsim.io import atomic_write_json, check_output_path
@@ -48,14 +48,7 @@ class CliError(Exception):
 
 def _parse_sets(groups: Sequence[Sequence[str]] | Sequence[str]) -> dict[str, str]:
     """``--set a=1 b=2 --set c=3`` (each group a list of pairs) as a dict."""
-    out: dict[str, str] = {}
-    for group in groups:
-        for pair in [group] if isinstance(group, str) else group:
-            key, sep, value = pair.partition("=")
-            if not sep or not key:
-                raise CliError(f"--set expects key=value, got {pair!r}")
-            out[key.strip()] = value.strip()
-    return out
+    return parse_pairs(flat(groups), "--set")
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

@@ -13,15 +13,16 @@ from smcsim import scenarios as sc
 from smcsim.io import atomic_write_json, check_output_path
 from smcsim.progress import bar
 
-__all__ = ["add_tune_parser", "cmd_tune", "parse_pairs"]
+__all__ = ["add_tune_parser", "cmd_tune", "flat", "parse_pairs"]
 
 
 def parse_pairs(items: Sequence[str], option: str) -> dict[str, str]:
+    """``key=value`` items as a dict; ``ValueError`` naming ``option`` for a bad one."""
     out: dict[str, str] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise ValueError(f"{option} expects name=value, got {item!r}")
+            raise ValueError(f"{option} expects key=value, got {item!r}")
         out[key.strip()] = value.strip()
     return out
 
@@ -49,7 +50,8 @@ def _floats(items: Sequence[str], option: str) -> dict[str, float]:
     return out
 
 
-def _flat(groups) -> list[str]:
+def flat(groups) -> list[str]:
+    """Repeated ``nargs="+"`` options (lists of lists, or plain strings) as one list."""
     return [item for group in groups for item in ([group] if isinstance(group, str) else group)]
 
 
@@ -131,7 +133,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from smcsim.tuning import tune
     from smcsim.tuning.problem import default_params
 
-    config = sc.load(args.scenario, parse_pairs(_flat(args.set), "--set"))
+    config = sc.load(args.scenario, parse_pairs(flat(args.set), "--set"))
     controller = args.controller or config.scenario.default_controller
     if controller not in config.scenario.controllers:
         raise ValueError(
@@ -158,9 +160,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
             report, result, problem = tune(
                 config, controller, params=params, method=args.optimizer,
                 particles=args.particles, iters=args.iters, subpops=args.subpops,
-                seed=args.seed, bounds=_bounds(_flat(args.bounds)), log=log,
+                seed=args.seed, bounds=_bounds(flat(args.bounds)), log=log,
                 preset=args.bounds_preset, cases=cases, cost=cost,
-                weights=_floats(_flat(args.weights), "--weights"),
+                weights=_floats(flat(args.weights), "--weights"),
                 checkpoint=args.checkpoint, resume=args.resume, on_iteration=on_iteration,
             )  # fmt: skip
         _print_report(report)
