@@ -22,6 +22,28 @@ def interval(
     return f"{left}{lo}, {hi}{right}"
 
 
+def out_of_range(
+    values: np.ndarray,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> np.ndarray:
+    """Elementwise: where ``values`` (no NaN) fall outside the interval, or are infinite
+    without ``allow_inf``. The test behind :func:`check_range`, for callers that rank
+    rather than raise."""
+    bad = np.zeros(np.shape(values), dtype=bool)
+    if not allow_inf:
+        bad |= np.isinf(values)
+    if low is not None:
+        bad |= (values <= low) if low_open else (values < low)
+    if high is not None:
+        bad |= (values >= high) if high_open else (values > high)
+    return bad
+
+
 def check_range(
     value: float | np.ndarray,
     name: str,
@@ -49,13 +71,9 @@ def check_range(
     if nan.any() and not allow_nan:
         raise ValueError(f"{name} must be a number, got nan")
     values = arr[~nan]
-    bad = np.zeros(values.shape, dtype=bool)
-    if not allow_inf:
-        bad |= np.isinf(values)
-    if low is not None:
-        bad |= (values <= low) if low_open else (values < low)
-    if high is not None:
-        bad |= (values >= high) if high_open else (values > high)
+    bad = out_of_range(
+        values, low=low, high=high, low_open=low_open, high_open=high_open, allow_inf=allow_inf
+    )
     if np.any(bad):
         text = interval(low, high, low_open=low_open, high_open=high_open, allow_inf=allow_inf)
         shown = values[bad][0] if values.ndim else values

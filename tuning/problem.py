@@ -178,22 +178,21 @@ class TuningProblem:
         bad = set(self.weights) - {"reach", "tv", "effort"}
         if bad:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort")
-        schema = self.config.scenario.schema()
-        self._schema = schema
-        self._groups = self._group_cases(schema)
+        self._schema = self.config.scenario.schema()
+        self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario
 
-    def _group_cases(self, schema) -> list[tuple[sc.ScenarioConfig, list[dict[str, Any]]]]:
+    def _group_cases(
+        self, cases: Sequence[Mapping[str, Any]]
+    ) -> list[tuple[sc.ScenarioConfig, list[dict[str, Any]]]]:
+        """Cases grouped by their non-batchable overrides: one engine call per group."""
+        schema = self._schema
         groups: dict[tuple, tuple[sc.ScenarioConfig, list]] = {}
-        for case in self.cases or ({},):
-            fixed = (
-                {k: v for k, v in case.items() if not schema[k].batchable}
-                if all(k in schema for k in case)
-                else None
-            )
-            if fixed is None:
-                unknown = [k for k in case if k not in schema]
+        for case in cases or ({},):
+            unknown = [k for k in case if k not in schema]
+            if unknown:
                 raise ValueError(f"unknown case parameter {unknown[0]!r} for {self.config.name}")
+            fixed = {k: v for k, v in case.items() if not schema[k].batchable}
             per_run = {k: float(v) for k, v in case.items() if schema[k].batchable}
             key = tuple(sorted(fixed.items()))
             if key not in groups:
@@ -205,13 +204,7 @@ class TuningProblem:
         """Rows whose every value lies in its scenario parameter's range."""
         ok = np.all(np.isfinite(values), axis=1)
         for j, name in enumerate(self.space.names):
-            param = self._schema[name]
-            col = values[:, j]
-            with np.errstate(invalid="ignore"):
-                if param.low is not None:
-                    ok &= (col > param.low) if param.low_open else (col >= param.low)
-                if param.high is not None:
-                    ok &= col <= param.high
+            ok &= self._schema[name].admits(values[:, j])
         return ok
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
@@ -219,12 +212,11 @@ class TuningProblem:
         return self.score(self.space.values(np.asarray(z, dtype=np.float64)))
 
     def score(self, values: np.ndarray, cases: Sequence[Mapping[str, Any]] | None = None):
-        """Mean cost over ``cases`` (default: the problem's) of gain rows ``(n, d)``."""
-        if cases is not None:
-            other = TuningProblem(
-                self.config, self.controller, self.space, cases, self.cost, self.weights
-            )
-            return other.score(values)
+        """Mean cost over ``cases`` (default: the problem's) of gain rows ``(n, d)``.
+
+        Only runs of the problem's own cases count in :attr:`evaluations`.
+        """
+        groups = self._groups if cases is None else self._group_cases(cases)
         values = np.atleast_2d(values)
         n = values.shape[0]
         out = np.full(n, INFEASIBLE)
@@ -233,14 +225,15 @@ class TuningProblem:
             return out
         total = np.zeros(ok.size)
         count = 0
-        for config, runs in self._groups:
+        for config, runs in groups:
             m = len(runs)
             batch = {name: np.repeat(values[ok, j], m) for j, name in enumerate(self.space.names)}
             for key in {k for r in runs for k in r}:
                 base = config[key]
                 batch[key] = np.tile([r.get(key, base) for r in runs], ok.size)
             result = sc.run(config, self.controller, n=ok.size * m, batch=batch)
-            self.evaluations += ok.size * m
+            if cases is None:
+                self.evaluations += ok.size * m
             total += self._run_costs(config, result).reshape(ok.size, m).sum(axis=1)
             count += m
         out[ok] = total / count

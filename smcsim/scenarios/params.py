@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from smcsim._validate import check_range, interval
+from smcsim._validate import check_range, interval, out_of_range
 from smcsim.controllers import PAPER_GAINS
 from smcsim.laws import REACHING_LAWS
 
@@ -62,6 +62,16 @@ class Param:
             arr, key, low=self.low, high=self.high, low_open=self.low_open,
             allow_nan=self.allow_nan, allow_inf=self.allow_inf,
         )  # fmt: skip
+
+    def admits(self, values: np.ndarray) -> np.ndarray:
+        """Elementwise: which finite ``values`` this parameter accepts (NaN: never)."""
+        values = np.asarray(values, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            bad = out_of_range(
+                values, low=self.low, high=self.high, low_open=self.low_open,
+                allow_inf=self.allow_inf,
+            )  # fmt: skip
+        return ~bad & ~np.isnan(values)
 
     def interval(self) -> str:
         return interval(self.low, self.high, low_open=self.low_open, allow_inf=self.allow_inf)
