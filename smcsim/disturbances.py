@@ -26,6 +26,7 @@ __all__ = [
     "NoDisturbance",
     "Noise",
     "Pulse",
+    "SensorNoise",
     "SineDisturbance",
     "StepDisturbance",
     "Sum",
@@ -67,7 +68,7 @@ class SineDisturbance(_Stateless):
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        check_range(self.omega, "dist_omega", low=0.0, low_open=True)
+        check_range(np.ravel(self.omega), "dist_omega", low=0.0, low_open=True)
 
     def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
         a, b = _edges(k0, h, nsub)
@@ -128,28 +129,60 @@ class Impulse(_Stateless):
         return np.broadcast_to(np.where(hit, self.area / h, 0.0), (n, nsub)).copy()
 
 
+def run_streams(seed: int, streams: np.ndarray | None, n: int) -> list[np.random.Generator]:
+    """One generator per run seeded with ``(seed, stream)``; ``streams`` ``None``: ``0..n-1``."""
+    ids = range(n) if streams is None else (int(s) for s in np.broadcast_to(streams, (n,)))
+    return [np.random.default_rng([seed, i]) for i in ids]
+
+
 @dataclass
 class Noise:
     """Additive white noise: i.i.d. normal with std ``std`` held over each sub-step.
 
-    Run ``i`` draws from its own stream seeded with ``(seed, i)``, so a run's noise does
-    not depend on the batch it is in. Stateful: :meth:`reset` restarts the streams.
+    Run ``i`` draws from its own stream seeded with ``(seed, streams[i])`` (``streams``
+    ``None``: ``(seed, i)``), so a run's noise does not depend on the batch it is in.
+    Stateful: :meth:`reset` restarts the streams.
     """
 
     std: float
     seed: int = 0
+    streams: np.ndarray | None = None
     _rngs: list[np.random.Generator] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         check_range(self.std, "noise_std", low=0.0)
 
-    def reset(self, n: int, first_index: int = 0) -> None:
-        self._rngs = [np.random.default_rng([self.seed, first_index + i]) for i in range(n)]
+    def reset(self, n: int) -> None:
+        self._rngs = run_streams(self.seed, self.streams, n)
 
     def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
         if len(self._rngs) != n:
             self.reset(n)
         return self.std * np.stack([rng.standard_normal(nsub) for rng in self._rngs])
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """White measurement noise: what the controller reads is the state plus noise.
+
+    ``std`` ``(nx,)`` or ``(n, nx)`` per measured state (its units), held over each control
+    period; run ``i`` draws from the stream ``(seed, streams[i])`` of a generator apart from
+    the disturbance's (a third seed word, 1), so its noise does not depend on its batch.
+    """
+
+    std: np.ndarray
+    seed: int = 0
+    streams: np.ndarray | None = None
+
+    def draw(self, nt: int, n: int) -> np.ndarray:
+        """``(nt, n, nx)`` noise of ``nt`` control periods."""
+        std = np.broadcast_to(np.asarray(self.std, dtype=np.float64), (n, np.shape(self.std)[-1]))
+        ids = range(n) if self.streams is None else np.broadcast_to(self.streams, (n,))
+        out = np.empty((nt, n, std.shape[1]))
+        for j, i in enumerate(ids):
+            rng = np.random.default_rng([self.seed, int(i), 1])
+            out[:, j] = rng.standard_normal((nt, std.shape[1])) * std[j]
+        return out
 
 
 @dataclass(frozen=True)

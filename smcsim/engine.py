@@ -116,10 +116,18 @@ def simulate(
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
         x0=x0, time=time, nsub=nsub, physics_step=physics_step, reference=spec.reference,
         disturbance=disturbance, control_limits=spec.control_limits,
-        track_limit=spec.track_limit, progress=progress, state_t=state_t,
-        signals_t=signals_t, mode_t=mode_t, status=status, valid=valid,
+        track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
+        progress=progress, state_t=state_t, signals_t=signals_t, mode_t=mode_t, status=status,
+        valid=valid, delay=spec.delay,
+        noise=None if spec.sensor_noise is None else spec.sensor_noise.draw(nt, n),
     )  # fmt: skip
-    whole_loop = law_compiled and spec.track_limit is None and fused.supported(plant, controller)
+    whole_loop = (
+        law_compiled
+        and spec.track_limit is None
+        and spec.delay is None
+        and spec.sensor_noise is None
+        and fused.supported(plant, controller)
+    )
     with mjlog.capture() as messages:
         (_run_compiled if whole_loop else _run_python)(loop)
 
@@ -167,13 +175,15 @@ class _Loop:
     reference: Reference
     disturbance: Disturbance
     control_limits: tuple[float, float] | None
-    track_limit: float | None
+    track_limit: float | np.ndarray | None
     progress: Callable[[float], None] | None
     state_t: np.ndarray  # (nt, n, nx)
     signals_t: np.ndarray  # (len(SIGNALS), nt, n)
     mode_t: np.ndarray  # (nt, n)
     status: list[Status]
     valid: np.ndarray  # (n,)
+    delay: np.ndarray | None = None  # (n,) physics steps
+    noise: np.ndarray | None = None  # (nt, n, nx) measurement noise
 
 
 def _run_compiled(loop: _Loop) -> None:
@@ -202,6 +212,31 @@ def _run_compiled(loop: _Loop) -> None:
             loop.progress(k1 / nt)
     for i in np.flatnonzero(~alive):
         loop.status[i] = Status.DIVERGED
+
+
+class _Delay:
+    """Commands in transit: per run, ``delay`` physics steps between command and actuator."""
+
+    def __init__(self, delay: np.ndarray, nsub: int) -> None:
+        self.periods, self.steps = np.divmod(delay, nsub)
+        self.nsub = nsub
+        self.ring = np.zeros((int(self.periods.max()) + 2, delay.size))
+        self.rows = np.arange(delay.size)
+        self.split = bool(self.steps.any())
+        self.sub = np.arange(nsub)[None, :] >= self.steps[:, None]  # (n, nsub): new command
+
+    def push(self, k: int, command: np.ndarray) -> np.ndarray:
+        """Store period ``k``'s command; the actuator's input over period ``k``: ``(n,)``,
+        or ``(n, nsub)`` where a delay splits the period."""
+        size = self.ring.shape[0]
+        self.ring[k % size] = command
+        now = self.ring[(k - self.periods) % size, self.rows]
+        now = np.where(k - self.periods >= 0, now, 0.0)
+        if not self.split:
+            return now
+        before = self.ring[(k - self.periods - 1) % size, self.rows]
+        before = np.where(k - self.periods - 1 >= 0, before, 0.0)
+        return np.where(self.sub, now[:, None], before[:, None])
 
 
 def _run_python(loop: _Loop) -> None:
@@ -238,6 +273,7 @@ def _run_python(loop: _Loop) -> None:
     chunk = max(1, min(nt, 20_000 // nsub))
     dchunk = np.empty((n, 0, nsub))
     dperiod = np.empty((n, 0))
+    delayed = None if loop.delay is None or not loop.delay.any() else _Delay(loop.delay, nsub)
 
     def end(runs: np.ndarray, k: int, why: Status) -> None:
         for i in np.flatnonzero(runs):
@@ -252,14 +288,17 @@ def _run_python(loop: _Loop) -> None:
             dperiod = dchunk.mean(axis=2)
         dmeans = dchunk[:, k % chunk]
         t = time[k]
-        y = plant.output(x)
-        y_dot = x[:, vi] if vi is not None else zeros
+        xm = x if loop.noise is None else x + loop.noise[k]  # what the controller reads
+        ym = plant.output(xm)
+        y = ym if loop.noise is None else plant.output(x)
+        y_dot = xm[:, vi] if vi is not None else zeros
         ref = reference.sample(t)
         if full_state:
-            out, cstate = controller.step(cstate, t, y, y_dot, ref, plant_state=x)
+            out, cstate = controller.step(cstate, t, ym, y_dot, ref, plant_state=xm)
         else:
-            out, cstate = controller.step(cstate, t, y, y_dot, ref)
+            out, cstate = controller.step(cstate, t, ym, y_dot, ref)
         applied = np.clip(out.u, lo, hi) if limited else out.u
+        actuated = applied if delayed is None else delayed.push(k, applied)
 
         state_t[k] = x
         rec_t["output"][k] = y
@@ -281,10 +320,10 @@ def _run_python(loop: _Loop) -> None:
         if not everyone and not alive.any():
             break
         if everyone:
-            x, failed = stepper.advance(None, x, applied, dmeans, k * nsub)
+            x, failed = stepper.advance(None, x, actuated, dmeans, k * nsub)
         else:
             ids = np.flatnonzero(alive)
-            x_new, failed_sub = stepper.advance(ids, x[ids], applied[ids], dmeans[ids], k * nsub)
+            x_new, failed_sub = stepper.advance(ids, x[ids], actuated[ids], dmeans[ids], k * nsub)
             x = x.copy()
             x[ids] = x_new
             failed = np.zeros(n, dtype=bool)

@@ -41,6 +41,7 @@ METRIC_UNITS: dict[str, str] = {
     "slider_limit_hit": "",
     "final_max_abs_theta_rad": "rad",
     "final_max_abs_cart_position_m": "m",
+    "final_max_abs_error": "{y}",
     "success": "",
 }
 TIME_KEYS = frozenset({"rise_time_s", "settling_time_s", "reaching_time_s", "swingup_time_s"})

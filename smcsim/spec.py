@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.disturbances import Disturbance, NoDisturbance
+from smcsim.disturbances import Disturbance, NoDisturbance, SensorNoise
 from smcsim.plants.base import NominalModel, Plant
 from smcsim.references import Reference
 
@@ -31,7 +31,12 @@ class SimSpec:
     ``(n, nx)`` initial states in the plant's state order, ``input_sign`` the sign of the
     plant's input gain at the operating point (for a model-free PID). Times in s; the
     limits in control units (``control_limits``) and m (``track_limit``, a cart-pole's
-    half track).
+    half track as the controller knows it; ``true_track_limit`` ``(n,)`` the physical one
+    where it differs, which ends a run ``left_track``).
+
+    ``delay`` ``(n,)``: whole physics steps between a command and the actuator (``None``:
+    none; the actuator holds 0 before the first command arrives). ``sensor_noise``: noise
+    on what the controller reads (the recorded states stay the true ones).
     """
 
     plant: Plant
@@ -48,6 +53,9 @@ class SimSpec:
     control_units: str = ""
     input_sign: float = 1.0
     meta: Any = field(default_factory=lambda: MappingProxyType({}))
+    delay: np.ndarray | None = None
+    sensor_noise: SensorNoise | None = None
+    true_track_limit: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
@@ -76,6 +84,24 @@ class SimSpec:
             if not lo < hi:
                 raise ValueError(f"control_limits must be (lo, hi) with lo < hi, got {(lo, hi)}")
         object.__setattr__(self, "meta", MappingProxyType(dict(self.meta)))
+        n = x0.shape[0]
+        if self.delay is not None:
+            delay = np.broadcast_to(np.asarray(self.delay), (n,))
+            if np.any(delay < 0) or np.any(delay != np.round(delay)):
+                raise ValueError("delay must be whole physics steps >= 0")
+            object.__setattr__(self, "delay", delay.astype(np.int64))
+        if self.sensor_noise is not None:
+            std = np.asarray(self.sensor_noise.std, dtype=np.float64)
+            if std.shape[-1] != width or not np.all(np.isfinite(std) & (std >= 0)):
+                raise ValueError(
+                    f"sensor noise std must be finite, >= 0, one per state ({width}), "
+                    f"got shape {std.shape}"
+                )
+        if self.true_track_limit is not None:
+            track = np.broadcast_to(np.asarray(self.true_track_limit, dtype=np.float64), (n,))
+            if not np.all(track > 0):
+                raise ValueError("true_track_limit must be > 0 m")
+            object.__setattr__(self, "true_track_limit", track.copy())
 
     @property
     def n(self) -> int:

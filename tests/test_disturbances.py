@@ -40,9 +40,9 @@ def test_sine_means_match_the_integral():
 
 def test_noise_is_seeded_and_independent_of_batch_size():
     a = Noise(std=1.0, seed=3)
-    b = Noise(std=1.0, seed=3)
+    b = Noise(std=1.0, seed=3, streams=np.array([2]))
     a.reset(4)
-    b.reset(1, first_index=2)
+    b.reset(1)
     np.testing.assert_array_equal(a.means(0, 1e-3, 50, 4)[2], b.means(0, 1e-3, 50, 1)[0])
     assert np.std(a.means(0, 1e-3, 5000, 4)) == pytest.approx(1.0, rel=0.05)
 

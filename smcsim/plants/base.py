@@ -34,9 +34,9 @@ class Stepper(Protocol):
     def advance(
         self, ids: np.ndarray | None, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Runs ``ids`` (``None``: all) over ``d.shape[1]`` physics steps with ``u`` held,
-        from physics step ``k0``: their new states ``(m, nx)`` and a ``(m,)`` flag of runs
-        the simulator gave up on."""
+        """Runs ``ids`` (``None``: all) over ``d.shape[1]`` physics steps with ``u`` held
+        (``(m,)``; or ``(m, nsub)``, one command per step), from physics step ``k0``: their
+        new states ``(m, nx)`` and a ``(m,)`` flag of runs the simulator gave up on."""
         ...
 
 
@@ -132,7 +132,11 @@ class _AnalyticStepper:
         plant = self.plant
         if ids is not None:  # the plant restricted to runs ids (batched parameters sliced)
             plant = replace(plant, params=select_rows(plant.params, ids))  # type: ignore[type-var]
-        return plant.advance(x, u, d, k0, self.h), np.zeros(x.shape[0], dtype=bool)
+        if u.ndim == 1:
+            return plant.advance(x, u, d, k0, self.h), np.zeros(x.shape[0], dtype=bool)
+        for j in range(d.shape[1]):  # a command that changes within the period (a delay)
+            x = plant.advance(x, u[:, j], d[:, j : j + 1], k0 + j, self.h)
+        return x, np.zeros(x.shape[0], dtype=bool)
 
 
 def columns(n: int, *values) -> np.ndarray:

@@ -73,8 +73,8 @@ class TankPlant(AnalyticPlant):
     """
 
     params: TankParams = TankParams()
-    leak_k: float = 0.0
-    leak_time_s: float = 0.0
+    leak_k: float | np.ndarray = 0.0
+    leak_time_s: float | np.ndarray = 0.0
 
     kernel = kernels.TANK
     state_names = ("level_cm",)
@@ -87,7 +87,8 @@ class TankPlant(AnalyticPlant):
 
     def row_params(self, n: int, h: float) -> np.ndarray:
         p = self.params
-        leak_step = float(np.floor(self.leak_time_s / h + 1e-9)) if self.leak_k > 0 else 1e300
+        leak_k = np.asarray(self.leak_k, dtype=np.float64)
+        leak_step = np.where(leak_k > 0, np.floor(np.asarray(self.leak_time_s) / h + 1e-9), 1e300)
         return columns(
-            n, p.radius_cm, p.height_cm, p.discharge, self.leak_k, leak_step, p.level_floor_cm
+            n, p.radius_cm, p.height_cm, p.discharge, leak_k, leak_step, p.level_floor_cm
         )

@@ -16,19 +16,21 @@ import numpy as np
 from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
 from smcsim.plants.cartpole import CHANNELS, TRACK_MARGIN_M, CartPoleNominal, CartPoleParams
 from smcsim.plants.mjcf import INTEGRATORS, build_model
-from smcsim.plants.mujoco_cartpole import MujocoCartPole
+from smcsim.plants.mujoco_cartpole import JOINT_MOTOR_FIELDS, JointMotor, MujocoCartPole
 from smcsim.references import Constant
 from smcsim.scenarios.core import (
     Batch,
     Family,
     Scenario,
     Values,
+    delay_of,
     disturbance_of,
     per_run,
     register,
+    sensor_noise_of,
     true_value,
 )
-from smcsim.scenarios.params import Param, gain, state
+from smcsim.scenarios.params import Param, gain, noise, state, true_param
 from smcsim.spec import SimSpec
 from smcsim.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 
@@ -43,6 +45,14 @@ SWING_GAINS = {
     "lean_kv": "balance outer loop: lean per cart velocity (rad/(m/s))",
 }
 TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
+# sensor noise per measured state, in the plant's state order
+NOISE_KEYS = {
+    "x": "cart position (m)",
+    "theta": "pole angle (rad)",
+    "x_dot": "cart velocity (m/s)",
+    "theta_dot": "pole rate (rad/s)",
+}
+JOINT_KEYS = {f"true_{name}": name for name in JOINT_MOTOR_FIELDS}
 
 
 def params() -> dict[str, Param]:
@@ -93,30 +103,37 @@ def params() -> dict[str, Param]:
         "pole_com": Param(
             0.3, "controller's model: hinge to pole centre of mass (m)", low=0.0, low_open=True
         ),
-        "true_cart_mass": gain(
-            math.nan,
-            "plant's cart mass (kg; nan = the model's)",
+        "true_cart_mass": true_param("cart mass (kg)", "cart_mass", low=0.0, low_open=True),
+        "true_pole_mass": true_param("pole mass (kg)", "pole_mass", low=0.0, low_open=True),
+        "true_pole_inertia": true_param(
+            "pole inertia about its centre of mass (kg m^2)",
+            "pole_inertia",
             low=0.0,
             low_open=True,
-            allow_nan=True,
         ),
-        "true_pole_mass": gain(
-            math.nan,
-            "plant's pole mass (kg; nan = the model's)",
+        "true_pole_com": true_param(
+            "hinge to centre-of-mass distance (m)", "pole_com", low=0.0, low_open=True
+        ),
+        "true_slider_damping": true_param("slider viscous damping (N s/m)", 0.0, low=0.0),
+        "true_hinge_damping": true_param("hinge viscous damping (N m s/rad)", 0.0, low=0.0),
+        "true_slider_friction": true_param("slider Coulomb friction (N)", 0.0, low=0.0),
+        "true_hinge_friction": true_param("hinge Coulomb friction (N m)", 0.0, low=0.0),
+        "true_motor_gain": true_param(
+            "motor gain, a factor on the commanded force", 1.0, low=0.0, low_open=True
+        ),
+        "true_force_limit": true_param(
+            "motor force limit (N; the controller clips at force_limit)",
+            "force_limit",
             low=0.0,
             low_open=True,
-            allow_nan=True,
         ),
-        "true_pole_inertia": gain(
-            math.nan, "plant's pole inertia (kg m^2; nan = the model's)", low=0.0, allow_nan=True
-        ),
-        "true_pole_com": gain(
-            math.nan,
-            "plant's centre-of-mass distance (m; nan = the model's)",
+        "true_track_limit": true_param(
+            "half track length (m; the controller plans with track_limit)",
+            "track_limit",
             low=0.0,
             low_open=True,
-            allow_nan=True,
         ),
+        **{f"noise_{key}": noise(doc) for key, doc in NOISE_KEYS.items()},
     }
 
 
@@ -134,14 +151,38 @@ def _limit(value: float) -> float | None:
     return None if math.isinf(value) else float(value)
 
 
+def _joints(v: Values, batch: Batch, n: int) -> JointMotor | None:
+    given = {
+        name: per_run(v, batch, key, n)
+        for key, name in JOINT_KEYS.items()
+        if key in batch or not math.isnan(v[key])
+    }
+    for name, arr in given.items():
+        if np.isnan(arr).any():  # nan rows: the model's own value
+            nominal = {"motor_gain": 1.0, "force_limit": v["force_limit"],
+                       "track_limit": v["track_limit"]}.get(name, 0.0)  # fmt: skip
+            given[name] = np.where(np.isnan(arr), nominal, arr)
+    return JointMotor(**given) if given else None
+
+
+def _model_limit(nominal: float, joints: JointMotor | None, name: str) -> float | None:
+    """The compiled model's limit: the nominal, or the largest true one where only the
+    true plant has a limit (each run then gets its own)."""
+    true = None if joints is None else getattr(joints, name)
+    if math.isinf(nominal) and true is not None:
+        return float(np.max(true)) if np.all(np.isfinite(true)) else None
+    return _limit(nominal)
+
+
 def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     """The MuJoCo cart-pole of ``v`` for ``n`` runs (``true_*`` per run where given)."""
     nominal = CartPoleParams(v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
     mismatch = any(not math.isnan(v[k]) for k in TRUE_KEYS) or any(k in batch for k in TRUE_KEYS)
     force_limit, track_limit = _limit(v["force_limit"]), _limit(v["track_limit"])
+    joints = _joints(v, batch, n)
     model = build_model(
-        track_limit=track_limit,
-        force_limit=force_limit,
+        track_limit=_model_limit(v["track_limit"], joints, "track_limit"),
+        force_limit=_model_limit(v["force_limit"], joints, "force_limit"),
         physics_step=v["physics_step"],
         integrator=v["integrator"],
     )
@@ -154,9 +195,14 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
             true_value(v, batch, "true_pole_com", nominal.pole_com, n),
         )
     plant = MujocoCartPole(
-        model, params=truth, channel=v["dist_channel"], wrap_output=controller == "swingup"
+        model,
+        params=truth,
+        joints=joints,
+        channel=v["dist_channel"],
+        wrap_output=controller == "swingup",
     )
     x0 = np.stack([per_run(v, batch, k, n) for k in ("x0", "theta0", "x_dot0", "theta_dot0")], 1)
+    true_track = None if joints is None else joints.track_limit
     return SimSpec(
         plant=plant,
         nominal=CartPoleNominal(nominal),
@@ -165,13 +211,25 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         control_period=v["control_period"],
         physics_step=v["physics_step"],
         reference=Constant(0.0),
-        disturbance=disturbance_of(v),
+        disturbance=disturbance_of(v, batch, n),
         control_limits=None if force_limit is None else (-force_limit, force_limit),
         track_limit=track_limit,
         output_units="rad",
         control_units="N",
         input_sign=-1.0,  # near upright g < 0: pushing the cart forward tips the pole back
-        meta=MappingProxyType({"nominal": nominal}),
+        meta=MappingProxyType(
+            {
+                "nominal": nominal,
+                **(
+                    {}
+                    if true_track is None
+                    else {"true_track_limit": np.broadcast_to(true_track, (n,))}
+                ),
+            }
+        ),
+        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
+        sensor_noise=sensor_noise_of(v, batch, n, tuple(f"noise_{k}" for k in NOISE_KEYS)),
+        true_track_limit=None if true_track is None else np.broadcast_to(true_track, (n,)),
     )
 
 
@@ -222,7 +280,8 @@ register(
         "Pole from 0.2 rad, d = 10 sin t in the pole channel, paper gains, no force or track "
         "limit (the cart drifts freely, as in the paper), 10 s. The paper's text starts "
         "hanging, where its law cannot act (g = 0 at +-pi/2): Table 2 can only come from "
-        "near upright.",
+        "near upright. Success: the run stays on the track and |theta| <= 0.05 rad over "
+        "the last 2 s.",
         {"dist": "sine", "dist_amp": 10.0, "dist_omega": 1.0},
         (10.0, 0.01, 0.001),
         paper_table=TABLE_2,

@@ -26,6 +26,7 @@ from smcsim.disturbances import (
     NoDisturbance,
     Noise,
     Pulse,
+    SensorNoise,
     SineDisturbance,
     StepDisturbance,
     Sum,
@@ -44,11 +45,13 @@ __all__ = [
     "ScenarioConfig",
     "Setup",
     "build",
+    "delay_of",
     "disturbance_of",
     "load",
     "register",
     "run",
     "scenario_metrics",
+    "sensor_noise_of",
 ]
 
 Values = Mapping[str, Any]
@@ -163,12 +166,16 @@ def _check_common(v: Values) -> None:
 # ----------------------------------------------------------------------------- building
 
 
-def disturbance_of(v: Values) -> Disturbance:
-    """The disturbance the values describe (``dist`` and ``noise_std``)."""
-    kind, amp = v["dist"], v["dist_amp"]
+def disturbance_of(v: Values, batch: Batch | None = None, n: int = 1) -> Disturbance:
+    """The disturbance the values describe (``dist``, ``dist_amp``, ``dist_omega`` and
+    ``noise_std``); ``dist_amp`` and ``dist_omega`` may be per run in ``batch``."""
+    batch = batch or {}
+    kind = v["dist"]
+    per = {k: per_run(v, batch, k, n)[:, None] for k in ("dist_amp", "dist_omega") if k in batch}
+    amp, omega = per.get("dist_amp", v["dist_amp"]), per.get("dist_omega", v["dist_omega"])
     parts: list[Disturbance] = []
     if kind == "sine":
-        parts.append(SineDisturbance(amp, v["dist_omega"]))
+        parts.append(SineDisturbance(amp, omega))
     elif kind == "step":
         parts.append(StepDisturbance(amp, v["dist_time"]))
     elif kind == "impulse":
@@ -176,10 +183,35 @@ def disturbance_of(v: Values) -> Disturbance:
     elif kind == "pulse":
         parts.append(Pulse(amp, v["dist_time"], v["dist_width"]))
     if v["noise_std"] > 0:
-        parts.append(Noise(v["noise_std"], v["seed"]))
+        parts.append(Noise(v["noise_std"], v["seed"], streams_of(v, batch, n)))
     if not parts:
         return NoDisturbance()
     return parts[0] if len(parts) == 1 else Sum(tuple(parts))
+
+
+def streams_of(v: Values, batch: Batch, n: int) -> np.ndarray | None:
+    """The runs' noise stream indices (``run_index``), or ``None`` for ``0..n-1``."""
+    if "run_index" not in batch and v["run_index"] < 0:
+        return None
+    index = per_run(v, batch, "run_index", n).astype(np.int64)
+    return np.where(index < 0, np.arange(n), index)
+
+
+def sensor_noise_of(v: Values, batch: Batch, n: int, keys: tuple[str, ...]) -> SensorNoise | None:
+    """The sensor noise of ``keys`` (one ``noise_*`` key per state, in state order)."""
+    if not any(k in batch for k in keys) and not any(v[k] > 0 for k in keys):
+        return None
+    std = np.stack([per_run(v, batch, k, n) for k in keys], axis=1)
+    return SensorNoise(std, v["seed"], streams_of(v, batch, n))
+
+
+def delay_of(v: Values, batch: Batch, n: int, nsub: int) -> np.ndarray | None:
+    """Per-run control delay in physics steps, or ``None`` for none."""
+    keys = ("delay_periods", "delay_steps")
+    if not any(k in batch for k in keys) and not any(v[k] for k in keys):
+        return None
+    periods, steps = (per_run(v, batch, k, n).astype(np.int64) for k in keys)
+    return periods * nsub + steps
 
 
 def per_run(v: Values, batch: Batch, key: str, n: int) -> np.ndarray:
@@ -312,9 +344,31 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
         result, i, transient_s=config["transient"], step_response=config.scenario.step_response
     )
     if config.scenario.swingup_criteria:
+        track = result.meta.get("true_track_limit")
         out.update(
             swingup_metrics(
-                result, i, force_limit=config["force_limit"], track_limit=config["track_limit"]
+                result, i, force_limit=config["force_limit"],
+                track_limit=config["track_limit"] if track is None else float(track[i]),
+                final_window_s=config["success_window"], final_angle=config["success_tol"],
             )
-        )
+        )  # fmt: skip
+    else:
+        out.update(_settled(config, result, i))
     return out
+
+
+def _settled(config: ScenarioConfig, result: SimResult, i: int) -> dict[str, Any]:
+    """``success``: the run is ``ok`` to the end and ``|e| <= success_tol`` over the last
+    ``success_window`` s before each set-point change and before the end."""
+    nv = int(result.valid_samples[i])
+    ends = [*result.meta.get("segment_ends", ()), result.time[-1] + result.control_period]
+    t, err = result.time, np.abs(result.error[i])
+    worst = 0.0
+    for end in ends:
+        window = (t >= end - config["success_window"] - 1e-9) & (t < end - 1e-9)
+        worst = max(worst, float(np.max(err[window], initial=0.0)))
+    ok = result.status[i].value == "ok" and nv == t.size and np.isfinite(worst)
+    return {
+        "final_max_abs_error": worst if ok else None,
+        "success": bool(ok and worst <= config["success_tol"]),
+    }

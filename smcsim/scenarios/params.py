@@ -7,6 +7,7 @@ Values are checked with the package's one range check, :func:`smcsim._validate.c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +17,7 @@ from smcsim._validate import check_range, interval, out_of_range
 from smcsim.controllers import PAPER_GAINS
 from smcsim.laws import REACHING_LAWS
 
-__all__ = ["GAIN_MAX", "Param", "common_params", "gain", "state"]
+__all__ = ["GAIN_MAX", "Param", "common_params", "gain", "noise", "state", "true_param"]
 
 GAIN_MAX = 1e6  # no gain of these laws is meaningful beyond this
 
@@ -40,6 +41,7 @@ class Param:
     batchable: bool = False
     allow_inf: bool = False
     allow_nan: bool = False
+    nominal: str | float | None = None  # a true_* key's model value: a key, or a number
 
     def parse(self, key: str, raw: Any) -> Any:
         """``raw`` (a string from ``--set`` or a value) as this parameter's type, checked."""
@@ -58,6 +60,8 @@ class Param:
         return value
 
     def check(self, key: str, arr: np.ndarray) -> None:
+        if self.kind is int and np.any(np.asarray(arr) != np.round(arr)):
+            raise ValueError(f"{key} must be a whole number, got {arr!r}")
         check_range(
             arr, key, low=self.low, high=self.high, low_open=self.low_open,
             allow_nan=self.allow_nan, allow_inf=self.allow_inf,
@@ -96,6 +100,20 @@ def gain(default: float, doc: str, **kw: Any) -> Param:
 def state(default: float, doc: str, bound: float) -> Param:
     """An initial-state value, per run, within ``[-bound, bound]``."""
     return Param(default, doc, low=-bound, high=bound, batchable=True)
+
+
+def true_param(doc: str, nominal: str | float, **kw: Any) -> Param:
+    """A "true" plant parameter, per run; ``nan`` (the default) means the model's value,
+    ``nominal``: the key that holds it, or the number."""
+    return gain(math.nan, f"plant's {doc}; nan = the model's", allow_nan=True,
+                nominal=nominal, **kw)  # fmt: skip
+
+
+def noise(state_doc: str) -> Param:
+    """Sensor noise std on one measured state, per run (units of that state)."""
+    return Param(
+        0.0, f"sensor noise std on the measured {state_doc}", low=0.0, high=1e6, batchable=True
+    )
 
 
 def common_params(duration: float, control_period: float, physics_step: float) -> dict[str, Param]:
@@ -140,12 +158,40 @@ def common_params(duration: float, control_period: float, physics_step: float) -
             "sine/step amplitude, or impulse/pulse area (units of d, times s for areas)",
             low=-1e6,
             high=1e6,
+            batchable=True,
         ),
-        "dist_omega": Param(1.0, "sine frequency (rad/s)", low=0.0, low_open=True),
+        "dist_omega": Param(
+            1.0, "sine frequency (rad/s)", low=0.0, low_open=True, high=1e6, batchable=True
+        ),
         "dist_time": Param(1.0, "step/impulse/pulse onset (s)", low=0.0),
         "dist_width": Param(0.05, "pulse width (s)", low=0.0, low_open=True),
         "noise_std": Param(
             0.0, "std of additive white disturbance noise per physics step (units of d)", low=0.0
         ),
-        "seed": Param(0, "noise seed", kind=int, low=0),
-    }
+        "success_tol": Param(
+            0.05, "success: largest |error| over each final window (units of the output)",
+            low=0.0, low_open=True,
+        ),
+        "success_window": Param(
+            2.0, "success: the final window of each set point and of the run (s)", low=0.0,
+            low_open=True,
+        ),
+        "seed": Param(0, "seed of the disturbance and sensor noise streams", kind=int, low=0),
+        "run_index": Param(
+            -1,
+            "index of the run's noise streams, (seed, run_index); -1: the run's place in "
+            "its batch",
+            kind=int,
+            low=-1,
+            high=2**53,
+            batchable=True,
+        ),
+        "delay_periods": Param(
+            0, "control delay in whole control periods", kind=int, low=0, high=1000,
+            batchable=True,
+        ),
+        "delay_steps": Param(
+            0, "control delay in physics steps (adds to delay_periods)", kind=int, low=0,
+            high=100_000, batchable=True,
+        ),
+    }  # fmt: skip

@@ -6,7 +6,6 @@ that opens at ``leak_time``; the controller keeps ``discharge``.
 
 from __future__ import annotations
 
-import math
 from types import MappingProxyType
 
 from smcsim.plants.tank import TankNominal, TankParams, TankPlant
@@ -16,12 +15,14 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
+    delay_of,
     disturbance_of,
     per_run,
     register,
+    sensor_noise_of,
     true_value,
 )
-from smcsim.scenarios.params import Param, gain
+from smcsim.scenarios.params import Param, gain, noise, true_param
 from smcsim.spec import SimSpec
 
 __all__ = ["TANK", "params"]
@@ -32,21 +33,24 @@ def params() -> dict[str, Param]:
         "level0": Param(20.0, "initial level (cm)", low=0.5, high=70.0, batchable=True),
         "ref_levels": Param("30,35", "set points (cm), comma separated", kind=str),
         "ref_times": Param("0,400", "times the set points start (s), comma separated", kind=str),
-        "leak_k": Param(5.0, "leak coefficient ((L/h)/sqrt(cm))", low=0.0),
-        "leak_time": Param(800.0, "time the leak opens (s)", low=0.0),
+        "leak_k": Param(
+            5.0, "leak coefficient ((L/h)/sqrt(cm))", low=0.0, high=1e6, batchable=True
+        ),
+        "leak_time": Param(800.0, "time the leak opens (s)", low=0.0, high=1e9, batchable=True),
         "discharge": Param(
             55.0,
             "controller's model: discharge coefficient ((L/h)/sqrt(cm))",
             low=0.0,
             low_open=True,
         ),
-        "true_discharge": gain(
-            math.nan,
-            "plant's discharge coefficient (nan = the model's)",
-            low=0.0,
-            low_open=True,
-            allow_nan=True,
+        "true_discharge": true_param(
+            "discharge coefficient ((L/h)/sqrt(cm))", "discharge", low=0.0, low_open=True
         ),
+        "true_radius": true_param(
+            "top radius (cm)", TankParams().radius_cm, low=0.0, low_open=True
+        ),
+        "true_height": true_param("height (cm)", TankParams().height_cm, low=0.0, low_open=True),
+        "noise_level": noise("level (cm)"),
         "pid_kp": gain(20.0, "PID baseline Kp ((L/h)/cm)", low=0.0),
         "pid_ki": gain(0.5, "PID baseline Ki ((L/h)/(cm s))", low=0.0),
         "pid_kd": gain(0.0, "PID baseline Kd ((L/h) s/cm)", low=0.0),
@@ -70,9 +74,15 @@ def check(v: Values) -> None:
 
 
 def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
-    truth = TankParams(discharge=true_value(v, batch, "true_discharge", v["discharge"], n))
+    shape = TankParams()
+    truth = TankParams(
+        radius_cm=true_value(v, batch, "true_radius", shape.radius_cm, n),
+        height_cm=true_value(v, batch, "true_height", shape.height_cm, n),
+        discharge=true_value(v, batch, "true_discharge", v["discharge"], n),
+    )
+    leak = {k: per_run(v, batch, k, n) if k in batch else v[k] for k in ("leak_k", "leak_time")}
     return SimSpec(
-        plant=TankPlant(truth, leak_k=v["leak_k"], leak_time_s=v["leak_time"]),
+        plant=TankPlant(truth, leak_k=leak["leak_k"], leak_time_s=leak["leak_time"]),
         nominal=TankNominal(TankParams(discharge=v["discharge"])),
         x0=per_run(v, batch, "level0", n)[:, None],
         duration=v["duration"],
@@ -81,8 +91,11 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         reference=Steps(
             _floats(v["ref_times"], "ref_times"), _floats(v["ref_levels"], "ref_levels")
         ),
-        disturbance=disturbance_of(v),
+        disturbance=disturbance_of(v, batch, n),
         control_limits=(0.0, float(truth.inflow_max_lph)),
+        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
+        sensor_noise=sensor_noise_of(v, batch, n, ("noise_level",)),
+        meta=MappingProxyType({"segment_ends": _floats(v["ref_times"], "ref_times")[1:]}),
         output_units="cm",
         control_units="L/h",
         input_sign=1.0,
@@ -97,8 +110,9 @@ register(
         TANK,
         "Level from 20 cm: set point 30 cm, 35 cm from 400 s, a leak 5 sqrt(h) L/h opens at "
         "800 s; inflow limited to [0, 400] L/h; paper gains (Ki 4.2), 0.1 s control period, "
-        "1200 s.",
-        {"ki": 4.2, "transient": 100.0},
+        "1200 s. Success: |e| <= 1 cm over the last 100 s of each set point (300-400 s, "
+        "1100-1200 s).",
+        {"ki": 4.2, "transient": 100.0, "success_tol": 1.0, "success_window": 100.0},
         (1200.0, 0.1, 0.01),
     )
 )

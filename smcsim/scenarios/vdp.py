@@ -18,12 +18,14 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
+    delay_of,
     disturbance_of,
     per_run,
     register,
+    sensor_noise_of,
     true_value,
 )
-from smcsim.scenarios.params import Param, gain, state
+from smcsim.scenarios.params import Param, gain, noise, state, true_param
 from smcsim.spec import SimSpec
 
 __all__ = ["VDP", "params"]
@@ -35,10 +37,11 @@ def params() -> dict[str, Param]:
         "x20": state(0.0, "initial x2", 100.0),
         "ref_amp": Param(0.1, "reference amplitude of y_d = a sin(w t)", low=-100.0, high=100.0),
         "ref_omega": Param(1.0, "reference frequency (rad/s)", low=0.0, low_open=True),
-        "true_stiffness": gain(math.nan, "plant's stiffness a in -a x1 (nan = 2)", allow_nan=True),
-        "true_damping": gain(
-            math.nan, "plant's damping mu in mu (1 - x1^2) x2 (nan = 3)", allow_nan=True
-        ),
+        "true_stiffness": true_param("stiffness a in -a x1", 2.0),
+        "true_damping": true_param("damping mu in mu (1 - x1^2) x2", 3.0),
+        "true_input_gain": true_param("input gain b in b u", 1.0, low=0.0, low_open=True),
+        "noise_x1": noise("x1"),
+        "noise_x2": noise("x2"),
         "pid_kp": gain(100.0, "PID baseline Kp", low=0.0),
         "pid_ki": gain(50.0, "PID baseline Ki", low=0.0),
         "pid_kd": gain(20.0, "PID baseline Kd", low=0.0),
@@ -50,6 +53,7 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     truth = VanDerPolParams(
         true_value(v, batch, "true_stiffness", nominal.stiffness, n),
         true_value(v, batch, "true_damping", nominal.damping, n),
+        true_value(v, batch, "true_input_gain", nominal.input_gain, n),
     )
     return SimSpec(
         plant=VanDerPolPlant(truth),
@@ -59,7 +63,9 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         control_period=v["control_period"],
         physics_step=v["physics_step"],
         reference=Sine(v["ref_amp"], v["ref_omega"]),
-        disturbance=disturbance_of(v),
+        disturbance=disturbance_of(v, batch, n),
+        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
+        sensor_noise=sensor_noise_of(v, batch, n, ("noise_x1", "noise_x2")),
         input_sign=1.0,
     )
 
@@ -71,8 +77,16 @@ register(
         "vdp-track",
         VDP,
         "Van der Pol from [pi/60, 0], y_d = 0.1 sin t, d = 10 sin t, paper gains (Ki 8), "
-        "0.01 s control period, 20 s; rmse/max error after 2 s.",
-        {"ki": 8.0, "dist": "sine", "dist_amp": 10.0, "transient": 2.0},
+        "0.01 s control period, 20 s; rmse/max error after 2 s. Success: |e| <= 0.01 (a "
+        "tenth of the amplitude) over the last 5 s.",
+        {
+            "ki": 8.0,
+            "dist": "sine",
+            "dist_amp": 10.0,
+            "transient": 2.0,
+            "success_tol": 0.01,
+            "success_window": 5.0,
+        },
         (20.0, 0.01, 0.001),
         step_response=False,
     )
