@@ -8,7 +8,6 @@ checked before any simulation starts. Traces go to Rerun only when asked (``--rr
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 import threading
@@ -17,6 +16,7 @@ from typing import Any
 
 from smcsim import __version__
 from smcsim import scenarios as sc
+from smcsim.cli_robust import add_robust_parser, read_gains
 from smcsim.cli_trace import Trace, add_trace_options
 from smcsim.cli_tune import add_tune_parser, flat, parse_pairs
 from smcsim.controllers import CONTROLLERS
@@ -29,7 +29,7 @@ __all__ = ["main"]
 
 DESCRIPTION = (
     "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
-    "Commands: list, run, compare, tune, figures."
+    "Commands: list, run, compare, tune, robust, figures."
 )
 TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
 TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
@@ -122,19 +122,7 @@ def _controller(config: sc.ScenarioConfig, name: str | None) -> str:
 
 def _load(args: argparse.Namespace) -> sc.ScenarioConfig:
     """The scenario with ``--gains FILE`` (a tune result) and then ``--set`` applied."""
-    gains: dict[str, Any] = {}
-    if getattr(args, "gains", None):
-        try:
-            with open(args.gains) as fh:
-                data = json.load(fh)
-        except (OSError, ValueError) as err:
-            raise CliError(f"--gains {args.gains}: cannot read a JSON file ({err})") from None
-        gains = data.get("best_gains") if isinstance(data, dict) else None
-        if not isinstance(gains, dict):
-            raise CliError(
-                f"--gains {args.gains}: no best_gains (write one with smcsim tune --json)"
-            )
-    config = sc.load(args.scenario, gains)
+    config = sc.load(args.scenario, read_gains(getattr(args, "gains", None)))
     return config.with_overrides(_parse_sets(args.set))
 
 
@@ -280,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_trace_options(p)
         p.set_defaults(func=func)
     add_tune_parser(sub, add_trace_options)
+    add_robust_parser(sub, add_trace_options)
     p = sub.add_parser("figures", help="regenerate the paper's result figures as PNG")
     p.add_argument("--out", default=".", metavar="DIR", help="folder to write into (default .)")
     p.add_argument(

@@ -99,8 +99,8 @@ def test_benchmarks_import_no_test_module():
 
 # the README's layer drawing, top to bottom: a module imports only its row or those below
 LAYERS = [
-    ["cli", "cli_trace", "cli_tune", "figures", "report", "progress"],
-    ["tuning"],
+    ["cli", "cli_trace", "cli_tune", "cli_robust", "figures", "report", "progress"],
+    ["tuning", "study"],
     ["envs"],
     ["scenarios"],
     ["policy"],

@@ -16,6 +16,7 @@ import numpy as np
 from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
 from smcsim.plants.cartpole import CHANNELS, TRACK_MARGIN_M, CartPoleNominal, CartPoleParams
 from smcsim.plants.mjcf import INTEGRATORS, build_model
+from smcsim.plants.mjcf import build_spec as build_mjspec
 from smcsim.plants.mujoco_cartpole import JOINT_MOTOR_FIELDS, JointMotor, MujocoCartPole
 from smcsim.references import Constant
 from smcsim.scenarios.core import (
@@ -147,6 +148,26 @@ def check(v: Values) -> None:
         )
 
 
+def check_values(v: Values, batch: Batch) -> None:
+    """Masses, inertia and centre of mass MuJoCo's compiler accepts, at each extreme."""
+    fields = dict(
+        zip(TRUE_KEYS, ("cart_mass", "pole_mass", "pole_inertia", "pole_com"), strict=True)
+    )
+    base = {f: v[f] for f in fields.values()}
+    for key, name in fields.items():
+        if key not in batch:
+            continue
+        arr = np.asarray(batch[key], dtype=np.float64)
+        arr = arr[~np.isnan(arr)]
+        for value in {float(arr.min()), float(arr.max())} if arr.size else ():
+            try:
+                build_mjspec(params=CartPoleParams(**{**base, name: value})).compile()
+            except ValueError as err:
+                raise ValueError(
+                    f"MuJoCo rejects {key}={value:g}: {str(err).splitlines()[0]}"
+                ) from None
+
+
 def _limit(value: float) -> float | None:
     return None if math.isinf(value) else float(value)
 
@@ -270,7 +291,12 @@ TABLE_2 = MappingProxyType(
 )
 
 CARTPOLE = Family(
-    "cartpole", params, build_spec, check, MappingProxyType({"swingup": build_swingup})
+    "cartpole",
+    params,
+    build_spec,
+    check,
+    MappingProxyType({"swingup": build_swingup}),
+    check_values,
 )
 
 register(

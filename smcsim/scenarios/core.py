@@ -69,6 +69,8 @@ class Family:
     build_spec: Callable[[Values, Batch, int, str], SimSpec]
     check: Callable[[Values], None] = lambda values: None
     controllers: Mapping[str, ControllerBuilder] = field(default_factory=dict)
+    # per-run values the simulator itself may reject (MuJoCo's compiler), checked up front
+    check_values: Callable[[Values, Batch], None] = lambda values, batch: None
 
 
 FAMILIES: dict[str, Family] = {}
@@ -260,6 +262,7 @@ def _check_batch(config: ScenarioConfig, batch: Batch, n: int) -> None:
         if arr.shape not in ((), (n,)):
             raise ValueError(f"batch[{key!r}] must have shape ({n},), got {arr.shape}")
         schema[key].check(key, arr)
+    config.scenario.family.check_values(config.values, batch)
 
 
 def build(

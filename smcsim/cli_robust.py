@@ -1,0 +1,196 @@
+"""``smcsim robust``: a model-mismatch robustness study from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from smcsim import scenarios as sc
+from smcsim.cli_tune import flat, parse_pairs
+from smcsim.io import atomic_write_json, check_output_path
+from smcsim.progress import bar
+from smcsim.report import format_value
+
+__all__ = ["add_robust_parser", "cmd_robust", "read_gains"]
+
+HELP = (
+    "Monte Carlo and grid studies of a true plant the controller does not know: success "
+    "rate with a 95 %% Wilson interval, metric quantiles and the worst samples, per "
+    "controller, on the same samples. --vary name=lo:hi (uniform), name=lo:hi:n (grid), "
+    "name=a,b,c (list), name=*lo:hi (relative to the nominal value)."
+)
+
+
+def read_gains(path: str | None) -> dict[str, Any]:
+    """The ``best_gains`` of a ``smcsim tune --json`` file (``{}`` without one)."""
+    if not path:
+        return {}
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except (OSError, ValueError) as err:
+        raise ValueError(f"--gains {path}: cannot read a JSON file ({err})") from None
+    gains = data.get("best_gains") if isinstance(data, dict) else None
+    if not isinstance(gains, dict):
+        raise ValueError(f"--gains {path}: no best_gains (write one with smcsim tune --json)")
+    return gains
+
+
+def add_robust_parser(sub, trace_options) -> None:
+    p = sub.add_parser("robust", help="robustness study against a mismatched plant",
+                       description=HELP)  # fmt: skip
+    p.add_argument("scenario", help=f"one of: {', '.join(sc.SCENARIOS)}")
+    p.add_argument(
+        "--controller", nargs="+", action="append", default=[], metavar="NAME",
+        help="controllers (repeatable; swingup+LAW for the swing-up with balance law LAW); "
+        "default: the scenario's",
+    )  # fmt: skip
+    p.add_argument("--gains", metavar="PATH", help="best_gains of a 'smcsim tune --json' file")
+    p.add_argument("--vary", nargs="+", action="append", default=[], metavar="NAME=SPEC",
+                   help="a varied parameter (repeatable)")  # fmt: skip
+    p.add_argument("--samples", type=int, default=None,
+                   help="Monte Carlo draws per grid cell (needed with name=lo:hi)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
+    p.add_argument("--chunk", type=int, default=200,
+                   help="samples per engine call and per CSV write (default 200)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=1,
+                   help="local worker processes (default 1: this process)")  # fmt: skip
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    p.add_argument("--dask-local", type=int, metavar="N",
+                   help="start a Dask LocalCluster of N workers on 127.0.0.1")  # fmt: skip
+    p.add_argument("--threads", type=int, default=None,
+                   help="MuJoCo threads per worker (default: the CPUs shared out)")  # fmt: skip
+    p.add_argument("--csv", metavar="PATH", help="per-sample rows, written as chunks finish")
+    p.add_argument("--resume", action="store_true", help="continue the study in --csv")
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON (atomically)")
+    p.add_argument("--plot", metavar="PNG", help="draw the success map or curve (matplotlib)")
+    p.add_argument("--worst", type=int, default=3,
+                   help="worst samples per controller traced with --rrd (default 3)")  # fmt: skip
+    p.add_argument("--set", nargs="+", action="append", default=[], metavar="KEY=VALUE",
+                   help="override scenario parameters (the nominal study)")  # fmt: skip
+    trace_options(p)
+    p.set_defaults(func=cmd_robust)
+
+
+def primary_metric(config: sc.ScenarioConfig) -> str:
+    """The metric the worst samples are ranked by."""
+    return "final_max_abs_theta_rad" if config.scenario.swingup_criteria else "final_max_abs_error"
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.1f}"
+
+
+def _print_summary(outcome, summary: dict[str, Any], primary: str, unit: str) -> None:
+    print(
+        f"study {outcome.study.scenario}: {outcome.design.size} samples x "
+        f"{len(outcome.study.controllers)} controllers on {outcome.backend}, "
+        f"{outcome.wall_s:.1f} s ({outcome.tasks_run} tasks run)"
+    )
+    header = [
+        "controller",
+        "success %",
+        "95 % CI",
+        "statuses",
+        f"{primary} median / p95 / worst ({unit})",
+    ]
+    lines = [header]
+    for name, s in summary.items():
+        lo, hi = s["success_rate_95ci"]
+        stats = s["metrics"].get(primary, {})
+        spread = " / ".join(format_value(primary, stats.get(k)) for k in ("median", "p95", "worst"))
+        statuses = ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items()))
+        lines.append([name, _pct(s["success_rate"]), f"[{_pct(lo)}, {_pct(hi)}]", statuses, spread])
+    widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
+    for r in lines:
+        print("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    for name, s in summary.items():
+        worst = s["worst_sample"]
+        if worst and outcome.design.values:
+            values = ", ".join(f"{k}={format_value(k, v)}" for k, v in worst["values"].items())
+            print(f"  worst {name}: sample {worst['sample']} ({worst['status']}): {values}")
+    if outcome.design.axes:
+        _print_cells(outcome, summary)
+
+
+def _print_cells(outcome, summary: dict[str, Any]) -> None:
+    axes = [name for name, _ in outcome.design.axes]
+    names = list(summary)
+    header = [*axes, *(f"{n} %" for n in names)]
+    lines = [header]
+    tables = [summary[n]["cells"] for n in names]
+    for k, cell in enumerate(tables[0]):
+        lines.append([format_value(a, cell[a]) for a in axes]
+                     + [_pct(t[k]["success_rate"]) for t in tables])  # fmt: skip
+    widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
+    print("  success by cell:")
+    for r in lines:
+        print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+
+
+def cmd_robust(args: argparse.Namespace) -> int:
+    from smcsim.cli_trace import Trace
+    from smcsim.study import Study, run_study, summarize
+
+    overrides = {**read_gains(args.gains), **parse_pairs(flat(args.set), "--set")}
+    config = sc.load(args.scenario, overrides)
+    controllers = tuple(flat(args.controller)) or (config.scenario.default_controller,)
+    study = Study(args.scenario, overrides, controllers, tuple(flat(args.vary)),
+                  args.samples, args.seed, args.chunk)  # fmt: skip
+    study.design()  # every name and value is checked before any output or run
+    for option, value in (("--json", args.json), ("--csv", args.csv), ("--plot", args.plot)):
+        if value:
+            check_output_path(value, option)
+    if args.worst < 0:
+        raise ValueError(f"--worst must be >= 0, got {args.worst}")
+    trace = Trace(args, config.scenario.plant)
+    try:
+        total = len(study.tasks(study.design().size))
+        with bar(f"robust {config.name}", total, unit="chunk") as progress:
+            wins = {"ok": 0, "n": 0}
+
+            def on_task(task, rows, done, total) -> None:
+                wins["ok"] += sum(bool(r["success"]) for r in rows)
+                wins["n"] += len(rows)
+                progress.update(1)
+                progress.set_postfix(success=f"{100 * wins['ok'] / max(wins['n'], 1):.1f}%")
+
+            outcome = run_study(
+                study, workers=args.workers, scheduler=args.scheduler,
+                dask_local=args.dask_local, threads=args.threads, csv=args.csv,
+                resume=args.resume, on_task=on_task,
+            )  # fmt: skip
+            progress.update(total - progress.n)
+        primary = primary_metric(config)
+        summary = summarize(outcome.rows, outcome.design, controllers, primary)
+        _print_summary(outcome, summary, primary, _unit(config))
+        if args.csv:
+            print(f"wrote {args.csv}")
+        if args.json:
+            atomic_write_json(args.json, {
+                "study": study.to_json(), "backend": outcome.backend,
+                "wall_time_s": outcome.wall_s, "samples": outcome.design.size,
+                "primary_metric": primary, "summary": summary,
+            })  # fmt: skip
+            print(f"wrote {args.json}")
+        if args.plot:
+            from smcsim.study.plot import plot_study
+
+            plot_study(args.plot, outcome, summary)
+            print(f"wrote {args.plot}")
+        if trace.recording is not None:
+            from smcsim.study.traces import log_study
+
+            log_study(trace, outcome, summary, primary, args.worst)
+    except BaseException:
+        trace.abort()
+        raise
+    trace.close()
+    return 0
+
+
+def _unit(config: sc.ScenarioConfig) -> str:
+    if config.scenario.swingup_criteria or config.scenario.plant == "cartpole":
+        return "rad"
+    return {"tank": "cm"}.get(config.scenario.plant, "") or "-"

@@ -1,0 +1,165 @@
+"""A robustness study: its definition, the tasks it splits into and one task's rows.
+
+A :class:`Study` is plain data (a scenario with overrides, controllers, variations,
+samples, seed, chunk size), so that a worker process or a Dask worker rebuilds the
+same :class:`~smcsim.study.vary.Design` from it and runs any task on its own. A task is
+one controller on one chunk of consecutive samples; within it, samples that share every
+value that cannot vary per run (control period, integrator, ...) are one batched engine
+call with per-run true plants, delays, noise streams and initial states. The chunks are
+fixed by the study, not by the worker count, so every backend computes the same rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim.engine import simulate
+from smcsim.study.vary import Design, design, parse_variation
+
+__all__ = ["Study", "Task", "controller_config", "run_task", "sample_run"]
+
+
+@dataclass(frozen=True)
+class Task:
+    controller: str
+    chunk: int
+
+
+@dataclass(frozen=True)
+class Study:
+    """Everything that defines a study's samples and results."""
+
+    scenario: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    controllers: tuple[str, ...] = ()
+    vary: tuple[str, ...] = ()
+    samples: int | None = None
+    seed: int = 0
+    chunk: int = 200
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "overrides", dict(self.overrides))
+        object.__setattr__(self, "controllers", tuple(self.controllers))
+        object.__setattr__(self, "vary", tuple(self.vary))
+        if not isinstance(self.chunk, int) or not 1 <= self.chunk <= 100_000:
+            raise ValueError(f"--chunk must be a whole number in [1, 100000], got {self.chunk}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"--seed must be a whole number >= 0, got {self.seed}")
+
+    def config(self) -> sc.ScenarioConfig:
+        """The scenario with the overrides, and the study's seed as the noise seed."""
+        return sc.load(self.scenario, {**self.overrides, "seed": self.seed})
+
+    def design(self) -> Design:
+        config = self.config()
+        if not self.controllers:
+            raise ValueError("a study needs at least one --controller")
+        for name in self.controllers:
+            controller_config(config, name)  # checks the name
+        variations = tuple(parse_variation(text, config) for text in self.vary)
+        return design(variations, self.samples, self.seed)
+
+    def tasks(self, size: int) -> list[Task]:
+        chunks = -(-size // self.chunk)
+        return [Task(c, k) for c in self.controllers for k in range(chunks)]
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self) | {"controllers": list(self.controllers),
+                                           "vary": list(self.vary)}  # fmt: skip
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Study:
+        return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
+
+
+def controller_config(config: sc.ScenarioConfig, name: str) -> tuple[sc.ScenarioConfig, str]:
+    """A controller name as the study takes it: any of the scenario's, or
+    ``swingup+LAW`` for the swing-up with balance law ``LAW``."""
+    base, plus, law = name.partition("+")
+    if plus:
+        if base != "swingup" or "swingup" not in config.scenario.controllers:
+            raise ValueError(f"--controller {name}: only swingup+LAW takes a balance law")
+        return config.with_overrides({"balance_law": law}), "swingup"
+    if name not in config.scenario.controllers:
+        raise ValueError(
+            f"unknown controller {name!r} for {config.name}; controllers: "
+            f"{', '.join(config.scenario.controllers)}, swingup+LAW"
+        )
+    return config, name
+
+
+def _groups(config: sc.ScenarioConfig, design: Design, ids: np.ndarray):
+    """Runs ``ids`` split by the values that cannot vary per run: (overrides, ids, batch)."""
+    schema = config.scenario.schema()
+    per_run = [k for k in design.values if schema[k].batchable]
+    fixed = [k for k in design.values if not schema[k].batchable]
+    keys = [tuple(_plain(design.values[k][i]) for k in fixed) for i in ids]
+    for key in dict.fromkeys(keys):
+        sel = np.asarray([i for i, kk in zip(ids, keys, strict=True) if kk == key])
+        batch = {k: np.asarray(design.values[k][sel], dtype=np.float64) for k in per_run}
+        batch["run_index"] = sel.astype(np.float64)
+        yield dict(zip(fixed, key, strict=True)), sel, batch
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if hasattr(value, "item") else value
+
+
+def run_task(
+    study: Study | Mapping[str, Any], task: Task, threads: int = 0, design: Design | None = None
+) -> list[dict[str, Any]]:
+    """The rows of one task: per sample its values, status, every metric and ``success``.
+
+    ``threads``: MuJoCo threads of the batch (0: all CPUs).
+    """
+    if not isinstance(study, Study):
+        study = Study.from_json(study)
+    design = design or study.design()
+    config, controller = controller_config(study.config(), task.controller)
+    start = task.chunk * study.chunk
+    ids = np.arange(start, min(start + study.chunk, design.size))
+    rows: dict[int, dict[str, Any]] = {}
+    for fixed, sel, batch in _groups(config, design, ids):
+        group = config.with_overrides(fixed)
+        setup = sc.build(group, controller, n=sel.size, batch=batch)
+        spec = setup.spec
+        if threads and hasattr(spec.plant, "nthread"):
+            spec = dataclasses.replace(spec, plant=dataclasses.replace(spec.plant, nthread=threads))
+        result = simulate(spec, setup.controller)
+        for j, i in enumerate(sel):
+            metrics = sc.scenario_metrics(group, result, j)
+            end = result.time[max(int(result.valid_samples[j]) - 1, 0)]
+            rows[int(i)] = {
+                "sample": int(i),
+                "controller": task.controller,
+                "cell": int(design.cell[i]),
+                **design.sample(int(i)),
+                "status": result.status[j].value,
+                "end_time_s": float(end),
+                **metrics,
+                "success": bool(metrics["success"]),
+            }
+    return [rows[int(i)] for i in ids]
+
+
+def sample_run(study: Study, design: Design, controller: str, i: int | None):
+    """Sample ``i`` alone (``None``: the nominal run, nothing varied): ``(setup, result)``."""
+    config, name = controller_config(study.config(), controller)
+    if i is None:
+        setup = sc.build(config, name)
+    else:
+        fixed, _, batch = next(_groups(config, design, np.array([i])))
+        setup = sc.build(config.with_overrides(fixed), name, n=1, batch=batch)
+    return setup, simulate(setup.spec, setup.controller)
+
+
+def default_threads(workers: int) -> int:
+    """MuJoCo threads per worker so that the workers share the CPUs."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
