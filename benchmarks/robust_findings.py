@@ -1,0 +1,115 @@
+"""The README's robustness findings: success rate of each controller against one varied
+true-plant or loop parameter at a time, and the pole mass x delay maps.
+
+Each table row is one grid value (``--samples`` draws per value where noise makes runs
+differ); a cell is the success rate in % by the scenario's own criterion (balance: on
+the track and |theta| <= 0.05 rad over the last 2 s; swing-up: its criteria; tank: |e|
+<= 1 cm over the last 100 s of each set point), with the failure kinds seen.
+
+Usage: ``python benchmarks/robust_findings.py [--figures DIR]`` (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from smcsim.study import Study, run_study, summarize
+from smcsim.study.plot import plot_study
+
+LAWS = ("pid-smc", "pid-smc-eq", "smc", "pid")
+SWEEPS = {
+    "cartpole-balance": (
+        ({"dist": "none"}, "true_pole_mass=*0.5:2:7", None),
+        ({"dist": "none"}, "delay_periods=0:3:4", None),
+        ({"dist": "none"}, "noise_theta=0,1e-4,1e-3,1e-2", 20),
+        ({"dist": "none"}, "noise_theta_dot=0,1e-3,1e-2,1e-1", 20),
+        ({"dist": "none"}, "true_slider_friction=0,0.5,1,2,4", None),
+        ({"dist": "none"}, "true_hinge_friction=0,0.005,0.01,0.02,0.05", None),
+        ({}, "true_pole_mass=*0.5:2:7", None),  # the paper's d = 10 sin t
+    ),
+    "cartpole-swingup": (
+        ({}, "true_pole_mass=*0.5:2:13", None),
+        ({}, "delay_periods=0:3:4", None),
+        ({}, "noise_theta=0,1e-4,1e-3,1e-2", 20),
+        ({}, "noise_theta_dot=0,1e-3,1e-2,1e-1", 20),
+        ({}, "true_slider_friction=0,0.1,0.25,0.5,1", None),
+        ({}, "true_hinge_friction=0,0.001,0.002,0.005,0.01", None),
+        ({}, "true_hinge_damping=0,0.0025,0.005,0.01", None),
+    ),
+    "tank-leak": (
+        ({}, "leak_k=0:40:9", None),
+        ({}, "true_discharge=*0.6:1.4:9", None),
+    ),
+}
+# overrides and pole-mass axis of each map (the swing-up's fails within +-12.5 %: finer)
+MAPS = {
+    "cartpole-balance": ({"dist": "none"}, "true_pole_mass=*0.5:2:7"),
+    "cartpole-swingup": ({}, "true_pole_mass=*0.8:1.2:9"),
+}
+
+
+def controllers(scenario: str) -> tuple[str, ...]:
+    return tuple(f"swingup+{law}" for law in LAWS) if scenario == "cartpole-swingup" else LAWS
+
+
+def primary(scenario: str) -> str:
+    return "final_max_abs_theta_rad" if scenario == "cartpole-swingup" else "final_max_abs_error"
+
+
+def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> None:
+    names = controllers(scenario)
+    study = Study(scenario, overrides, names, (vary,), samples, seed=0)
+    out = run_study(study)
+    summary = summarize(out.rows, out.design, names, primary(scenario))
+    axis = vary.split("=")[0]
+    setting = ", ".join(f"{k}={v}" for k, v in overrides.items()) or "defaults"
+    print(f"\n{scenario} ({setting}): success % against {axis} "
+          f"({out.design.size} samples, {out.wall_s:.0f} s)")  # fmt: skip
+    print("| " + axis + " | " + " | ".join(n.removeprefix("swingup+") for n in names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for k, cell in enumerate(summary[names[0]]["cells"]):
+        rates = []
+        for n in names:
+            c = summary[n]["cells"][k]
+            mine = [r for r in out.rows if r["controller"] == n and r["cell"] == k]
+            kinds = sorted({r["status"] for r in mine if not r["success"]} - {"ok"})
+            rates.append(f"{100 * c['success_rate']:.0f}" + (f" ({', '.join(kinds)})" if kinds
+                                                              else ""))  # fmt: skip
+        print(f"| {cell[axis]:g} | " + " | ".join(rates) + " |")
+
+
+def grid_map(scenario: str, figures: str | None) -> None:
+    names = controllers(scenario)
+    overrides, mass = MAPS[scenario]
+    study = Study(scenario, overrides, names, (mass, "delay_periods=0:3:4"), None, seed=0)
+    out = run_study(study)
+    summary = summarize(out.rows, out.design, names, primary(scenario))
+    print(
+        f"\n{scenario}: pole mass x delay map, {out.design.size} samples per controller, "
+        f"{out.wall_s:.0f} s"
+    )
+    for n in names:
+        ok = [c for c in summary[n]["cells"] if c["success_rate"] == 1.0]
+        print(f"  {n}: {len(ok)} of {len(summary[n]['cells'])} cells succeed")
+    if figures:
+        path = f"{figures}/robust_{scenario.removeprefix('cartpole-')}.png"
+        plot_study(path, out, summary)
+        print(f"  wrote {path}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--figures", metavar="DIR", help="write the two maps as PNG here")
+    args = ap.parse_args()
+    start = time.perf_counter()
+    for scenario, sweeps in SWEEPS.items():
+        for overrides, vary, samples in sweeps:
+            sweep(scenario, overrides, vary, samples)
+    for scenario in MAPS:
+        grid_map(scenario, args.figures)
+    print(f"\ntotal {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
