@@ -38,7 +38,8 @@ def run_all(path: str, scenarios, seeds, iters: int) -> dict:
         with open(path) as fh:
             done = json.load(fh)
     for name in scenarios:
-        config = smcsim.load(name)
+        # the paper's setup: no anti-windup (it acts on the tank, whose pump saturates)
+        config = smcsim.load(name, {"anti_windup": "off"})
         for method in METHODS:
             for seed in seeds:
                 key = f"{name}|{method}|{seed}"

@@ -42,6 +42,7 @@ __all__ = [
     "SlidingModeController",
     "build_controller",
     "check_gains",
+    "integrate",
 ]
 
 
@@ -64,6 +65,29 @@ class ControlOutput(NamedTuple):
     mode: np.ndarray | None = None
 
 
+def integrate(
+    z: np.ndarray,
+    e: np.ndarray,
+    period: float,
+    u: np.ndarray,
+    direction: np.ndarray | float,
+    limits: tuple[float, float] | None,
+) -> np.ndarray:
+    """``z + e T``, with conditional integration under ``limits`` (anti-windup).
+
+    Where the command ``u`` lies beyond a limit and the step would push it further out
+    (``direction`` is the sign of ``du/dz``), ``z`` is held; elsewhere, and without
+    ``limits``, it is the plain rectangle rule.
+    """
+    step = e * period
+    if limits is None:
+        return z + step
+    lo, hi = limits
+    push = direction * step
+    frozen = ((u > hi) & (push > 0)) | ((u < lo) & (push < 0))
+    return np.where(frozen, z, z + step)
+
+
 def _error(
     y: np.ndarray, y_dot: np.ndarray, ref: tuple[float, float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +101,9 @@ class SlidingModeController:
     ``a`` and ``b`` come from the surface and the nominal model (``s' = a - b u``), ``R``
     is the reaching law. ``boundary_layer`` is the ``phi`` used to report reaching and
     Lyapunov metrics, whether or not the reaching law saturates. ``control_period`` in s
-    integrates ``z`` with the rectangle rule, as a sampled controller does.
+    integrates ``z`` with the rectangle rule, as a sampled controller does;
+    ``windup_limits`` (the actuator's) hold ``z`` while the command is saturated in the
+    direction ``z`` would push it (:func:`integrate`), ``None`` never (the paper).
     """
 
     surface: SlidingSurface
@@ -85,6 +111,7 @@ class SlidingModeController:
     model: NominalModel
     control_period: float
     boundary_layer: float | np.ndarray = 0.5
+    windup_limits: tuple[float, float] | None = None
 
     mode_names: ClassVar[tuple[str, ...]] = ("control",)
     needs_plant_state: ClassVar[bool] = False
@@ -117,8 +144,9 @@ class SlidingModeController:
         with np.errstate(divide="ignore", invalid="ignore"):
             u_eq = a / b
             u_sw = -self.reaching_law(s) / b
-        new = ControllerState(integral=state.integral + e * self.control_period)
-        return ControlOutput(u_eq + u_sw, u_eq, u_sw, s), new
+        u = u_eq + u_sw
+        z = integrate(state.integral, e, self.control_period, u, np.sign(b), self.windup_limits)
+        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z)
 
 
 @dataclass(frozen=True)
@@ -127,6 +155,7 @@ class PIDController:
 
     ``input_sign`` is the sign of the plant's input gain at the operating point (for the
     cart-pole near upright ``g < 0``: pushing the cart forward tips the pole back).
+    ``windup_limits``: conditional integration, as for the sliding-mode laws.
     """
 
     kp: float | np.ndarray
@@ -134,6 +163,7 @@ class PIDController:
     kd: float | np.ndarray
     input_sign: float
     control_period: float
+    windup_limits: tuple[float, float] | None = None
 
     mode_names: ClassVar[tuple[str, ...]] = ("control",)
     needs_plant_state: ClassVar[bool] = False
@@ -161,8 +191,9 @@ class PIDController:
         e, e_dot = _error(y, y_dot, ref)
         u = self.input_sign * (self.kp * e + self.ki * state.integral + self.kd * e_dot)
         u = np.broadcast_to(u, y.shape).astype(np.float64)
-        new = ControllerState(integral=state.integral + e * self.control_period)
-        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), new
+        z = integrate(state.integral, e, self.control_period, u, self.input_sign,
+                      self.windup_limits)  # fmt: skip
+        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
 
 
 # the paper's gains (cart-pole; the tank and Van der Pol change Ki), and the baselines' own
@@ -212,11 +243,13 @@ def build_controller(
     gains: Mapping[str, float | np.ndarray | str],
     control_period: float,
     input_sign: float,
+    windup_limits: tuple[float, float] | None = None,
 ) -> SlidingModeController | PIDController:
     """A controller by CLI name (one of ``CONTROLLERS``) from a flat gain dictionary.
 
     Keys used: ``kp, ki, kd, k, ksc, alpha, phi, lam, switching, reaching_law`` for the
-    sliding-mode laws and ``pid_kp, pid_ki, pid_kd`` for the PID.
+    sliding-mode laws and ``pid_kp, pid_ki, pid_kd`` for the PID. ``windup_limits``: the
+    actuator's limits for conditional integration (``None``: off, as in the paper).
     """
     if name not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
@@ -232,6 +265,7 @@ def build_controller(
             kd=gains["pid_kd"],
             input_sign=input_sign,
             control_period=period,
+            windup_limits=windup_limits,
         )
     phi = gains["phi"]
     rd = model.relative_degree
@@ -263,4 +297,5 @@ def build_controller(
         model=model,
         control_period=period,
         boundary_layer=np.asarray(phi, dtype=np.float64),
+        windup_limits=windup_limits,
     )

@@ -35,6 +35,10 @@ def law_table(controller: PIDController | SlidingModeController, n: int) -> tupl
     def put(name: str, value) -> None:
         table[:, _COL[name]] = value
 
+    lo, hi = controller.windup_limits or (-np.inf, np.inf)
+    put("aw_lo", lo)
+    put("aw_hi", hi)
+
     if isinstance(controller, PIDController):
         put("kp", controller.kp)
         put("ki", controller.ki)

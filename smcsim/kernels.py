@@ -41,8 +41,12 @@ LPH_TO_CM3_PER_S = 1.0 / 3.6
 
 # one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s), with
 # sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd)
-LAW_COLUMNS = ("kp", "ki", "kd", "k", "ksc", "alpha", "phi", "use_sat", "is_pid")
-KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID = (LAW_COLUMNS.index(c) for c in LAW_COLUMNS)
+LAW_COLUMNS = (
+    "kp", "ki", "kd", "k", "ksc", "alpha", "phi", "use_sat", "is_pid", "aw_lo", "aw_hi",
+)  # fmt: skip
+KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, AW_LO, AW_HI = (
+    LAW_COLUMNS.index(c) for c in LAW_COLUMNS
+)
 
 (OUTPUT, REFERENCE, ERROR, SLIDING, CONTROL, CONTROL_EQ, CONTROL_SW, APPLIED, DISTURBANCE,
  ERROR_RATE) = (SIGNALS.index(name) for name in (
@@ -175,7 +179,8 @@ def advance_batch(kind, x, u, d, k0, h, p):
 @numba.njit(cache=True, error_model="numpy")
 def law_row(model, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_degree,
             input_sign):  # fmt: skip
-    """``(u, u_eq, u_sw, s)`` of one run: the PID, or ``u = (a - R(s)) / b``.
+    """``(u, u_eq, u_sw, s, direction)`` of one run: the PID, or ``u = (a - R(s)) / b``;
+    ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
 
     The arithmetic is that of :class:`smcsim.controllers.SlidingModeController` and
     :class:`smcsim.controllers.PIDController`, term for term.
@@ -183,7 +188,7 @@ def law_row(model, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_
     kp, ki, kd = law[KP], law[KI], law[KD]
     if law[IS_PID] > 0.5:
         u = input_sign * (kp * e + ki * z + kd * e_dot)
-        return u, u, 0.0, np.nan
+        return u, u, 0.0, np.nan, input_sign
     f, g = affine(model, y, y_dot, nominal)
     if relative_degree == 2:
         s = kp * e + kd * e_dot + ki * z
@@ -200,7 +205,17 @@ def law_row(model, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_
     reach = -law[K] * s - law[KSC] * np.abs(s) ** law[ALPHA] * sw
     u_eq = a / b
     u_sw = -reach / b
-    return u_eq + u_sw, u_eq, u_sw, s
+    return u_eq + u_sw, u_eq, u_sw, s, np.sign(b)
+
+
+@numba.njit(cache=True)
+def next_integral(z, e, period, u, direction, lo, hi):
+    """``z + e T``, unless the command ``u`` is beyond a limit and the step would push it
+    further out (conditional integration; ``lo, hi = -inf, inf`` turns it off)."""
+    step = e * period
+    if (u > hi and direction * step > 0.0) or (u < lo and direction * step < 0.0):
+        return z
+    return z + step
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -210,12 +225,12 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
     for i in range(y.shape[0]):
         e = r - y[i]
         e_dot = r_dot - y_dot[i]
-        u, u_eq, u_sw, s = law_row(
+        u, u_eq, u_sw, s, direction = law_row(
             model, y[i], y_dot[i], e, e_dot, z[i], r_dot, r_ddot, laws[i], nominal[i],
             relative_degree, input_sign,
         )  # fmt: skip
         out[0, i], out[1, i], out[2, i], out[3, i] = u, u_eq, u_sw, s
-        out[4, i] = z[i] + e * period
+        out[4, i] = next_integral(z[i], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -244,11 +259,11 @@ def run_chunk(
             r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
             e = r - y
             e_dot = r_dot - y_dot
-            u, u_eq, u_sw, s = law_row(
+            u, u_eq, u_sw, s, direction = law_row(
                 model, y, y_dot, e, e_dot, z[i], r_dot, r_ddot, laws[i], nominal[i],
                 relative_degree, input_sign,
             )  # fmt: skip
-            z[i] = z[i] + e * period
+            z[i] = next_integral(z[i], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
             applied = min(max(u, lo), hi)
             j0 = (k - k_start) * nsub
             dmean = 0.0

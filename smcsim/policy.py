@@ -93,6 +93,7 @@ def make_policy(
     gains: dict[str, float] | None = None,
     balance_law: str = "pid-smc",
     swingup_gains: SwingUpGains | None = None,
+    anti_windup: bool = True,
 ) -> Policy:
     """A policy for any MuJoCo cart-pole with a slide and a hinge joint.
 
@@ -100,7 +101,9 @@ def make_policy(
     (``pid-smc``, ``pid-smc-eq``, ``smc``, ``pid``). ``control_period`` (s) holds each
     command for that long and integrates the surface's integral with it; ``None``
     computes on every call and assumes one call per physics step. ``gains`` override the
-    paper's (swing-up: ``k = 5``, see :data:`SWINGUP_BALANCE_GAINS`).
+    paper's (swing-up: ``k = 5``, see :data:`SWINGUP_BALANCE_GAINS`). ``anti_windup``
+    holds the surface's integral while the actuator's force limit saturates the command
+    (where the model has one; ``False``: the paper's law).
     """
     geometry = read_cartpole(model, slider=slider, hinge=hinge, actuator=actuator)
     if control_period is not None:
@@ -115,9 +118,13 @@ def make_policy(
     base = SWINGUP_BALANCE_GAINS if controller == "swingup" else PAPER_GAINS
     all_gains = {**base, **(gains or {})}
     nominal = CartPoleNominal(geometry.params)
+    limits = None
+    if anti_windup and geometry.force_limit is not None:
+        limits = (-float(geometry.force_limit), float(geometry.force_limit))
     balance = build_controller(
-        law, model=nominal, gains=all_gains, control_period=period, input_sign=-1.0
-    )
+        law, model=nominal, gains=all_gains, control_period=period, input_sign=-1.0,
+        windup_limits=limits,
+    )  # fmt: skip
     if controller != "swingup":
         return Policy(geometry, balance, control_period)
     limit = geometry.force_limit

@@ -16,10 +16,10 @@ controller has three modes, part of the trace:
     default) holds ``theta_ref = 0``. Back to swing-up if ``|theta| > release_angle``.
 ``balance`` (2)
     Once ``|theta| < balance_angle`` and ``|theta'| < balance_rate``: the balance law tracks a
-    lean ``theta_ref = -sat(k_lx x + k_lv x', lean_max)``, an outer loop that brings the
-    cart back to the centre (quasi-static ``x'' ~ g theta``, so ``x'' + g k_lv x' + g k_lx x =
-    0``). This outer loop is our extension of the paper's law, which regulates ``theta``
-    only.
+    lean ``theta_ref = -sat(k_lx x + k_lv x' + k_li int x, lean_max)``, an outer loop that
+    brings the cart back to the centre (quasi-static ``x'' ~ g theta``, so ``x'' + g k_lv x' +
+    g k_lx x = 0``; the integral overcomes the slider's static friction). This outer loop
+    is our extension of the paper's law, which regulates ``theta`` only.
 
 Angles are wrapped to ``(-pi, pi]`` for control. Forces are clipped to the actuator limit.
 """
@@ -59,11 +59,14 @@ class SwingUpGains:
     balance_rate: float = 0.5  # rad/s
     lean_kx: float = 0.1  # rad/m
     lean_kv: float = 0.2  # rad/(m/s)
+    lean_ki: float = 0.0  # rad/(m s), integral of the cart offset (overcomes static friction)
     lean_max: float = 0.15  # rad
     track_margin: float = 0.25  # m kept free at each end of the track
+    energy_margin: float = 0.0  # pumping target above upright, a fraction of m g l
+    energy_observer: bool = False  # pump on the apex-reset energy observer, not the model
 
     def __post_init__(self) -> None:
-        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv"):
+        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv", "lean_ki"):
             check_range(getattr(self, name), name, low=0.0)
         check_range(self.accel_fraction, "accel_fraction", low=0.0, low_open=True, high=1.0)
         check_range(self.capture_angle, "capture_angle", low=0.0, low_open=True, high=np.pi / 2)
@@ -78,11 +81,17 @@ class SwingUpGains:
         check_range(self.balance_rate, "balance_rate", low=0.0, low_open=True)
         check_range(self.lean_max, "lean_max", low=0.0, high=0.5)
         check_range(self.track_margin, "track_margin", low=0.0)
+        check_range(self.energy_margin, "energy_margin", low=-0.5, high=0.5)
 
 
 class SwingUpState(NamedTuple):
     integral: np.ndarray  # the balance law's integral of the angle error
     mode: np.ndarray  # int8 per run
+    energy: np.ndarray | None = None  # the observer's normalised energy E / (m g l)
+    rate_sign: np.ndarray | None = None  # sign of theta' at the previous period
+    loss: np.ndarray | None = None  # learned loss rate b / (m g l), per (rad/s)^2 s
+    swept: np.ndarray | None = None  # integral of theta'^2 since the last apex (rad^2/s)
+    cart_integral: np.ndarray | None = None  # integral of x in balance mode (m s)
 
 
 @dataclass(frozen=True)
@@ -119,7 +128,10 @@ class SwingUpController:
         return self.balance.control_period
 
     def init(self, n: int) -> SwingUpState:
-        return SwingUpState(integral=np.zeros(n), mode=np.zeros(n, dtype=np.int8))
+        return SwingUpState(
+            integral=np.zeros(n), mode=np.zeros(n, dtype=np.int8), energy=np.full(n, np.nan),
+            rate_sign=np.zeros(n), loss=np.zeros(n), swept=np.zeros(n), cart_integral=np.zeros(n),
+        )  # fmt: skip
 
     def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
         """Pendulum energy about the hinge relative to upright at rest (J)."""
@@ -141,12 +153,13 @@ class SwingUpController:
             p.pole_mass * p.pole_com * s * theta_dot**2
         )
 
-    def _swing_accel(self, x, x_dot, theta, theta_dot) -> np.ndarray:
+    def _swing_accel(self, x, x_dot, theta, theta_dot, energy) -> np.ndarray:
+        """Cart acceleration of the swing-up; ``energy`` (J) is what the pump drives to 0."""
         g, p = self.gains, self.params
         a_max = g.accel_fraction * self.force_limit / (p.cart_mass + p.pole_mass)
         direction = np.sign(theta_dot * np.cos(theta))
         direction = np.where(direction == 0, 1.0, direction)  # kick off from rest
-        pump = np.clip(g.energy_gain * self.energy(theta, theta_dot) * direction, -a_max, a_max)
+        pump = np.clip(g.energy_gain * energy * direction, -a_max, a_max)
         accel = np.clip(pump - g.cart_kx * x - g.cart_kv * x_dot, -a_max, a_max)
         if self.track_limit is not None:
             room = self.track_limit - g.track_margin
@@ -176,15 +189,21 @@ class SwingUpController:
         mode[np.abs(theta) > g.release_angle] = SWING
         balancing = mode != SWING
 
-        lean = -np.clip(g.lean_kx * x + g.lean_kv * x_dot, -g.lean_max, g.lean_max)
+        xi = state.cart_integral if state.cart_integral is not None else np.zeros_like(x)
+        xi = np.where(mode == BALANCE, xi, 0.0)
+        push = g.lean_kx * x + g.lean_kv * x_dot + g.lean_ki * xi
+        lean = -np.clip(push, -g.lean_max, g.lean_max)
+        # conditional integration: no further while the lean is at its limit
+        held = (np.abs(push) >= g.lean_max) & (push * x > 0)
+        xi = np.where((mode == BALANCE) & ~held, xi + x * self.control_period, xi)
         theta_ref = np.where(mode == BALANCE, lean, 0.0)
         integral = np.where(state.mode == SWING, 0.0, state.integral)  # fresh on capture
         out, new = self.balance.step(
             ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
         )
-        swing = self.force_for_acceleration(
-            self._swing_accel(x, x_dot, theta, theta_dot), theta, theta_dot
-        )
+        energy, observed, loss, swept = self._energy(state, theta, theta_dot, mode)
+        accel = self._swing_accel(x, x_dot, theta, theta_dot, energy)
+        swing = self.force_for_acceleration(accel, theta, theta_dot)
         damping = self.slider_damping * x_dot
         force = np.where(balancing, out.u, swing) + damping
         force = np.clip(force, -self.force_limit, self.force_limit)
@@ -192,7 +211,45 @@ class SwingUpController:
         u_sw = np.where(balancing, out.u_sw, 0.0)
         s = np.where(balancing, out.s, np.nan)
         integral = np.where(balancing, new.integral, 0.0)
+        if observed is not None:  # the energy the pump adds over the coming period, less losses
+            p, period = self.params, self.control_period
+            pumped = -accel * theta_dot * np.cos(theta) / p.gravity
+            observed = observed + (pumped - loss * theta_dot**2) * period
+            swept = swept + theta_dot**2 * period
         return (
             ControlOutput(force, u_eq, u_sw, s, mode),
-            SwingUpState(integral=integral, mode=mode),
+            SwingUpState(integral, mode, observed, np.sign(theta_dot), loss, swept, xi),
         )
+
+    def _energy(self, state: SwingUpState, theta, theta_dot, mode):
+        """The energy the pump drives to 0 (J) and the observer's state.
+
+        With ``energy_observer`` the normalised energy ``e = E / (m g l)`` is taken from
+        the angle at each apex (``theta' = 0``, where ``e = cos theta - 1`` whatever the
+        pole's mass and inertia), and carried between apexes by the pumping power,
+        ``e' = -x'' theta' cos theta / g``, which needs no model parameter, less a viscous
+        loss ``b theta'^2``. The loss rate ``b`` is learned: at each apex, what the observer
+        over-predicted is divided by ``int theta'^2 dt`` over the half swing and added to
+        ``b`` (hinge damping, friction and a weaker push all show this way). Without the
+        observer the model's energy is used (exact only for the nominal pendulum).
+        """
+        g, p = self.gains, self.params
+        mgl = p.pole_mass * p.gravity * p.pole_com
+        model = self.energy(theta, theta_dot)
+        if not g.energy_observer:
+            return model - g.energy_margin * mgl, None, None, None
+        n = theta.shape
+        previous = state.energy if state.energy is not None else np.full(n, np.nan)
+        last = state.rate_sign if state.rate_sign is not None else np.zeros(n)
+        loss = state.loss if state.loss is not None else np.zeros(n)
+        swept = state.swept if state.swept is not None else np.zeros(n)
+        swinging = (state.mode == SWING) & (mode == SWING)
+        apex = (np.sign(theta_dot) != last) & (last != 0) & swinging & ~np.isnan(previous)
+        missed = previous - model / mgl  # > 0: the pole lost more than the observer knew
+        with np.errstate(divide="ignore", invalid="ignore"):
+            learned = np.clip(loss + 0.7 * missed / swept, 0.0, 1.0)
+        loss = np.where(apex & (swept > 1.0), learned, loss)
+        reset = apex | np.isnan(previous) | ~swinging
+        observed = np.where(reset, model / mgl, previous)
+        swept = np.where(reset, 0.0, swept)
+        return (observed - g.energy_margin) * mgl, observed, loss, swept

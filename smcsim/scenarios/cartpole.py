@@ -30,6 +30,7 @@ from smcsim.scenarios.core import (
     register,
     sensor_noise_of,
     true_value,
+    windup_limits,
 )
 from smcsim.scenarios.params import Param, gain, noise, state, true_param
 from smcsim.spec import SimSpec
@@ -44,6 +45,8 @@ SWING_GAINS = {
     "cart_kv": "swing-up cart recentring damper (1/s)",
     "lean_kx": "balance outer loop: lean per cart offset (rad/m)",
     "lean_kv": "balance outer loop: lean per cart velocity (rad/(m/s))",
+    "lean_ki": "balance outer loop: lean per integral of the cart offset (rad/(m s))",
+    "energy_margin": "swing-up energy target above upright, a fraction of m g l",
 }
 TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
 # sensor noise per measured state, in the plant's state order
@@ -90,6 +93,15 @@ def params() -> dict[str, Param]:
             f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=0.0)
             for name, doc in SWING_GAINS.items()
         },
+        "swing_energy_margin": gain(
+            SwingUpGains().energy_margin, SWING_GAINS["energy_margin"], low=-0.5, high=0.5
+        ),
+        "swing_observer": Param(
+            "on" if SwingUpGains().energy_observer else "off",
+            "swing-up pumps on the apex-reset energy observer (on) or the model's energy (off)",
+            choices=("on", "off"),
+            kind=str,
+        ),
         "balance_law": Param(
             "pid-smc",
             "balance law of the swing-up controller after capture",
@@ -267,6 +279,7 @@ def build_swingup(
         gains=gains,
         control_period=spec.control_period,
         input_sign=spec.input_sign,
+        windup_limits=windup_limits(v, spec),
     )
     return SwingUpController(
         params=spec.meta["nominal"],
@@ -277,7 +290,7 @@ def build_swingup(
             name: per_run(v, batch, f"swing_{name}", n) if f"swing_{name}" in batch
             else v[f"swing_{name}"]
             for name in SWING_GAINS
-        }),
+        }, energy_observer=v["swing_observer"] == "on"),
     )  # fmt: skip
 
 

@@ -300,6 +300,7 @@ def build(
             gains=gains,
             control_period=spec.control_period,
             input_sign=spec.input_sign,
+            windup_limits=windup_limits(v, spec),
         )
     meta = {
         **spec.meta,
@@ -309,6 +310,11 @@ def build(
         "sliding_slope": _sliding_slope(ctrl),
     }
     return Setup(replace(spec, meta=meta), ctrl)
+
+
+def windup_limits(v: Values, spec: SimSpec) -> tuple[float, float] | None:
+    """The actuator limits the laws' anti-windup uses (``anti_windup``), or ``None``."""
+    return spec.control_limits if v["anti_windup"] == "on" else None
 
 
 def _sliding_slope(controller: Any) -> float | None:

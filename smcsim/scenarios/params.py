@@ -144,6 +144,13 @@ def common_params(duration: float, control_period: float, physics_step: float) -
         "reaching_law": Param(
             "power-exponential", "reaching law of pid-smc", choices=REACHING_LAWS, kind=str
         ),
+        "anti_windup": Param(
+            "on",
+            "hold the integral while the actuator limit saturates the command (acts where "
+            "the scenario has a limit; off: the paper's law)",
+            choices=("on", "off"),
+            kind=str,
+        ),
         "switching": Param(
             "sat", "switching function of pid-smc", choices=("sat", "sign"), kind=str
         ),
