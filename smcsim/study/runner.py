@@ -96,7 +96,8 @@ def run_study(
 
     ``workers`` > 1 runs local worker processes; ``scheduler`` (``tcp://HOST:PORT``) an
     existing Dask cluster; ``dask_local`` a new loopback ``LocalCluster`` of that many
-    workers. ``on_task(task, rows, done, total)`` is called as each task finishes.
+    workers. ``on_task(task, rows, done, total)`` is called as each task finishes. Worker
+    processes are spawned: in a script, call this under ``if __name__ == "__main__":``.
     """
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"--workers must be a whole number >= 1, got {workers}")
