@@ -150,7 +150,7 @@ def test_tank_picture(tmp_path, no_spawn):
     data, _ = read(path)
     assert "/scene/tank/outline" in data
     _, strips = column(data["/scene/pid-smc/level"], "LineStrips2D:strips")
-    assert len(strips) == 200  # one level line per control period (0.1 s)
+    assert len(strips) == 2000  # one level line per control period (0.01 s)
     assert "/scene/pid-smc/inflow" in data
 
 

@@ -109,10 +109,10 @@ register(
         "tank-leak",
         TANK,
         "Level from 20 cm: set point 30 cm, 35 cm from 400 s, a leak 5 sqrt(h) L/h opens at "
-        "800 s; inflow limited to [0, 400] L/h; paper gains (Ki 4.2), 0.1 s control period, "
-        "1200 s. Success: |e| <= 1 cm over the last 100 s of each set point (300-400 s, "
+        "800 s; inflow limited to [0, 400] L/h; paper gains (Ki 4.2), the paper's 0.01 s "
+        "sampling, 1200 s. Success: |e| <= 1 cm over the last 100 s of each set point (300-400 s, "
         "1100-1200 s).",
         {"ki": 4.2, "transient": 100.0, "success_tol": 1.0, "success_window": 100.0},
-        (1200.0, 0.1, 0.01),
+        (1200.0, 0.01, 0.01),
     )
 )
