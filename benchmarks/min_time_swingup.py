@@ -1,0 +1,143 @@
+"""The minimum-time swing-up of the nominal cart-pole under the scenario's limits: the
+physical limit our swing-up is measured against.
+
+Same model (the shipped MJCF, 1 ms Euler), same actuator (force held over 10 ms control
+periods, |F| <= 10 N) and track (|x| <= 1.5 m, less the 1 mm margin), from hanging at
+rest. The time is the one our ``swingup_time_s`` measures: the first time ``T`` after
+which ``|theta| < 0.1 rad`` for good. For a given ``T`` a force sequence over ``T + 1 s``
+is sought by bounded nonlinear least squares (``scipy.optimize.least_squares``) that keeps
+``|theta| <= 0.1 rad`` from ``T`` on, ends at rest upright (``theta = 0, theta' = 0,
+x' = 0``, x free on the track) and never leaves the track; the Jacobian is taken by
+finite differences of whole MuJoCo rollouts, one ``mujoco.rollout.rollout`` call of
+``N + 1`` sequences. ``T`` is bisected to the shortest that succeeds. The optimiser is
+local, so the result is an upper bound on the true minimum; its first guess is the force
+history of our controller with fast, tuned swing-up gains.
+
+Usage: ``python benchmarks/min_time_swingup.py`` (a few minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from scipy.optimize import least_squares
+
+from smcsim import scenarios as sc
+from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
+from smcsim.plants.mjcf import build_model
+
+FORCE, TRACK, PERIOD = 10.0, 1.5, 0.01
+
+
+BAND, HOLD = 0.1, 1.0  # rad, s
+FAST_GAINS = {"swing_energy_gain": 220.67, "swing_cart_kx": 24.274, "swing_cart_kv": 0.1,
+              "k": 9.045}  # fmt: skip
+
+
+class Problem:
+    def __init__(self, periods: int, entry: int) -> None:
+        self.model = build_model(track_limit=TRACK, force_limit=FORCE)
+        self.nsub = round(PERIOD / self.model.opt.timestep)
+        self.n = periods
+        self.entry = entry * self.nsub  # first physics step that must be in the band
+        data = mujoco.MjData(self.model)
+        data.qpos[1] = np.pi
+        mujoco.mj_forward(self.model, data)
+        size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.state0 = np.empty(size)
+        mujoco.mj_getState(self.model, data, self.state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.datas = [mujoco.MjData(self.model) for _ in range(2)]
+
+    def simulate(self, controls: np.ndarray) -> np.ndarray:
+        """States ``(batch, N * nsub, nstate)`` of force sequences ``(batch, N)``."""
+        ctrl = np.repeat(controls, self.nsub, axis=1)[:, :, None]
+        state0 = np.broadcast_to(self.state0, (controls.shape[0], self.state0.size))
+        states, _ = rollout.rollout(self.model, self.datas, state0, ctrl)
+        return states
+
+    def residuals(self, states: np.ndarray) -> np.ndarray:
+        """Per sequence: terminal theta, theta', x', the track and the band violations."""
+        x, theta = states[:, :, 1], wrap_angle(states[:, :, 2])  # time, qpos (x, theta), qvel
+        x_dot, theta_dot = states[:, -1, 3], states[:, -1, 4]
+        room = TRACK - TRACK_MARGIN_M - 0.01
+        over = np.clip(np.abs(x) - room, 0.0, None)
+        out = np.clip(np.abs(theta[:, self.entry :]) - (BAND - 0.002), 0.0, None)
+        return np.stack([theta[:, -1], 0.2 * theta_dot, 0.2 * x_dot,
+                         10.0 * np.sqrt((over**2).sum(axis=1)),
+                         10.0 * np.sqrt((out**2).sum(axis=1))], axis=1)  # fmt: skip
+
+    def fun(self, u: np.ndarray) -> np.ndarray:
+        return self.residuals(self.simulate(u[None, :]))[0]
+
+    def jac(self, u: np.ndarray) -> np.ndarray:
+        h = 1e-4
+        batch = np.vstack([u, u + h * np.eye(self.n)])
+        r = self.residuals(self.simulate(batch))
+        return ((r[1:] - r[0]) / h).T
+
+
+def solve(entry: int, guess: np.ndarray, guess_entry: int) -> tuple[np.ndarray, np.ndarray]:
+    """The best force sequence entering the band at period ``entry`` (from ``guess``,
+    whose entry was ``guess_entry``: its swing-up part is stretched to fit)."""
+    hold = round(HOLD / PERIOD)
+    p = Problem(entry + hold, entry)
+    swing = np.interp(np.linspace(0, 1, entry), np.linspace(0, 1, guess_entry),
+                      guess[:guess_entry])  # fmt: skip
+    u0 = np.clip(np.concatenate([swing, guess[guess_entry : guess_entry + hold]]), -FORCE, FORCE)
+    sol = least_squares(p.fun, u0, jac=p.jac, bounds=(-FORCE, FORCE), method="trf",
+                        max_nfev=40, xtol=1e-10, ftol=1e-10)  # fmt: skip
+    return sol.x, p.fun(sol.x)
+
+
+def reached(r: np.ndarray) -> bool:
+    return abs(r[0]) < 0.01 and abs(r[1] / 0.2) < 0.05 and r[3] < 1e-6 and r[4] < 1e-6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--low", type=float, default=1.0, help="shortest time tried (s)")
+    args = ap.parse_args()
+    config = sc.load("cartpole-swingup")
+    ours = sc.run(config)
+    metrics = sc.scenario_metrics(config, ours)
+    # the first guess: our controller with aggressive swing-up gains (those a tuning run
+    # found, which swing up fast on the nominal model but fail held-out cases)
+    fast = config.with_overrides(FAST_GAINS)
+    run = sc.run(fast)
+    fast_metrics = sc.scenario_metrics(fast, run)
+    if not fast_metrics["success"]:
+        raise SystemExit("the first guess does not swing up; nothing to improve on")
+    guess_entry = round(fast_metrics["swingup_time_s"] / PERIOD)
+    guess = run.applied[0]
+    print(f"first guess: our controller with {FAST_GAINS}: {guess_entry * PERIOD:.2f} s")
+    start = time.perf_counter()
+    lo, hi = round(args.low / PERIOD), guess_entry
+    best = guess_entry * PERIOD
+    while hi - lo > 3:
+        mid = (lo + hi) // 2
+        u, r = solve(mid, guess, guess_entry)
+        ok = reached(r)
+        print(f"  T = {mid * PERIOD:.2f} s: end theta {r[0]:+.4f} rad, theta' {r[1] / 0.2:+.4f} "
+              f"rad/s, x' {r[2] / 0.2:+.4f} m/s, track {r[3]:.1e}, band {r[4]:.1e} -> "
+              f"{'found' if ok else 'not found'}", flush=True)  # fmt: skip
+        if ok:
+            hi, best, guess, guess_entry = mid, mid * PERIOD, u, mid
+        else:
+            lo = mid
+    print(
+        f"fastest swing-up found on the nominal model (|F| <= {FORCE:g} N, |x| <= {TRACK:g} m, "
+        f"{PERIOD * 1e3:g} ms hold, |theta| < {BAND:g} rad from then on): {best:.2f} s, "
+        f"to within {3 * PERIOD:.2f} s ({time.perf_counter() - start:.0f} s of optimisation)"
+    )
+    print(
+        f"our swing-up (smcsim run cartpole-swingup): swingup_time_s "
+        f"{metrics['swingup_time_s']:.2f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
