@@ -304,3 +304,16 @@ def test_study_rows_match_single_runs():
         setup = sc.build(config.with_overrides({"seed": 1}), "pid-smc", n=1, batch=batch)
         metrics = sc.scenario_metrics(config, simulate(setup.spec, setup.controller))
         assert metrics["ise"] == row["ise"]
+
+
+def test_an_existing_dask_cluster_gives_the_same_rows():
+    from distributed import LocalCluster
+
+    study = Study("vdp-track", {"duration": 3.0}, ("pid-smc",), ("true_damping=*0.5:2",),
+                  samples=6, seed=2, chunk=2)  # fmt: skip
+    local = run_study(study)
+    with LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
+                      dashboard_address=None) as cluster:  # fmt: skip
+        remote = run_study(study, scheduler=cluster.scheduler_address)
+    assert remote.backend == f"dask {cluster.scheduler_address}"
+    assert _fields(local.rows) == _fields(remote.rows)
