@@ -16,7 +16,7 @@ __all__ = ["add_robust_parser", "cmd_robust", "read_gains"]
 
 HELP = (
     "Monte Carlo and grid studies of a true plant the controller does not know: success "
-    "rate with a 95 %% Wilson interval, metric quantiles and the worst samples, per "
+    "rate with a 95 % Wilson interval, metric quantiles and the worst samples, per "
     "controller, on the same samples. --vary name=lo:hi (uniform), name=lo:hi:n (grid), "
     "name=a,b,c (list), name=*lo:hi (relative to the nominal value)."
 )
