@@ -119,7 +119,7 @@ def test_smcsim_command_runs_as_written(cmd, workdir):
 
 def test_every_option_of_the_synopsis_exists():
     synopsis = "\n".join(blocks("text"))
-    for command in ("list", "run", "compare"):
+    for command in ("list", "run", "compare", "tune", "robust"):
         helptext = run_cli(f"smcsim {command} --help", ROOT).stdout
         lines = [ln for ln in synopsis.splitlines() if ln.startswith(f"smcsim {command}")]
         assert lines, command
