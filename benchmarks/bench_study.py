@@ -15,7 +15,8 @@ same run.
    and on a two-worker Dask ``LocalCluster``, start-up included. Target: the cluster
    within 25 % of the local workers.
 
-Each configuration is timed twice, alternating, and the faster time is kept.
+Each configuration is timed twice (the cluster comparison three times), alternating, and
+the faster time is kept.
 
 Usage: ``python benchmarks/bench_study.py [--samples 1000] [--cluster-samples 1000]``
 """
@@ -142,8 +143,9 @@ def main() -> None:
     cstudy = Study("cartpole-balance", {}, ("pid-smc",), VARY, samples=m, seed=1, chunk=100)
     local, a = _timed(lambda: run_study(cstudy, workers=2))
     cluster, b = _timed(lambda: run_study(cstudy, dask_local=2))
-    local = min(local, _timed(lambda: run_study(cstudy, workers=2))[0])
-    cluster = min(cluster, _timed(lambda: run_study(cstudy, dask_local=2))[0])
+    for _ in range(2):  # three of each, alternating, the faster kept
+        local = min(local, _timed(lambda: run_study(cstudy, workers=2))[0])
+        cluster = min(cluster, _timed(lambda: run_study(cstudy, dask_local=2))[0])
     same = a.rows == b.rows
     print(
         f"{m} samples in chunks of 100: 2 local processes {local:.2f} s, "
