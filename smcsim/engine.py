@@ -156,10 +156,19 @@ def simulate(
         output_units=spec.output_units,
         control_units=spec.control_units,
         mode_names=tuple(controller.mode_names),
-        meta=dict(spec.meta),
+        meta=_result_meta(spec),
         warnings=mjlog.summarize(messages),
         **rec,
     )
+
+
+def _result_meta(spec: SimSpec) -> dict[str, Any]:
+    """The spec's meta, and ``true_track_limit`` (m, per run) where the physical track
+    differs from the controller's."""
+    meta = dict(spec.meta)
+    if spec.true_track_limit is not None:
+        meta["true_track_limit"] = spec.true_track_limit
+    return meta
 
 
 @dataclass

@@ -24,11 +24,9 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
-    delay_of,
     disturbance_of,
     per_run,
     register,
-    sensor_noise_of,
     true_value,
     windup_limits,
 )
@@ -250,19 +248,8 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         output_units="rad",
         control_units="N",
         input_sign=-1.0,  # near upright g < 0: pushing the cart forward tips the pole back
-        meta=MappingProxyType(
-            {
-                "nominal": nominal,
-                **(
-                    {}
-                    if true_track is None
-                    else {"true_track_limit": np.broadcast_to(true_track, (n,))}
-                ),
-            }
-        ),
-        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
-        sensor_noise=sensor_noise_of(v, batch, n, tuple(f"noise_{k}" for k in NOISE_KEYS)),
-        true_track_limit=None if true_track is None else np.broadcast_to(true_track, (n,)),
+        meta=MappingProxyType({"nominal": nominal}),
+        true_track_limit=true_track,
     )
 
 
@@ -310,6 +297,7 @@ CARTPOLE = Family(
     check,
     MappingProxyType({"swingup": build_swingup}),
     check_values,
+    noise_keys=tuple(f"noise_{key}" for key in NOISE_KEYS),
 )
 
 register(

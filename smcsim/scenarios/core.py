@@ -71,6 +71,8 @@ class Family:
     controllers: Mapping[str, ControllerBuilder] = field(default_factory=dict)
     # per-run values the simulator itself may reject (MuJoCo's compiler), checked up front
     check_values: Callable[[Values, Batch], None] = lambda values, batch: None
+    # the sensor-noise keys, one per plant state in state order (build applies them)
+    noise_keys: tuple[str, ...] = ()
 
 
 FAMILIES: dict[str, Family] = {}
@@ -288,7 +290,9 @@ def build(
             f"{', '.join(scenario.controllers)}"
         )
     v = config.values
-    spec = scenario.family.build_spec(v, batch, n, controller)
+    spec = _with_loop(
+        scenario.family, v, batch, n, scenario.family.build_spec(v, batch, n, controller)
+    )
     gains = gains_of(v, batch, n)
     own = scenario.family.controllers.get(controller)
     if own is not None:
@@ -310,6 +314,16 @@ def build(
         "sliding_slope": _sliding_slope(ctrl),
     }
     return Setup(replace(spec, meta=meta), ctrl)
+
+
+def _with_loop(family: Family, v: Values, batch: Batch, n: int, spec: SimSpec) -> SimSpec:
+    """The family's spec with the loop's variations of every scenario: control delay and
+    sensor noise."""
+    delay = delay_of(v, batch, n, spec.nsub)
+    noise = sensor_noise_of(v, batch, n, family.noise_keys) if family.noise_keys else None
+    if delay is None and noise is None:
+        return spec
+    return replace(spec, delay=delay, sensor_noise=noise)
 
 
 def windup_limits(v: Values, spec: SimSpec) -> tuple[float, float] | None:

@@ -15,11 +15,9 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
-    delay_of,
     disturbance_of,
     per_run,
     register,
-    sensor_noise_of,
     true_value,
 )
 from smcsim.scenarios.params import Param, gain, noise, true_param
@@ -93,8 +91,6 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         ),
         disturbance=disturbance_of(v, batch, n),
         control_limits=(0.0, float(truth.inflow_max_lph)),
-        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
-        sensor_noise=sensor_noise_of(v, batch, n, ("noise_level",)),
         meta=MappingProxyType({"segment_ends": _floats(v["ref_times"], "ref_times")[1:]}),
         output_units="cm",
         control_units="L/h",
@@ -102,7 +98,7 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     )
 
 
-TANK = Family("tank", params, build_spec, check, MappingProxyType({}))
+TANK = Family("tank", params, build_spec, check, MappingProxyType({}), noise_keys=("noise_level",))
 
 register(
     Scenario(

@@ -18,11 +18,9 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
-    delay_of,
     disturbance_of,
     per_run,
     register,
-    sensor_noise_of,
     true_value,
 )
 from smcsim.scenarios.params import Param, gain, noise, state, true_param
@@ -64,13 +62,13 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         physics_step=v["physics_step"],
         reference=Sine(v["ref_amp"], v["ref_omega"]),
         disturbance=disturbance_of(v, batch, n),
-        delay=delay_of(v, batch, n, round(v["control_period"] / v["physics_step"])),
-        sensor_noise=sensor_noise_of(v, batch, n, ("noise_x1", "noise_x2")),
         input_sign=1.0,
     )
 
 
-VDP = Family("vdp", params, build_spec, controllers=MappingProxyType({}))
+VDP = Family(
+    "vdp", params, build_spec, controllers=MappingProxyType({}), noise_keys=("noise_x1", "noise_x2")
+)
 
 register(
     Scenario(
