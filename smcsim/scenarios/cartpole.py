@@ -183,16 +183,13 @@ def _limit(value: float) -> float | None:
 
 
 def _joints(v: Values, batch: Batch, n: int) -> JointMotor | None:
+    """The true joints and motor where given (``nan`` rows: the model's own value)."""
+    schema = params()
     given = {
-        name: per_run(v, batch, key, n)
+        name: true_value(v, batch, key, schema[key].model_value(v), n)
         for key, name in JOINT_KEYS.items()
         if key in batch or not math.isnan(v[key])
     }
-    for name, arr in given.items():
-        if np.isnan(arr).any():  # nan rows: the model's own value
-            nominal = {"motor_gain": 1.0, "force_limit": v["force_limit"],
-                       "track_limit": v["track_limit"]}.get(name, 0.0)  # fmt: skip
-            given[name] = np.where(np.isnan(arr), nominal, arr)
     return JointMotor(**given) if given else None
 
 

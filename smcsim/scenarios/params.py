@@ -43,6 +43,12 @@ class Param:
     allow_nan: bool = False
     nominal: str | float | None = None  # a true_* key's model value: a key, or a number
 
+    def model_value(self, values: Any) -> float | None:
+        """A ``true_*`` parameter's model value among ``values`` (``None`` for another)."""
+        if isinstance(self.nominal, str):
+            return float(values[self.nominal])
+        return None if self.nominal is None else float(self.nominal)
+
     def parse(self, key: str, raw: Any) -> Any:
         """``raw`` (a string from ``--set`` or a value) as this parameter's type, checked."""
         if self.choices is not None:

@@ -60,11 +60,8 @@ def _number(text: str, what: str) -> float:
 
 
 def _nominal(config: ScenarioConfig, name: str, param: Param) -> float:
-    ref = param.nominal
-    value = config[ref] if isinstance(ref, str) else ref
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        value = config[name]
-    value = float(value)
+    value = param.model_value(config.values)
+    value = float(config[name]) if value is None else value
     if not math.isfinite(value) or value == 0:
         raise ValueError(
             f"--vary {name}=*...: the nominal value is {value:g}; give absolute values"
