@@ -10,7 +10,7 @@ from smcsim import scenarios as sc
 from smcsim.cli_tune import flat, parse_pairs
 from smcsim.io import atomic_write_json, check_output_path
 from smcsim.progress import bar
-from smcsim.report import format_value
+from smcsim.report import format_value, unit_of
 
 __all__ = ["add_robust_parser", "cmd_robust", "read_gains"]
 
@@ -131,7 +131,7 @@ def _print_cells(outcome, summary: dict[str, Any]) -> None:
 
 def cmd_robust(args: argparse.Namespace) -> int:
     from smcsim.cli_trace import Trace
-    from smcsim.study import Study, run_study, summarize
+    from smcsim.study import Study, controller_config, run_study, summarize
 
     overrides = {**read_gains(args.gains), **parse_pairs(flat(args.set), "--set")}
     config = sc.load(args.scenario, overrides)
@@ -164,7 +164,8 @@ def cmd_robust(args: argparse.Namespace) -> int:
             progress.update(total - progress.n)
         primary = primary_metric(config)
         summary = summarize(outcome.rows, outcome.design, controllers, primary)
-        _print_summary(outcome, summary, primary, _unit(config))
+        spec = sc.build(*controller_config(config, controllers[0])).spec
+        _print_summary(outcome, summary, primary, unit_of(primary, spec) or "-")
         if args.csv:
             print(f"wrote {args.csv}")
         if args.json:
@@ -188,9 +189,3 @@ def cmd_robust(args: argparse.Namespace) -> int:
         raise
     trace.close()
     return 0
-
-
-def _unit(config: sc.ScenarioConfig) -> str:
-    if config.scenario.swingup_criteria or config.scenario.plant == "cartpole":
-        return "rad"
-    return {"tank": "cm"}.get(config.scenario.plant, "") or "-"

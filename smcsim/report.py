@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from smcsim.result import SimResult
+from smcsim.spec import SimSpec
 
 __all__ = ["METRIC_UNITS", "applicable", "format_value", "unit_of"]
 
@@ -49,8 +50,9 @@ STEP_KEYS = ("rise_time_s", "settling_time_s", "overshoot_pct")
 SURFACE_KEYS = ("reaching_time_s", "lyapunov_decrease_fraction")
 
 
-def unit_of(key: str, result: SimResult) -> str:
-    """The unit of metric ``key`` for this result's plant (``""`` if dimensionless)."""
+def unit_of(key: str, result: SimResult | SimSpec) -> str:
+    """The unit of metric ``key`` for this result's (or spec's) plant (``""`` if
+    dimensionless)."""
     template = METRIC_UNITS.get(key, "")
     y = result.output_units or "y"
     u = result.control_units or "u"

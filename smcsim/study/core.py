@@ -21,7 +21,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.engine import simulate
-from smcsim.study.vary import Design, design, parse_variation
+from smcsim.study.vary import Design, design, parse_variation, plain
 
 __all__ = ["Study", "Task", "controller_config", "run_task", "sample_run"]
 
@@ -100,16 +100,12 @@ def _groups(config: sc.ScenarioConfig, design: Design, ids: np.ndarray):
     schema = config.scenario.schema()
     per_run = [k for k in design.values if schema[k].batchable]
     fixed = [k for k in design.values if not schema[k].batchable]
-    keys = [tuple(_plain(design.values[k][i]) for k in fixed) for i in ids]
+    keys = [tuple(plain(design.values[k][i]) for k in fixed) for i in ids]
     for key in dict.fromkeys(keys):
         sel = np.asarray([i for i, kk in zip(ids, keys, strict=True) if kk == key])
         batch = {k: np.asarray(design.values[k][sel], dtype=np.float64) for k in per_run}
         batch["run_index"] = sel.astype(np.float64)
         yield dict(zip(fixed, key, strict=True)), sel, batch
-
-
-def _plain(value: Any) -> Any:
-    return value.item() if hasattr(value, "item") else value
 
 
 def run_task(

@@ -28,7 +28,7 @@ import numpy as np
 from smcsim.scenarios import ScenarioConfig
 from smcsim.scenarios.params import Param
 
-__all__ = ["Design", "Variation", "design", "parse_variation"]
+__all__ = ["Design", "Variation", "design", "parse_variation", "plain"]
 
 
 @dataclass(frozen=True)
@@ -151,10 +151,11 @@ class Design:
 
     def sample(self, i: int) -> dict[str, Any]:
         """The varied values of sample ``i``."""
-        return {name: _plain(arr[i]) for name, arr in self.values.items()}
+        return {name: plain(arr[i]) for name, arr in self.values.items()}
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """A numpy scalar as the Python value (anything else unchanged)."""
     return value.item() if hasattr(value, "item") else value
 
 
