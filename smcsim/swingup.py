@@ -87,11 +87,11 @@ class SwingUpGains:
 class SwingUpState(NamedTuple):
     integral: np.ndarray  # the balance law's integral of the angle error
     mode: np.ndarray  # int8 per run
-    energy: np.ndarray | None = None  # the observer's normalised energy E / (m g l)
-    rate_sign: np.ndarray | None = None  # sign of theta' at the previous period
-    loss: np.ndarray | None = None  # learned loss rate b / (m g l), per (rad/s)^2 s
-    swept: np.ndarray | None = None  # integral of theta'^2 since the last apex (rad^2/s)
-    cart_integral: np.ndarray | None = None  # integral of x in balance mode (m s)
+    energy: np.ndarray  # the observer's normalised energy E / (m g l) (nan: not yet read)
+    rate_sign: np.ndarray  # sign of theta' at the previous period
+    loss: np.ndarray  # learned loss rate b / (m g l), per (rad/s)^2 s
+    swept: np.ndarray  # integral of theta'^2 since the last apex (rad^2/s)
+    cart_integral: np.ndarray  # integral of x in balance mode (m s)
 
 
 @dataclass(frozen=True)
@@ -189,8 +189,7 @@ class SwingUpController:
         mode[np.abs(theta) > g.release_angle] = SWING
         balancing = mode != SWING
 
-        xi = state.cart_integral if state.cart_integral is not None else np.zeros_like(x)
-        xi = np.where(mode == BALANCE, xi, 0.0)
+        xi = np.where(mode == BALANCE, state.cart_integral, 0.0)
         push = g.lean_kx * x + g.lean_kv * x_dot + g.lean_ki * xi
         lean = -np.clip(push, -g.lean_max, g.lean_max)
         # conditional integration: no further while the lean is at its limit
@@ -211,7 +210,7 @@ class SwingUpController:
         u_sw = np.where(balancing, out.u_sw, 0.0)
         s = np.where(balancing, out.s, np.nan)
         integral = np.where(balancing, new.integral, 0.0)
-        if observed is not None:  # the energy the pump adds over the coming period, less losses
+        if self.gains.energy_observer:  # what the pump adds over the coming period, less losses
             p, period = self.params, self.control_period
             pumped = -accel * theta_dot * np.cos(theta) / p.gravity
             observed = observed + (pumped - loss * theta_dot**2) * period
@@ -237,12 +236,8 @@ class SwingUpController:
         mgl = p.pole_mass * p.gravity * p.pole_com
         model = self.energy(theta, theta_dot)
         if not g.energy_observer:
-            return model - g.energy_margin * mgl, None, None, None
-        n = theta.shape
-        previous = state.energy if state.energy is not None else np.full(n, np.nan)
-        last = state.rate_sign if state.rate_sign is not None else np.zeros(n)
-        loss = state.loss if state.loss is not None else np.zeros(n)
-        swept = state.swept if state.swept is not None else np.zeros(n)
+            return model - g.energy_margin * mgl, state.energy, state.loss, state.swept
+        previous, last, loss, swept = state.energy, state.rate_sign, state.loss, state.swept
         swinging = (state.mode == SWING) & (mode == SWING)
         apex = (np.sign(theta_dot) != last) & (last != 0) & swinging & ~np.isnan(previous)
         missed = previous - model / mgl  # > 0: the pole lost more than the observer knew
