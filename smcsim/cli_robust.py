@@ -138,7 +138,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
     controllers = tuple(flat(args.controller)) or (config.scenario.default_controller,)
     study = Study(args.scenario, overrides, controllers, tuple(flat(args.vary)),
                   args.samples, args.seed, args.chunk)  # fmt: skip
-    study.design()  # every name and value is checked before any output or run
+    design = study.design()  # every name and value is checked before any output or run
     for option, value in (("--json", args.json), ("--csv", args.csv), ("--plot", args.plot)):
         if value:
             check_output_path(value, option)
@@ -146,7 +146,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
         raise ValueError(f"--worst must be >= 0, got {args.worst}")
     trace = Trace(args, config.scenario.plant)
     try:
-        total = len(study.tasks(study.design().size))
+        total = len(study.tasks(design.size))
         with bar(f"robust {config.name}", total, unit="chunk") as progress:
             wins = {"ok": 0, "n": 0}
 
@@ -159,7 +159,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
             outcome = run_study(
                 study, workers=args.workers, scheduler=args.scheduler,
                 dask_local=args.dask_local, threads=args.threads, csv=args.csv,
-                resume=args.resume, on_task=on_task,
+                resume=args.resume, on_task=on_task, design=design,
             )  # fmt: skip
             progress.update(total - progress.n)
         primary = primary_metric(config)

@@ -12,6 +12,8 @@ fixed by the study, not by the worker count, so every backend computes the same 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -108,6 +110,12 @@ def _groups(config: sc.ScenarioConfig, design: Design, ids: np.ndarray):
         yield dict(zip(fixed, key, strict=True)), sel, batch
 
 
+@functools.lru_cache(maxsize=4)
+def _design_of(definition: str) -> Design:
+    """A study's design, made once per worker process rather than once per task."""
+    return Study.from_json(json.loads(definition)).design()
+
+
 def run_task(
     study: Study | Mapping[str, Any], task: Task, threads: int = 0, design: Design | None = None
 ) -> list[dict[str, Any]]:
@@ -117,7 +125,7 @@ def run_task(
     """
     if not isinstance(study, Study):
         study = Study.from_json(study)
-    design = design or study.design()
+    design = design or _design_of(json.dumps(study.to_json(), sort_keys=True))
     config, controller = controller_config(study.config(), task.controller)
     start = task.chunk * study.chunk
     ids = np.arange(start, min(start + study.chunk, design.size))

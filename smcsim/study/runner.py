@@ -91,12 +91,14 @@ def run_study(
     csv: str | None = None,
     resume: bool = False,
     on_task: Callable[[Task, list[dict[str, Any]], int, int], None] | None = None,
+    design: Design | None = None,
 ) -> Outcome:
     """Run every task of ``study`` not already in ``csv`` (with ``resume``).
 
     ``workers`` > 1 runs local worker processes; ``scheduler`` (``tcp://HOST:PORT``) an
     existing Dask cluster; ``dask_local`` a new loopback ``LocalCluster`` of that many
-    workers. ``on_task(task, rows, done, total)`` is called as each task finishes. Worker
+    workers. ``on_task(task, rows, done, total)`` is called as each task finishes;
+    ``design``: ``study.design()`` where the caller has it already. Worker
     processes are spawned: in a script, call this under ``if __name__ == "__main__":``.
     """
     if not isinstance(workers, int) or workers < 1:
@@ -107,7 +109,7 @@ def run_study(
         raise ValueError(f"--dask-local must be 1..256 workers, got {dask_local}")
     if resume and csv is None:
         raise ValueError("--resume needs --csv (the study's results so far)")
-    design = study.design()  # every spec and name is checked before any run
+    design = design or study.design()  # every spec and name is checked before any run
     parallel = dask_local or (workers if scheduler is None else 1)
     threads = threads or default_threads(parallel)
     definition = study.to_json()
