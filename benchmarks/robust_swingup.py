@@ -7,13 +7,18 @@ N m s/rad, slider Coulomb friction [0, 0.5] N, motor gain x[0.85, 1.15], a contr
 of 0 or 1 period, sensor noise sigma 1e-3 on x and theta, 1e-2 on their rates; 200
 samples, seed 0. The controller keeps the nominal model.
 
-Usage: ``python benchmarks/robust_swingup.py [--samples 200]`` (about 3 minutes on 2 cores).
+"Before" is the plain swing-up (:data:`smcsim.scenarios.cartpole.PLAIN_SWINGUP_SETTINGS`:
+the model's energy, the balance law capturing alone) with the paper's law (no
+anti-windup); "after" the default swing-up. Swing-up times are over the successful samples.
+
+Usage: ``python benchmarks/robust_swingup.py [--samples 200]`` (about 2 minutes on 2 cores).
 """
 
 from __future__ import annotations
 
 import argparse
 
+from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
 
 ENVELOPE = (
@@ -23,10 +28,13 @@ ENVELOPE = (
 )  # fmt: skip
 NOISE = {"noise_x": 1e-3, "noise_theta": 1e-3, "noise_x_dot": 1e-2, "noise_theta_dot": 1e-2}
 LAWS = ("pid-smc", "pid-smc-eq", "smc", "pid")
+PLAIN = dict(PLAIN_SWINGUP_SETTINGS)
 SETTINGS = {
-    "before (no anti-windup: the paper's law)": {"anti_windup": "off"},
-    "default (anti-windup)": {},
-    "energy observer, k_E = 500": {"swing_observer": "on", "swing_energy_gain": 500.0},
+    "before: plain swing-up, the paper's law (no anti-windup)": {**PLAIN, "anti_windup": "off"},
+    "plain swing-up, anti-windup": PLAIN,
+    "after: default swing-up": {},
+    "default, the balance law capturing (swing_capture=law)": {"swing_capture": "law"},
+    "default, the model's energy (swing_observer=off)": {"swing_observer": "off"},
 }
 
 

@@ -1,4 +1,4 @@
-"""Swing-up from hanging: energy pumping, sliding-mode capture, and the cart kept on its track.
+"""Swing-up from hanging: energy pumping, capture, balance, and the cart kept on its track.
 
 The paper's law cannot swing the pole up by itself: ``g(theta)`` vanishes at
 ``theta = +-pi/2`` and the law leaves the cart free (``docs/paper.md``, point 7). This hybrid
@@ -8,34 +8,51 @@ controller has three modes, part of the trace:
     Åström–Furuta energy pumping. With ``J = I + m l^2`` and ``E = J theta'^2 / 2 +
     m g l (cos theta - 1)`` (0 upright at rest, ``-2 m g l`` hanging), a cart acceleration
     ``a`` gives ``E' = -m l a theta' cos theta``; the command
-    ``a = sat(k_E E sign(theta' cos theta), a_max) - k_x x - k_v x'`` drives ``E -> 0`` while
-    a spring-damper term recentres the cart, and a braking override keeps the stopping
-    distance inside the track. ``a`` becomes a force by the model's inverse dynamics.
+    ``a = sat(k_E (E - E_m) sign(theta' cos theta), a_max) - k_x x - k_v x'`` drives ``E`` to
+    a small margin ``E_m`` above upright while a spring-damper term recentres the cart, and a
+    braking override keeps the stopping distance inside the track. ``a`` becomes a force by
+    the model's inverse dynamics. ``E`` comes from an energy observer that needs no model
+    parameter (see :meth:`SwingUpController._energy`), and the sign of ``theta'`` flips only
+    once ``|theta'|`` leaves a dead band, so that sensor noise cannot stall the pump at rest.
 ``capture`` (1)
-    Entered with hysteresis once ``|theta| < capture_angle``: the balance law (PID-SMC by
-    default) holds ``theta_ref = 0``. Back to swing-up if ``|theta| > release_angle``.
+    Entered once ``|theta| < capture_angle``. By default a full-state LQR on the nominal
+    model linearised about upright catches the pole and the cart together (``capture_lqr``;
+    otherwise the balance law does it alone). A capture whose cart could not stop short of
+    the track's end under full braking is given up: the cart brakes, the pole falls, the
+    pump starts again. Back to swing-up if ``|theta| > release_angle``.
 ``balance`` (2)
-    Once ``|theta| < balance_angle`` and ``|theta'| < balance_rate``: the balance law tracks a
-    lean ``theta_ref = -sat(k_lx x + k_lv x' + k_li int x, lean_max)``, an outer loop that
-    brings the cart back to the centre (quasi-static ``x'' ~ g theta``, so ``x'' + g k_lv x' +
-    g k_lx x = 0``; the integral overcomes the slider's static friction). This outer loop
-    is our extension of the paper's law, which regulates ``theta`` only.
+    Once ``|theta - theta_ref| < balance_angle`` and ``|theta'| < balance_rate``: the balance
+    law (PID-SMC by default) tracks a lean ``theta_ref = -sat(k_lx x + k_lv x' + k_li int x,
+    lean_max)``, an outer loop that brings the cart back to the centre (quasi-static ``x'' ~
+    g theta``, so ``x'' + g k_lv x' + g k_lx x = 0``; the integral overcomes the slider's
+    static friction), and leans up to ``brake_lean`` towards the centre while the cart would
+    overrun its track. This outer loop is our extension of the paper's law, which regulates
+    ``theta`` only.
 
 Angles are wrapped to ``(-pi, pi]`` for control. Forces are clipped to the actuator limit.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg
 
 from smcsim._validate import check_range
 from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
 from smcsim.plants.cartpole import CartPoleParams, wrap_angle
 
-__all__ = ["MODES", "SWINGUP_K", "SwingUpController", "SwingUpGains", "SwingUpState"]
+__all__ = [
+    "MODES",
+    "PLAIN_SWINGUP",
+    "SWINGUP_K",
+    "SwingUpController",
+    "SwingUpGains",
+    "SwingUpState",
+]
 
 # the balance law's reaching gain k after capture: the paper's k = 35 turns the saturated
 # law into a growing relay oscillation under a 10 N limit (see the tests)
@@ -47,30 +64,41 @@ SWING, CAPTURE, BALANCE = 0, 1, 2
 
 @dataclass(frozen=True)
 class SwingUpGains:
-    """Gains of the swing-up and the mode logic (SI units)."""
+    """Gains of the swing-up and the mode logic (SI units). The defaults were chosen over the
+    mismatch envelope of ``benchmarks/robust_swingup.py`` (tuning seeds, not the reported one);
+    :data:`PLAIN_SWINGUP` holds the earlier, model-energy swing-up for comparison."""
 
-    energy_gain: float = 50.0  # k_E, (m/s^2) per J
-    accel_fraction: float = 0.9  # a_max as a fraction of force_limit / (M + m)
-    cart_kx: float = 6.0  # 1/s^2, recentring spring during swing-up
-    cart_kv: float = 3.0  # 1/s, recentring damper during swing-up
-    capture_angle: float = 0.35  # rad
+    energy_gain: float = 500.0  # k_E, (m/s^2) per J
+    accel_fraction: float = 0.89  # a_max as a fraction of force_limit / (M + m)
+    cart_kx: float = 5.6  # 1/s^2, recentring spring during swing-up
+    cart_kv: float = 2.0  # 1/s, recentring damper during swing-up
+    capture_angle: float = 0.26  # rad
     release_angle: float = 0.9  # rad
     balance_angle: float = 0.05  # rad
     balance_rate: float = 0.5  # rad/s
-    lean_kx: float = 0.1  # rad/m
-    lean_kv: float = 0.2  # rad/(m/s)
-    lean_ki: float = 0.0  # rad/(m s), integral of the cart offset (overcomes static friction)
-    lean_max: float = 0.15  # rad
-    track_margin: float = 0.25  # m kept free at each end of the track
-    energy_margin: float = 0.0  # pumping target above upright, a fraction of m g l
-    energy_observer: bool = False  # pump on the apex-reset energy observer, not the model
+    lean_kx: float = 0.3  # rad/m
+    lean_kv: float = 0.25  # rad/(m/s)
+    lean_ki: float = 0.2  # rad/(m s), integral of the cart offset (overcomes static friction)
+    lean_max: float = 0.09  # rad, below the swing-up criterion's 0.1 rad
+    lean_zone: float = 0.2  # m: the cart offset is integrated only this close to the centre
+    track_margin: float = 0.32  # m kept free at each end of the track during the swing-up
+    energy_margin: float = 0.095  # pumping target above upright, a fraction of m g l
+    energy_observer: bool = True  # pump on the parameter-free energy observer, not the model
+    rate_deadband: float = 0.05  # rad/s: theta' must leave this band to flip its sign
+    capture_lean: float = 1.0  # fraction of the lean loop (no integral) in capture
+    brake_lean: float = 0.3  # rad: lean limit while the cart would overrun its track
+    capture_brake: float = 0.15  # m: give up a capture that would stop closer to the end (0: never)
+    capture_lqr: bool = True  # capture with a full-state LQR on the nominal model
+    lqr_weights: tuple[float, float, float, float] = (3.0, 300.0, 10.0, 3.0)  # x, th, x', th'
+    lqr_effort: float = 0.1  # weight of F^2 against the state weights (SI units)
 
     def __post_init__(self) -> None:
-        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv", "lean_ki"):
+        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv", "lean_ki",
+                     "rate_deadband", "capture_brake", "track_margin", "lean_zone"):  # fmt: skip
             check_range(getattr(self, name), name, low=0.0)
         check_range(self.accel_fraction, "accel_fraction", low=0.0, low_open=True, high=1.0)
         check_range(self.capture_angle, "capture_angle", low=0.0, low_open=True, high=np.pi / 2)
-        if not self.capture_angle < self.release_angle <= np.pi:
+        if not np.all((self.capture_angle < self.release_angle) & (self.release_angle <= np.pi)):
             raise ValueError(
                 f"release_angle must lie in (capture_angle, pi] = ({self.capture_angle}, pi], "
                 f"got {self.release_angle}"
@@ -80,18 +108,38 @@ class SwingUpGains:
         )
         check_range(self.balance_rate, "balance_rate", low=0.0, low_open=True)
         check_range(self.lean_max, "lean_max", low=0.0, high=0.5)
-        check_range(self.track_margin, "track_margin", low=0.0)
         check_range(self.energy_margin, "energy_margin", low=-0.5, high=0.5)
+        check_range(self.capture_lean, "capture_lean", low=0.0, high=1.0)
+        check_range(self.brake_lean, "brake_lean", low=0.0, high=0.5)
+        if len(self.lqr_weights) != 4:
+            raise ValueError(f"lqr_weights must be 4 weights (x, theta, x', theta'), "
+                             f"got {self.lqr_weights}")  # fmt: skip
+        for w in self.lqr_weights:
+            check_range(w, "lqr_weights", low=0.0)
+        check_range(self.lqr_effort, "lqr_effort", low=0.0, low_open=True)
+
+
+# the swing-up before the envelope study: the model's energy, the balance law capturing
+# alone, a slow lean loop (``benchmarks/robust_swingup.py``'s "before")
+PLAIN_SWINGUP = {
+    "energy_gain": 50.0, "accel_fraction": 0.9, "cart_kx": 6.0, "cart_kv": 3.0,
+    "capture_angle": 0.35, "lean_kx": 0.1, "lean_kv": 0.2, "lean_ki": 0.0, "lean_max": 0.15,
+    "lean_zone": 1e3, "track_margin": 0.25, "energy_margin": 0.0, "energy_observer": False,
+    "rate_deadband": 0.0, "capture_lean": 0.0, "brake_lean": 0.0, "capture_brake": 0.0,
+    "capture_lqr": False,
+}  # fmt: skip
 
 
 class SwingUpState(NamedTuple):
     integral: np.ndarray  # the balance law's integral of the angle error
     mode: np.ndarray  # int8 per run
     energy: np.ndarray  # the observer's normalised energy E / (m g l) (nan: not yet read)
-    rate_sign: np.ndarray  # sign of theta' at the previous period
+    rate_sign: np.ndarray  # sign of theta', held while |theta'| is inside the dead band
     loss: np.ndarray  # learned loss rate b / (m g l), per (rad/s)^2 s
     swept: np.ndarray  # integral of theta'^2 since the last apex (rad^2/s)
     cart_integral: np.ndarray  # integral of x in balance mode (m s)
+    cart_rate: np.ndarray  # measured x' at the previous period (m/s)
+    weight: np.ndarray  # theta' cos theta at the previous period (rad/s)
 
 
 @dataclass(frozen=True)
@@ -131,6 +179,7 @@ class SwingUpController:
         return SwingUpState(
             integral=np.zeros(n), mode=np.zeros(n, dtype=np.int8), energy=np.full(n, np.nan),
             rate_sign=np.zeros(n), loss=np.zeros(n), swept=np.zeros(n), cart_integral=np.zeros(n),
+            cart_rate=np.zeros(n), weight=np.zeros(n),
         )  # fmt: skip
 
     def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -153,20 +202,80 @@ class SwingUpController:
             p.pole_mass * p.pole_com * s * theta_dot**2
         )
 
-    def _swing_accel(self, x, x_dot, theta, theta_dot, energy) -> np.ndarray:
+    @functools.cached_property
+    def capture_gain(self) -> np.ndarray:
+        """Discrete LQR gain ``K`` (``F = -K z``, ``z = (x, theta, x', theta')``) of the
+        nominal model linearised about upright, zero-order hold over the control period;
+        ``(4,)``, or ``(n, 4)`` for a per-run model."""
+        p, g = self.params, self.gains
+        columns = np.broadcast_arrays(
+            *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (
+                p.cart_mass, p.pole_mass, p.pole_com, p.hinge_inertia, p.gravity))
+        )  # fmt: skip
+        q, r = np.diag(g.lqr_weights), np.array([[g.lqr_effort]])
+        gains = []
+        for big_m, m, com, big_j, grav in zip(*columns, strict=True):
+            den = (big_m + m) * big_j - (m * com) ** 2
+            a = np.zeros((4, 4))
+            a[0, 2] = a[1, 3] = 1.0
+            a[2, 1] = -((m * com) ** 2) * grav / den
+            a[3, 1] = (big_m + m) * m * grav * com / den
+            b = np.array([[0.0], [0.0], [big_j / den], [-m * com / den]])
+            hold = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * self.control_period)
+            ad, bd = hold[:4, :4], hold[:4, 4:]
+            riccati = scipy.linalg.solve_discrete_are(ad, bd, q, r)
+            gains.append(np.linalg.solve(r + bd.T @ riccati @ bd, bd.T @ riccati @ ad)[0])
+        return gains[0] if len(gains) == 1 else np.stack(gains)
+
+    def _a_max(self):
+        p = self.params
+        return self.gains.accel_fraction * self.force_limit / (p.cart_mass + p.pole_mass)
+
+    def _overrun(self, x, x_dot, margin) -> np.ndarray:
+        """Whether full braking (``a_max``) would stop the cart within ``margin`` of an end."""
+        stop = x + x_dot * np.abs(x_dot) / (2 * self._a_max())
+        return (np.abs(stop) > self.track_limit - margin) & (x * x_dot > 0)
+
+    def _lean(self, x, x_dot, push) -> np.ndarray:
+        """The balance law's lean ``theta_ref`` (rad) for the outer loop's ``push``: limited
+        to ``lean_max``, and up to ``brake_lean`` while the cart would overrun its track
+        (a steady lean ``b`` decelerates the cart by about ``g tan b``)."""
+        g = self.gains
+        lean = -np.clip(push, -g.lean_max, g.lean_max)
+        if self.track_limit is None:
+            return lean
+        room = np.maximum(self.track_limit - g.track_margin - np.abs(x), 1e-3)
+        need = np.arctan(x_dot**2 / (2 * self.params.gravity * room))
+        overrun = (x * x_dot > 0) & (need > g.lean_max) & (g.brake_lean > g.lean_max)
+        return np.where(overrun, -np.sign(x) * np.minimum(need, g.brake_lean), lean)
+
+    def _swing_accel(self, x, x_dot, theta, rate_sign, energy) -> np.ndarray:
         """Cart acceleration of the swing-up; ``energy`` (J) is what the pump drives to 0."""
-        g, p = self.gains, self.params
-        a_max = g.accel_fraction * self.force_limit / (p.cart_mass + p.pole_mass)
-        direction = np.sign(theta_dot * np.cos(theta))
+        g, a_max = self.gains, self._a_max()
+        direction = np.sign(rate_sign * np.cos(theta))
         direction = np.where(direction == 0, 1.0, direction)  # kick off from rest
         pump = np.clip(g.energy_gain * energy * direction, -a_max, a_max)
         accel = np.clip(pump - g.cart_kx * x - g.cart_kv * x_dot, -a_max, a_max)
-        if self.track_limit is not None:
-            room = self.track_limit - g.track_margin
-            stop = x + x_dot * np.abs(x_dot) / (2 * a_max)  # where full braking would stop
-            brake = (np.abs(stop) > room) & (x * x_dot > 0)  # heading for an end
+        if self.track_limit is not None:  # heading for an end: brake
+            brake = self._overrun(x, x_dot, g.track_margin)
             accel = np.where(brake, -np.sign(x_dot) * a_max, accel)
         return accel
+
+    def _modes(self, state: SwingUpState, x, x_dot, theta, theta_dot):
+        """The mode of this period, and the lean the capture holds (rad)."""
+        g = self.gains
+        mode = state.mode.copy()
+        mode[(mode == SWING) & (np.abs(theta) < g.capture_angle)] = CAPTURE
+        captured = self._lean(x, x_dot, g.capture_lean * (g.lean_kx * x + g.lean_kv * x_dot))
+        settled = (np.abs(theta - captured) < g.balance_angle) & (
+            np.abs(theta_dot) < g.balance_rate
+        )
+        mode[(mode == CAPTURE) & settled] = BALANCE
+        mode[np.abs(theta) > g.release_angle] = SWING
+        if self.track_limit is not None and np.any(g.capture_brake > 0):
+            give_up = (mode == CAPTURE) & (g.capture_brake > 0)
+            mode[give_up & self._overrun(x, x_dot, g.capture_brake)] = SWING
+        return mode, captured
 
     def step(
         self,
@@ -181,46 +290,53 @@ class SwingUpController:
         x, x_dot = plant_state[:, 0], plant_state[:, 2]
         theta = wrap_angle(y)
         theta_dot = y_dot
-        mode = state.mode.copy()
-        near = np.abs(theta) < g.capture_angle
-        mode[(mode == SWING) & near] = CAPTURE
-        settled = (np.abs(theta) < g.balance_angle) & (np.abs(theta_dot) < g.balance_rate)
-        mode[(mode == CAPTURE) & settled] = BALANCE
-        mode[np.abs(theta) > g.release_angle] = SWING
+        mode, captured = self._modes(state, x, x_dot, theta, theta_dot)
         balancing = mode != SWING
 
         xi = np.where(mode == BALANCE, state.cart_integral, 0.0)
         push = g.lean_kx * x + g.lean_kv * x_dot + g.lean_ki * xi
-        lean = -np.clip(push, -g.lean_max, g.lean_max)
-        # conditional integration: no further while the lean is at its limit
-        held = (np.abs(push) >= g.lean_max) & (push * x > 0)
+        # conditional integration: no further while the lean is at its limit, nor far out
+        held = ((np.abs(push) >= g.lean_max) & (push * x > 0)) | (np.abs(x) > g.lean_zone)
         xi = np.where((mode == BALANCE) & ~held, xi + x * self.control_period, xi)
-        theta_ref = np.where(mode == BALANCE, lean, 0.0)
+        theta_ref = np.where(mode == BALANCE, self._lean(x, x_dot, push), captured)
         integral = np.where(state.mode == SWING, 0.0, state.integral)  # fresh on capture
         out, new = self.balance.step(
             ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
         )
-        energy, observed, loss, swept = self._energy(state, theta, theta_dot, mode)
-        accel = self._swing_accel(x, x_dot, theta, theta_dot, energy)
+        # the sign of theta' flips only once theta' leaves the dead band (sensor noise)
+        rate_sign = np.where(
+            np.abs(theta_dot) > g.rate_deadband, np.sign(theta_dot), state.rate_sign
+        )
+        energy, observed, loss, swept = self._energy(
+            state, theta, theta_dot, mode, rate_sign, x_dot
+        )
+        accel = self._swing_accel(x, x_dot, theta, rate_sign, energy)
         swing = self.force_for_acceleration(accel, theta, theta_dot)
+        law, law_eq, law_sw = out.u, out.u_eq, out.u_sw
+        if g.capture_lqr:
+            z = np.stack([x, theta, x_dot, theta_dot], axis=-1)
+            lqr = mode == CAPTURE
+            law = np.where(lqr, -np.sum(self.capture_gain * z, axis=-1), law)
+            law_eq, law_sw = np.where(lqr, law, law_eq), np.where(lqr, 0.0, law_sw)
         damping = self.slider_damping * x_dot
-        force = np.where(balancing, out.u, swing) + damping
-        force = np.clip(force, -self.force_limit, self.force_limit)
-        u_eq = np.where(balancing, out.u_eq, swing) + damping
-        u_sw = np.where(balancing, out.u_sw, 0.0)
+        force = np.clip(
+            np.where(balancing, law, swing) + damping, -self.force_limit, self.force_limit
+        )
+        u_eq = np.where(balancing, law_eq, swing) + damping
+        u_sw = np.where(balancing, law_sw, 0.0)
         s = np.where(balancing, out.s, np.nan)
         integral = np.where(balancing, new.integral, 0.0)
-        if self.gains.energy_observer:  # what the pump adds over the coming period, less losses
-            p, period = self.params, self.control_period
-            pumped = -accel * theta_dot * np.cos(theta) / p.gravity
-            observed = observed + (pumped - loss * theta_dot**2) * period
+        if self.gains.energy_observer:  # the losses over the coming period
+            period = self.control_period
+            observed = observed - loss * theta_dot**2 * period
             swept = swept + theta_dot**2 * period
+        weight = theta_dot * np.cos(theta)
         return (
             ControlOutput(force, u_eq, u_sw, s, mode),
-            SwingUpState(integral, mode, observed, np.sign(theta_dot), loss, swept, xi),
+            SwingUpState(integral, mode, observed, rate_sign, loss, swept, xi, x_dot, weight),
         )
 
-    def _energy(self, state: SwingUpState, theta, theta_dot, mode):
+    def _energy(self, state: SwingUpState, theta, theta_dot, mode, rate_sign, x_dot):
         """The energy the pump drives to 0 (J) and the observer's state.
 
         With ``energy_observer`` the normalised energy ``e = E / (m g l)`` is taken from
@@ -238,8 +354,11 @@ class SwingUpController:
         if not g.energy_observer:
             return model - g.energy_margin * mgl, state.energy, state.loss, state.swept
         previous, last, loss, swept = state.energy, state.rate_sign, state.loss, state.swept
+        # what the cart's measured acceleration pumped over the last period (trapezoid)
+        weight = 0.5 * (state.weight + theta_dot * np.cos(theta))
+        previous = previous - (x_dot - state.cart_rate) * weight / p.gravity
         swinging = (state.mode == SWING) & (mode == SWING)
-        apex = (np.sign(theta_dot) != last) & (last != 0) & swinging & ~np.isnan(previous)
+        apex = (rate_sign != last) & (last != 0) & swinging & ~np.isnan(previous)
         missed = previous - model / mgl  # > 0: the pole lost more than the observer knew
         with np.errstate(divide="ignore", invalid="ignore"):
             learned = np.clip(loss + 0.7 * missed / swept, 0.0, 1.0)

@@ -8,6 +8,7 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim.controllers import ControllerState, PIDController, integrate
 from smcsim.engine import simulate
+from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 
 
 def test_integral_is_held_only_while_pushing_further_into_saturation():
@@ -79,7 +80,8 @@ def test_the_papers_k_still_fails_the_swingup_with_anti_windup_and_why():
     # the failure is a relay, not windup: the saturated law commands far beyond 10 N in
     # nearly every period after capture and the pole's swing grows, integral held or not
     for aw in ("on", "off"):
-        r = sc.run(sc.load("cartpole-swingup", {"k": 35.0, "anti_windup": aw}))
+        settings = {**PLAIN_SWINGUP_SETTINGS, "k": 35.0, "anti_windup": aw}
+        r = sc.run(sc.load("cartpole-swingup", settings))
         nv = int(r.valid_samples[0])
         start = int(np.flatnonzero(r.mode[0, :nv] > 0)[0])
         command = (r.control_eq + r.control_sw)[0, start:nv]
@@ -87,3 +89,17 @@ def test_the_papers_k_still_fails_the_swingup_with_anti_windup_and_why():
         assert np.mean(np.abs(command) > 10.0) > 0.9 and np.abs(command).max() > 1000.0
         theta = np.abs(r.state[0, start:nv, 1])
         assert theta[150:200].max() > 1.5 * theta[:50].max()  # grows from 0.34 rad
+
+
+def test_the_papers_k_fails_after_the_lqr_capture_too():
+    # the default swing-up hands a settled pole to the law; with k = 35 the law then
+    # saturates in nearly every period of balance and the pole is not held
+    r = sc.run(sc.load("cartpole-swingup", {"k": 35.0}))
+    nv = int(r.valid_samples[0])
+    balance = r.mode[0, :nv] == 2
+    command = (r.control_eq + r.control_sw)[0, :nv][balance]
+    assert balance.any() and np.mean(np.abs(command) > 10.0) > 0.8
+    assert not sc.scenario_metrics(sc.load("cartpole-swingup", {"k": 35.0}), r)["success"]
+    assert sc.scenario_metrics(sc.load("cartpole-swingup"), sc.run(sc.load("cartpole-swingup")))[
+        "success"
+    ]

@@ -356,10 +356,12 @@ def test_compare_prints_units_and_never(capsys):
 
 
 def test_a_compare_warning_names_the_controller(capsys):
-    cli.main(["compare", "cartpole-swingup", "--set", "duration=6"])
+    # capturing alone and never giving up, pid-smc-eq runs off the track
+    settings = ["duration=6", "swing_capture=law", "swing_capture_brake=0"]
+    cli.main(["compare", "cartpole-swingup", "--set", *settings])
     err = capsys.readouterr().err
     warned = [ln for ln in err.splitlines() if ln.startswith("warning:")]
-    assert warned, err  # pid-smc-eq runs off the track
+    assert warned, err
     assert all(ln.startswith("warning: swingup+") for ln in warned)
 
 

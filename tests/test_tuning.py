@@ -259,12 +259,12 @@ def test_swingup_tuning_scores_the_swingup_time():
     config = smcsim.load("cartpole-swingup", {"duration": 6.0, "transient": 4.0})
     space = Space.make(["swing_energy_gain", "k"])
     problem = TuningProblem(config, "swingup", space, cost="swingup")
-    rows = np.array([[50.0, 5.0], [50.0, 35.0], [1e-3 + 5.0, 5.0]])
+    rows = np.array([[500.0, 5.0], [500.0, 35.0], [1e-3 + 5.0, 5.0]])
     f = problem.score(rows)
-    assert 2.0 < f[0] < 3.0  # the default swing-up: up in about 2.7 s
+    assert 1.0 < f[0] < 2.2  # the default swing-up: up in about 1.6 s
     assert f[1] >= 2 * 6.0  # the paper's k = 35 loses the pole: a failure ranks below
     assert f[2] > f[0]
     report, _, _ = tune(config, "swingup", params=["swing_energy_gain", "k"], cost="swingup",
-                        bounds={"swing_energy_gain": (30, 80), "k": (2, 8)}, particles=4,
+                        bounds={"swing_energy_gain": (300, 800), "k": (2, 8)}, particles=4,
                         iters=2, validation=[])  # fmt: skip
-    assert report["best_cost"] < 3.5 and report["evaluations"] == 8
+    assert report["best_cost"] < 2.5 and report["evaluations"] == 8

@@ -54,7 +54,7 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "pid_kp": (0.01, 1000.0, True),
     "pid_ki": (0.01, 1000.0, True),
     "pid_kd": (0.01, 1000.0, True),
-    "swing_energy_gain": (5.0, 500.0, True),
+    "swing_energy_gain": (5.0, 5000.0, True),
     "swing_cart_kx": (0.1, 30.0, True),
     "swing_cart_kv": (0.1, 30.0, True),
     "swing_lean_kx": (0.01, 1.0, True),

@@ -30,22 +30,50 @@ from smcsim.scenarios.core import (
     true_value,
     windup_limits,
 )
-from smcsim.scenarios.params import Param, gain, noise, state, true_param
+from smcsim.scenarios.params import GAIN_MAX, Param, gain, noise, state, true_param
 from smcsim.spec import SimSpec
-from smcsim.swingup import SWINGUP_K, SwingUpController, SwingUpGains
+from smcsim.swingup import PLAIN_SWINGUP, SWINGUP_K, SwingUpController, SwingUpGains
 
-__all__ = ["CARTPOLE", "params"]
+__all__ = ["CARTPOLE", "PLAIN_SWINGUP_SETTINGS", "params"]
 
-# the swing-up's own gains, tunable per run (SwingUpGains field: meaning)
+# the swing-up's per-run gains: name -> (doc, low, high)
 SWING_GAINS = {
-    "energy_gain": "swing-up energy gain k_E ((m/s^2)/J)",
-    "cart_kx": "swing-up cart recentring spring (1/s^2)",
-    "cart_kv": "swing-up cart recentring damper (1/s)",
-    "lean_kx": "balance outer loop: lean per cart offset (rad/m)",
-    "lean_kv": "balance outer loop: lean per cart velocity (rad/(m/s))",
-    "lean_ki": "balance outer loop: lean per integral of the cart offset (rad/(m s))",
-    "energy_margin": "swing-up energy target above upright, a fraction of m g l",
-}
+    "energy_gain": ("swing-up energy gain k_E ((m/s^2)/J)", 0.0, GAIN_MAX),
+    "accel_fraction": ("swing-up acceleration limit, a fraction of force_limit / (M + m)",
+                       0.01, 1.0),
+    "cart_kx": ("swing-up cart recentring spring (1/s^2)", 0.0, GAIN_MAX),
+    "cart_kv": ("swing-up cart recentring damper (1/s)", 0.0, GAIN_MAX),
+    "track_margin": ("track kept free at each end during the swing-up (m)", 0.0, GAIN_MAX),
+    "energy_margin": ("swing-up energy target above upright, a fraction of m g l", -0.5, 0.5),
+    "rate_deadband": ("swing-up: dead band of theta' before its sign flips (rad/s)", 0.0, 10.0),
+    "capture_brake": ("give up a capture whose cart would stop this close to an end under "
+                      "full braking (m; 0: never)", 0.0, GAIN_MAX),
+    "lean_kx": ("balance outer loop: lean per cart offset (rad/m)", 0.0, GAIN_MAX),
+    "lean_kv": ("balance outer loop: lean per cart velocity (rad/(m/s))", 0.0, GAIN_MAX),
+    "lean_ki": ("balance outer loop: lean per integral of the cart offset (rad/(m s))", 0.0,
+                GAIN_MAX),
+    "lean_max": ("balance outer loop: lean limit (rad)", 0.0, 0.5),
+    "lean_zone": ("balance outer loop: integrate the cart offset only this close to the "
+                  "centre (m)", 0.0, GAIN_MAX),
+    "brake_lean": ("balance outer loop: lean limit while the cart would overrun (rad)", 0.0,
+                   0.5),
+    "capture_lean": ("fraction of the lean loop (no integral) active in capture", 0.0, 1.0),
+}  # fmt: skip
+
+
+def _plain_settings() -> dict[str, Any]:
+    """:data:`smcsim.swingup.PLAIN_SWINGUP` as scenario settings."""
+    plain = dict(PLAIN_SWINGUP)
+    out: dict[str, Any] = {f"swing_{k}": plain.pop(k) for k in list(plain) if k in SWING_GAINS}
+    out["swing_capture_angle"] = plain.pop("capture_angle")
+    out["swing_observer"] = "on" if plain.pop("energy_observer") else "off"
+    out["swing_capture"] = "lqr" if plain.pop("capture_lqr") else "law"
+    assert not plain, plain
+    return out
+
+
+# the earlier swing-up (model energy, the balance law capturing alone) as `--set` values
+PLAIN_SWINGUP_SETTINGS = MappingProxyType(_plain_settings())
 TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
 # sensor noise per measured state, in the plant's state order
 NOISE_KEYS = {
@@ -88,16 +116,26 @@ def params() -> dict[str, Param]:
         "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s))", low=0.0),
         "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad)", low=0.0),
         **{
-            f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=0.0)
-            for name, doc in SWING_GAINS.items()
+            f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=low, high=high)
+            for name, (doc, low, high) in SWING_GAINS.items()
         },
-        "swing_energy_margin": gain(
-            SwingUpGains().energy_margin, SWING_GAINS["energy_margin"], low=-0.5, high=0.5
+        "swing_capture_angle": Param(
+            SwingUpGains().capture_angle,
+            "swing-up: capture once |theta| is below (rad)",
+            low=0.0,
+            low_open=True,
+            high=0.85,
         ),
         "swing_observer": Param(
             "on" if SwingUpGains().energy_observer else "off",
             "swing-up pumps on the apex-reset energy observer (on) or the model's energy (off)",
             choices=("on", "off"),
+            kind=str,
+        ),
+        "swing_capture": Param(
+            "lqr" if SwingUpGains().capture_lqr else "law",
+            "swing-up capture: a full-state LQR on the nominal model (lqr) or the balance law",
+            choices=("law", "lqr"),
             kind=str,
         ),
         "balance_law": Param(
@@ -274,7 +312,8 @@ def build_swingup(
             name: per_run(v, batch, f"swing_{name}", n) if f"swing_{name}" in batch
             else v[f"swing_{name}"]
             for name in SWING_GAINS
-        }, energy_observer=v["swing_observer"] == "on"),
+        }, capture_angle=v["swing_capture_angle"], energy_observer=v["swing_observer"] == "on",
+           capture_lqr=v["swing_capture"] == "lqr"),
     )  # fmt: skip
 
 

@@ -1,0 +1,122 @@
+"""The swing-up against plants it does not know: the LQR capture, a capture given up before
+the track's end, the mismatch envelope of issue 11 and the swing-up time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from smcsim.models.foreign import perturbed_hanging
+
+from smcsim import scenarios as sc
+from smcsim.plants.cartpole import CartPoleParams
+from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
+from smcsim.study import Study, run_study, summarize
+from smcsim.swingup import CAPTURE, SWING, SwingUpState
+
+# benchmarks/robust_swingup.py's envelope
+ENVELOPE = (
+    "true_pole_mass=*0.7:1.3", "true_pole_com=*0.85:1.15", "true_pole_inertia=*0.7:1.3",
+    "true_cart_mass=*0.7:1.3", "true_hinge_damping=0:0.01", "true_slider_friction=0:0.5",
+    "true_motor_gain=0.85:1.15", "delay_periods=0:1",
+)  # fmt: skip
+NOISE = {"noise_x": 1e-3, "noise_theta": 1e-3, "noise_x_dot": 1e-2, "noise_theta_dot": 1e-2}
+
+
+def _controller(**settings):
+    return sc.build(sc.load("cartpole-swingup", settings), "swingup").controller
+
+
+def _linearised(p: CartPoleParams, period: float):
+    """Zero-order-hold discretisation of the cart-pole linearised about upright."""
+    total, big_j, ml = p.cart_mass + p.pole_mass, p.hinge_inertia, p.pole_mass * p.pole_com
+    den = total * big_j - ml**2
+    a = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, -ml**2 * p.gravity / den, 0, 0],
+                  [0, total * ml * p.gravity / den, 0, 0]], dtype=float)  # fmt: skip
+    b = np.array([[0.0], [0.0], [big_j / den], [-ml / den]])
+    block = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * period)
+    return block[:4, :4], block[:4, 4:]
+
+
+def test_capture_gain_stabilises_the_nominal_linearisation():
+    controller = _controller()
+    gain = controller.capture_gain
+    ad, bd = _linearised(controller.params, controller.control_period)
+    assert gain.shape == (4,)
+    assert np.abs(np.linalg.eigvals(ad - bd @ gain[None, :])).max() < 1.0
+    assert gain[1] < 0  # F = -K z: a pole tipped towards +x is caught by pushing to +x
+    # and the open loop is not: the pole alone falls
+    assert np.abs(np.linalg.eigvals(ad)).max() > 1.0
+
+
+def test_capture_gain_per_run_model():
+    base = _controller()
+    params = CartPoleParams(pole_mass=np.array([0.1, 0.13]))
+    per_run = type(base)(params, base.balance, base.force_limit, base.track_limit,
+                         gains=base.gains).capture_gain  # fmt: skip
+    assert per_run.shape == (2, 4)
+    np.testing.assert_allclose(per_run[0], base.capture_gain, rtol=1e-12)
+    assert not np.allclose(per_run[1], per_run[0])
+
+
+def _one_step(controller, x, x_dot, theta, theta_dot, mode):
+    state = controller.init(1)._replace(mode=np.array([mode], dtype=np.int8))
+    plant = np.array([[x, theta, x_dot, theta_dot]])
+    out, new = controller.step(state, 0.0, plant[:, 1], plant[:, 3], (0, 0, 0), plant)
+    assert isinstance(new, SwingUpState)
+    return out.u[0], int(new.mode[0])
+
+
+def test_a_capture_that_would_overrun_the_track_is_given_up():
+    controller = _controller()
+    a_max = 0.89 * 10.0 / 1.1  # full braking of the model
+    # 1 m out, heading out at 2.5 m/s: full braking stops at 1.38 m, within 0.15 m of 1.5 m
+    assert 1.0 + 2.5**2 / (2 * a_max) > 1.5 - 0.15
+    force, mode = _one_step(controller, 1.0, 2.5, 0.1, 0.0, SWING)
+    assert mode == SWING and force < 0  # it brakes
+    # heading back in, or slow enough: captured (and here at once settled)
+    assert _one_step(controller, 1.0, -2.5, 0.1, 0.0, SWING)[1] != SWING
+    assert _one_step(controller, 1.0, 1.0, 0.1, 0.0, SWING)[1] != SWING
+    # the plain swing-up never gives up
+    plain = _controller(**PLAIN_SWINGUP_SETTINGS)
+    assert _one_step(plain, 1.0, 2.5, 0.1, 0.0, SWING)[1] == CAPTURE
+
+
+def _envelope(scenario: str, settings: dict, controller: str, samples: int):
+    study = Study(scenario, {**NOISE, **settings}, (controller,), ENVELOPE, samples, seed=0)
+    out = run_study(study)
+    primary = "final_max_abs_theta_rad" if scenario == "cartpole-swingup" else "final_max_abs_error"
+    return summarize(out.rows, out.design, (controller,), primary)[controller]
+
+
+def test_swingup_survives_the_mismatch_envelope():
+    # issue 11's bar on a fixed seed: at least 95 % of 200 samples, Wilson lower bound 0.9
+    summary = _envelope("cartpole-swingup", {}, "swingup+pid-smc", 200)
+    assert summary["success_rate"] >= 0.95, summary["status"]
+    assert summary["success_rate_95ci"][0] >= 0.9
+
+
+def test_the_plain_swingup_does_not():
+    summary = _envelope("cartpole-swingup", dict(PLAIN_SWINGUP_SETTINGS), "swingup+pid-smc", 50)
+    assert summary["success_rate"] < 0.5
+
+
+def test_balance_law_alone_survives_the_envelope():
+    summary = _envelope("cartpole-balance", {"force_limit": 10.0}, "pid-smc", 200)
+    assert summary["success_rate"] >= 0.99
+
+
+def test_swingup_time_on_the_projects_model():
+    config = sc.load("cartpole-swingup")
+    n = 20
+    result = sc.run(config, n=n, batch=perturbed_hanging(n, np.random.default_rng(7)))
+    metrics = [sc.scenario_metrics(config, result, i) for i in range(n)]
+    assert all(m["success"] for m in metrics)
+    assert np.median([m["swingup_time_s"] for m in metrics]) <= 2.2
+
+
+@pytest.mark.parametrize("settings", [{}, {"swing_capture": "law"}])
+def test_capture_modes_both_swing_up_the_nominal_model(settings):
+    config = sc.load("cartpole-swingup", settings)
+    metrics = sc.scenario_metrics(config, sc.run(config))
+    assert metrics["success"] and metrics["swingup_time_s"] < 2.2
