@@ -10,8 +10,9 @@ is sought by bounded nonlinear least squares (``scipy.optimize.least_squares``) 
 x' = 0``, x free on the track) and never leaves the track; the Jacobian is taken by
 finite differences of whole MuJoCo rollouts, one ``mujoco.rollout.rollout`` call of
 ``N + 1`` sequences. ``T`` is bisected to the shortest that succeeds. The optimiser is
-local, so the result is an upper bound on the true minimum; its first guess is the force
-history of our controller with fast, tuned swing-up gains.
+local, so the result is an upper bound on the true minimum; it starts from two first
+guesses, the force histories of our default swing-up and of the plain swing-up with fast
+tuned gains, and keeps the better.
 
 Usage: ``python benchmarks/min_time_swingup.py`` (a few minutes on 2 cores).
 """
@@ -29,13 +30,17 @@ from scipy.optimize import least_squares
 from smcsim import scenarios as sc
 from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
 from smcsim.plants.mjcf import build_model
+from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 
 FORCE, TRACK, PERIOD = 10.0, 1.5, 0.01
 
 
 BAND, HOLD = 0.1, 1.0  # rad, s
-FAST_GAINS = {"swing_energy_gain": 220.67, "swing_cart_kx": 24.274, "swing_cart_kv": 0.1,
-              "k": 9.045}  # fmt: skip
+
+# a second first guess: the plain swing-up with the fast gains an earlier tuning run found
+# (they swing up fast on the nominal model but fail held-out cases)
+FAST = {**PLAIN_SWINGUP_SETTINGS, "swing_energy_gain": 220.67, "swing_cart_kx": 24.274,
+        "swing_cart_kv": 0.1, "k": 9.045}  # fmt: skip
 
 
 class Problem:
@@ -97,6 +102,23 @@ def reached(r: np.ndarray) -> bool:
     return abs(r[0]) < 0.01 and abs(r[1] / 0.2) < 0.05 and r[3] < 1e-6 and r[4] < 1e-6
 
 
+def _bisect(guess: np.ndarray, entry: int, low: int) -> float:
+    """The shortest swing-up time (s) the optimiser finds from ``guess`` (up at ``entry``)."""
+    lo, hi, best = low, entry, entry * PERIOD
+    while hi - lo > 3:
+        mid = (lo + hi) // 2
+        u, r = solve(mid, guess, entry)
+        ok = reached(r)
+        print(f"  T = {mid * PERIOD:.2f} s: end theta {r[0]:+.4f} rad, theta' {r[1] / 0.2:+.4f} "
+              f"rad/s, x' {r[2] / 0.2:+.4f} m/s, track {r[3]:.1e}, band {r[4]:.1e} -> "
+              f"{'found' if ok else 'not found'}", flush=True)  # fmt: skip
+        if ok:
+            hi, best, guess, entry = mid, mid * PERIOD, u, mid
+        else:
+            lo = mid
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--low", type=float, default=1.0, help="shortest time tried (s)")
@@ -104,30 +126,18 @@ def main() -> None:
     config = sc.load("cartpole-swingup")
     ours = sc.run(config)
     metrics = sc.scenario_metrics(config, ours)
-    # the first guess: our controller with aggressive swing-up gains (those a tuning run
-    # found, which swing up fast on the nominal model but fail held-out cases)
-    fast = config.with_overrides(FAST_GAINS)
-    run = sc.run(fast)
-    fast_metrics = sc.scenario_metrics(fast, run)
-    if not fast_metrics["success"]:
-        raise SystemExit("the first guess does not swing up; nothing to improve on")
-    guess_entry = round(fast_metrics["swingup_time_s"] / PERIOD)
-    guess = run.applied[0]
-    print(f"first guess: our controller with {FAST_GAINS}: {guess_entry * PERIOD:.2f} s")
     start = time.perf_counter()
-    lo, hi = round(args.low / PERIOD), guess_entry
-    best = guess_entry * PERIOD
-    while hi - lo > 3:
-        mid = (lo + hi) // 2
-        u, r = solve(mid, guess, guess_entry)
-        ok = reached(r)
-        print(f"  T = {mid * PERIOD:.2f} s: end theta {r[0]:+.4f} rad, theta' {r[1] / 0.2:+.4f} "
-              f"rad/s, x' {r[2] / 0.2:+.4f} m/s, track {r[3]:.1e}, band {r[4]:.1e} -> "
-              f"{'found' if ok else 'not found'}", flush=True)  # fmt: skip
-        if ok:
-            hi, best, guess, guess_entry = mid, mid * PERIOD, u, mid
-        else:
-            lo = mid
+    best = np.inf
+    guesses = {"our swing-up": config, "the plain swing-up with fast tuned gains": FAST}
+    for label, settings in guesses.items():
+        guess_config = config.with_overrides(dict(settings)) if settings is FAST else settings
+        run = sc.run(guess_config)
+        guess_metrics = sc.scenario_metrics(guess_config, run)
+        if not guess_metrics["success"]:
+            raise SystemExit(f"{label} does not swing up; nothing to improve on")
+        entry = round(guess_metrics["swingup_time_s"] / PERIOD)
+        print(f"first guess: {label}, {entry * PERIOD:.2f} s")
+        best = min(best, _bisect(run.applied[0], entry, round(args.low / PERIOD)))
     print(
         f"fastest swing-up found on the nominal model (|F| <= {FORCE:g} N, |x| <= {TRACK:g} m, "
         f"{PERIOD * 1e3:g} ms hold, |theta| < {BAND:g} rad from then on): {best:.2f} s, "

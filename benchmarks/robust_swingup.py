@@ -11,7 +11,8 @@ samples, seed 0. The controller keeps the nominal model.
 the model's energy, the balance law capturing alone) with the paper's law (no
 anti-windup); "after" the default swing-up. Swing-up times are over the successful samples.
 
-Usage: ``python benchmarks/robust_swingup.py [--samples 200]`` (about 2 minutes on 2 cores).
+Usage: ``python benchmarks/robust_swingup.py [--samples 200] [--seed 0]`` (about 4 minutes on
+2 cores).
 """
 
 from __future__ import annotations
@@ -45,13 +46,14 @@ def _fmt(x: float | None, digits: int = 2) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0, help="the study's seed (the samples drawn)")
     args = ap.parse_args()
     print("| setting | balance law | success % [95 % CI] | swing-up time median / p95 (s) |")
     print("|---|---|---|---|")
     for label, overrides in SETTINGS.items():
         names = tuple(f"swingup+{law}" for law in LAWS)
         study = Study("cartpole-swingup", {**NOISE, **overrides}, names, ENVELOPE,
-                      args.samples, seed=0)  # fmt: skip
+                      args.samples, seed=args.seed)  # fmt: skip
         out = run_study(study)
         summary = summarize(out.rows, out.design, names, "final_max_abs_theta_rad")
         for name in names:
@@ -64,7 +66,7 @@ def main() -> None:
             )
     for label, overrides in (("before", {"anti_windup": "off"}), ("default", {})):
         study = Study("cartpole-balance", {**NOISE, "force_limit": 10.0, **overrides},
-                      ("pid-smc",), ENVELOPE, args.samples, seed=0)  # fmt: skip
+                      ("pid-smc",), ENVELOPE, args.samples, seed=args.seed)  # fmt: skip
         out = run_study(study)
         s = summarize(out.rows, out.design, ("pid-smc",), "final_max_abs_error")["pid-smc"]
         lo, hi = s["success_rate_95ci"]

@@ -1,15 +1,24 @@
 """The swing-up against plants it does not know: the LQR capture, a capture given up before
-the track's end, the mismatch envelope of issue 11 and the swing-up time."""
+the track's end, the mismatch envelope of benchmarks/robust_swingup.py and the swing-up
+time."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import scipy.linalg
-from smcsim.models.foreign import perturbed_hanging
+from smcsim.models.foreign import (
+    NAMES,
+    foreign_models,
+    hanging_state,
+    perturbed_hanging,
+    swingup_outcome,
+)
 
 from smcsim import scenarios as sc
 from smcsim.plants.cartpole import CartPoleParams
+from smcsim.plants.mjcf import read_cartpole
+from smcsim.policy import make_policy, run_policy
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
 from smcsim.swingup import CAPTURE, SWING, SwingUpState
@@ -90,7 +99,7 @@ def _envelope(scenario: str, settings: dict, controller: str, samples: int):
 
 
 def test_swingup_survives_the_mismatch_envelope():
-    # issue 11's bar on a fixed seed: at least 95 % of 200 samples, Wilson lower bound 0.9
+    # the target on a fixed seed: at least 95 % of 200 samples, Wilson lower bound 0.9
     summary = _envelope("cartpole-swingup", {}, "swingup+pid-smc", 200)
     assert summary["success_rate"] >= 0.95, summary["status"]
     assert summary["success_rate_95ci"][0] >= 0.9
@@ -120,3 +129,18 @@ def test_capture_modes_both_swing_up_the_nominal_model(settings):
     config = sc.load("cartpole-swingup", settings)
     metrics = sc.scenario_metrics(config, sc.run(config))
     assert metrics["success"] and metrics["swingup_time_s"] < 2.2
+
+
+def test_swingup_time_on_the_foreign_long_pole():
+    # 1 m pole of 0.1 kg on a 1 kg cart, +-10 N through a geared motor, through make_policy
+    model = foreign_models()["long-geared-rk4"]
+    geometry = read_cartpole(model, **NAMES)
+    policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
+    times = []
+    for seed in range(9):
+        qpos, qvel = hanging_state(model, geometry, np.random.default_rng(seed))
+        out = run_policy(model, policy, duration=10.0, qpos0=qpos, qvel0=qvel)
+        up, ok = swingup_outcome(out, geometry.track_limit)
+        assert ok, seed
+        times.append(up)
+    assert np.median(times) <= 2.5
