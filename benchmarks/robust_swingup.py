@@ -21,13 +21,10 @@ import argparse
 
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
+from smcsim.study.envelopes import CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE
 
-ENVELOPE = (
-    "true_pole_mass=*0.7:1.3", "true_pole_com=*0.85:1.15", "true_pole_inertia=*0.7:1.3",
-    "true_cart_mass=*0.7:1.3", "true_hinge_damping=0:0.01", "true_slider_friction=0:0.5",
-    "true_motor_gain=0.85:1.15", "delay_periods=0:1",
-)  # fmt: skip
-NOISE = {"noise_x": 1e-3, "noise_theta": 1e-3, "noise_x_dot": 1e-2, "noise_theta_dot": 1e-2}
+ENVELOPE = CARTPOLE_ENVELOPE
+NOISE = dict(CARTPOLE_SENSOR_NOISE)
 LAWS = ("pid-smc", "pid-smc-eq", "smc", "pid")
 PLAIN = dict(PLAIN_SWINGUP_SETTINGS)
 SETTINGS = {
