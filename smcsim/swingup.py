@@ -64,9 +64,10 @@ SWING, CAPTURE, BALANCE = 0, 1, 2
 
 @dataclass(frozen=True)
 class SwingUpGains:
-    """Gains of the swing-up and the mode logic (SI units). The defaults were chosen over the
-    mismatch envelope of ``benchmarks/robust_swingup.py`` (tuning seeds, not the reported one);
-    :data:`PLAIN_SWINGUP` holds the earlier, model-energy swing-up for comparison."""
+    """Gains of the swing-up and the mode logic (SI units). The defaults were chosen by
+    searches over the mismatch envelope of ``benchmarks/robust_swingup.py`` (seeds 0 - 4) and
+    the swing-up times of the nominal model and a foreign 1 m pole; :data:`PLAIN_SWINGUP`
+    holds the earlier, model-energy swing-up for comparison."""
 
     energy_gain: float = 500.0  # k_E, (m/s^2) per J
     accel_fraction: float = 0.89  # a_max as a fraction of force_limit / (M + m)
