@@ -11,7 +11,7 @@ samples, seed 0. The controller keeps the nominal model.
 the model's energy, the balance law capturing alone) with the paper's law (no
 anti-windup); "after" the default swing-up. Swing-up times are over the successful samples.
 
-Usage: ``python benchmarks/robust_swingup.py [--samples 200] [--seed 0]`` (about 4 minutes on
+Usage: ``python benchmarks/robust_swingup.py [--samples 200] [--seed 0]`` (2 - 4 minutes on
 2 cores).
 """
 
