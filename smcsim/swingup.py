@@ -308,8 +308,9 @@ class SwingUpController:
         rate_sign = np.where(
             np.abs(theta_dot) > g.rate_deadband, np.sign(theta_dot), state.rate_sign
         )
+        weight = theta_dot * np.cos(theta)  # the pumping power's factor, e' = -x'' weight / g
         energy, observed, loss, swept = self._energy(
-            state, theta, theta_dot, mode, rate_sign, x_dot
+            state, theta, theta_dot, mode, rate_sign, x_dot, weight
         )
         accel = self._swing_accel(x, x_dot, theta, rate_sign, energy)
         swing = self.force_for_acceleration(accel, theta, theta_dot)
@@ -331,23 +332,23 @@ class SwingUpController:
             period = self.control_period
             observed = observed - loss * theta_dot**2 * period
             swept = swept + theta_dot**2 * period
-        weight = theta_dot * np.cos(theta)
         return (
             ControlOutput(force, u_eq, u_sw, s, mode),
             SwingUpState(integral, mode, observed, rate_sign, loss, swept, xi, x_dot, weight),
         )
 
-    def _energy(self, state: SwingUpState, theta, theta_dot, mode, rate_sign, x_dot):
+    def _energy(self, state: SwingUpState, theta, theta_dot, mode, rate_sign, x_dot, weight):
         """The energy the pump drives to 0 (J) and the observer's state.
 
         With ``energy_observer`` the normalised energy ``e = E / (m g l)`` is taken from
         the angle at each apex (``theta' = 0``, where ``e = cos theta - 1`` whatever the
         pole's mass and inertia), and carried between apexes by the pumping power,
-        ``e' = -x'' theta' cos theta / g``, which needs no model parameter, less a viscous
-        loss ``b theta'^2``. The loss rate ``b`` is learned: at each apex, what the observer
-        over-predicted is divided by ``int theta'^2 dt`` over the half swing and added to
-        ``b`` (hinge damping, friction and a weaker push all show this way). Without the
-        observer the model's energy is used (exact only for the nominal pendulum).
+        ``e' = -x'' theta' cos theta / g`` with the cart's measured acceleration (the change
+        of the measured ``x'`` over the period), which needs no model parameter, less a
+        viscous loss ``b theta'^2``. The loss rate ``b`` is learned: at each apex, what the
+        observer over-predicted is divided by ``int theta'^2 dt`` over the half swing and
+        added to ``b`` (hinge damping and friction show this way). Without the observer the
+        model's energy is used (exact only for the nominal pendulum).
         """
         g, p = self.gains, self.params
         mgl = p.pole_mass * p.gravity * p.pole_com
@@ -356,8 +357,8 @@ class SwingUpController:
             return model - g.energy_margin * mgl, state.energy, state.loss, state.swept
         previous, last, loss, swept = state.energy, state.rate_sign, state.loss, state.swept
         # what the cart's measured acceleration pumped over the last period (trapezoid)
-        weight = 0.5 * (state.weight + theta_dot * np.cos(theta))
-        previous = previous - (x_dot - state.cart_rate) * weight / p.gravity
+        mean_weight = 0.5 * (state.weight + weight)
+        previous = previous - (x_dot - state.cart_rate) * mean_weight / p.gravity
         swinging = (state.mode == SWING) & (mode == SWING)
         apex = (rate_sign != last) & (last != 0) & swinging & ~np.isnan(previous)
         missed = previous - model / mgl  # > 0: the pole lost more than the observer knew
