@@ -124,18 +124,18 @@ def main() -> None:
     ap.add_argument("--low", type=float, default=1.0, help="shortest time tried (s)")
     args = ap.parse_args()
     config = sc.load("cartpole-swingup")
-    ours = sc.run(config)
-    metrics = sc.scenario_metrics(config, ours)
+    guesses = {"our swing-up": config,
+               "the plain swing-up with fast tuned gains": config.with_overrides(FAST)}  # fmt: skip
     start = time.perf_counter()
-    best = np.inf
-    guesses = {"our swing-up": config, "the plain swing-up with fast tuned gains": FAST}
-    for label, settings in guesses.items():
-        guess_config = config.with_overrides(dict(settings)) if settings is FAST else settings
+    best, ours = np.inf, None
+    for label, guess_config in guesses.items():
         run = sc.run(guess_config)
-        guess_metrics = sc.scenario_metrics(guess_config, run)
-        if not guess_metrics["success"]:
+        metrics = sc.scenario_metrics(guess_config, run)
+        if ours is None:  # the first guess is our swing-up
+            ours = metrics
+        if not metrics["success"]:
             raise SystemExit(f"{label} does not swing up; nothing to improve on")
-        entry = round(guess_metrics["swingup_time_s"] / PERIOD)
+        entry = round(metrics["swingup_time_s"] / PERIOD)
         print(f"first guess: {label}, {entry * PERIOD:.2f} s")
         best = min(best, _bisect(run.applied[0], entry, round(args.low / PERIOD)))
     print(
@@ -144,8 +144,7 @@ def main() -> None:
         f"to within {3 * PERIOD:.2f} s ({time.perf_counter() - start:.0f} s of optimisation)"
     )
     print(
-        f"our swing-up (smcsim run cartpole-swingup): swingup_time_s "
-        f"{metrics['swingup_time_s']:.2f} s"
+        f"our swing-up (smcsim run cartpole-swingup): swingup_time_s {ours['swingup_time_s']:.2f} s"
     )
 
 
