@@ -60,7 +60,7 @@ def add_robust_parser(sub, trace_options) -> None:
     p.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N workers on 127.0.0.1")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
-                   help="MuJoCo threads per worker (default: the CPUs shared out)")  # fmt: skip
+                   help="engine threads per worker (default: the CPUs shared out)")  # fmt: skip
     p.add_argument("--csv", metavar="PATH", help="per-sample rows, written as chunks finish")
     p.add_argument("--resume", action="store_true", help="continue the study in --csv")
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON (atomically)")

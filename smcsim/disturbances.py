@@ -4,7 +4,8 @@ The engines hold ``d`` constant over each physics sub-step of length ``h`` at it
 ``(1/h) int d dt``, so an impulse keeps its literal area whatever the step, a pulse of
 any width integrates exactly, and a sine is sampled without aliasing. Every class offers
 ``means(k0, h, nsub, n) -> (n, nsub)``, where sub-step ``j`` spans
-``[(k0 + j) h, (k0 + j + 1) h)``: integer step indices keep the steps contiguous.
+``[(k0 + j) h, (k0 + j + 1) h)``: integer step indices keep the steps contiguous;
+:func:`columns` gives the same sub-step-major, one column for all runs where they share it.
 
 The paper's ``1000 delta(10 t)`` equals ``100 delta(t)`` (``delta(a t) = delta(t) / a``): an
 :class:`Impulse` of area 100. It is realised on the first sub-step at or after its time
@@ -30,6 +31,7 @@ __all__ = [
     "SineDisturbance",
     "StepDisturbance",
     "Sum",
+    "columns",
 ]
 
 
@@ -44,8 +46,29 @@ class Disturbance(Protocol):
 
 
 class _Stateless:
+    """A disturbance that is a function of time: ``_mean`` gives its sub-step means,
+    ``(nsub,)`` when every run sees the same, else ``(n, nsub)``."""
+
     def reset(self, n: int) -> None:
         """Nothing to restart."""
+
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+        return np.broadcast_to(self._mean(k0, h, nsub), (n, nsub)).copy()
+
+
+def columns(disturbance: Disturbance, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+    """The means of :meth:`Disturbance.means` sub-step-major: ``(nsub, n)``, or
+    ``(nsub, 1)`` where every run sees the same disturbance (no per-run copy is made).
+    Always a new C-ordered, writable array."""
+    if isinstance(disturbance, _Stateless):
+        mean = np.asarray(disturbance._mean(k0, h, nsub), dtype=np.float64)
+        if mean.ndim == 1:
+            return mean.reshape(nsub, 1).copy()
+        return np.broadcast_to(mean, (n, nsub)).T.copy()
+    return np.asarray(disturbance.means(k0, h, nsub, n), dtype=np.float64).T.copy()
 
 
 def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:
@@ -55,8 +78,8 @@ def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class NoDisturbance(_Stateless):
-    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
-        return np.zeros((n, nsub))
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:
+        return np.zeros(nsub)
 
 
 @dataclass(frozen=True)
@@ -70,11 +93,10 @@ class SineDisturbance(_Stateless):
     def __post_init__(self) -> None:
         check_range(np.ravel(self.omega), "dist_omega", low=0.0, low_open=True)
 
-    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:
         a, b = _edges(k0, h, nsub)
         w, p = self.omega, self.phase
-        mean = self.amplitude * (np.cos(w * a + p) - np.cos(w * b + p)) / (w * h)
-        return np.broadcast_to(mean, (n, nsub)).copy()
+        return self.amplitude * (np.cos(w * a + p) - np.cos(w * b + p)) / (w * h)
 
 
 def _overlap(a: np.ndarray, b: np.ndarray, start: float, stop: float) -> np.ndarray:
@@ -88,10 +110,9 @@ class StepDisturbance(_Stateless):
     amplitude: float
     time: float = 0.0
 
-    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:
         a, b = _edges(k0, h, nsub)
-        mean = self.amplitude * _overlap(a, b, self.time, np.inf) / h
-        return np.broadcast_to(mean, (n, nsub)).copy()
+        return self.amplitude * _overlap(a, b, self.time, np.inf) / h
 
 
 @dataclass(frozen=True)
@@ -106,10 +127,9 @@ class Pulse(_Stateless):
         check_range(self.width, "dist_width", low=0.0, low_open=True)
         check_range(self.time, "dist_time", low=0.0)
 
-    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:
         a, b = _edges(k0, h, nsub)
-        mean = self.area / self.width * _overlap(a, b, self.time, self.time + self.width) / h
-        return np.broadcast_to(mean, (n, nsub)).copy()
+        return self.area / self.width * _overlap(a, b, self.time, self.time + self.width) / h
 
 
 @dataclass(frozen=True)
@@ -122,11 +142,11 @@ class Impulse(_Stateless):
     def __post_init__(self) -> None:
         check_range(self.time, "dist_time", low=0.0)
 
-    def means(self, k0: int, h: float, nsub: int, n: int) -> np.ndarray:
+    def _mean(self, k0: int, h: float, nsub: int) -> np.ndarray:
         # the sub-step whose span holds ``time`` (a time on an edge opens the later step)
         index = int(np.floor(self.time / h + 1e-9))
         hit = (k0 + np.arange(nsub)) == index
-        return np.broadcast_to(np.where(hit, self.area / h, 0.0), (n, nsub)).copy()
+        return np.where(hit, self.area / h, 0.0)
 
 
 def run_streams(seed: int, streams: np.ndarray | None, n: int) -> list[np.random.Generator]:

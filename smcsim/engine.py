@@ -3,20 +3,24 @@
 Each control period: the controller (vectorised over the batch) computes ``u`` from the
 sampled state, the actuator clips it, and the plant advances ``n_substeps`` physics steps
 with ``u`` held (zero-order hold). MuJoCo plants step in one ``Batch.rollout`` call per
-period; analytic plants in one compiled fixed-step RK4 call. A run that diverges or
-leaves its track is marked, keeps its data up to that point (NaN after) and is no longer
-stepped; the others go on.
+period; analytic plants in one compiled fixed-step RK4 call, or, with a library law, the
+whole closed loop compiled, blocks of runs on ``plant.nthread`` threads (results do not
+depend on the thread count). A run that diverges or leaves its track is marked, keeps its
+data up to that point (NaN after) and is no longer stepped; the others go on.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Any, Protocol
 
 import numpy as np
 
-from smcsim import fused, kernels, mjlog
+from smcsim import disturbances, fused, kernels, mjlog, references
 from smcsim._validate import substeps
 from smcsim.controllers import ControllerState, ControlOutput
 from smcsim.disturbances import Disturbance
@@ -103,14 +107,27 @@ def simulate(
     disturbance = spec.disturbance
     disturbance.reset(n)
     time = np.arange(nt) * control_period
-    state_t = np.empty((nt, n, nx))
-    signals_t = np.empty((len(SIGNALS), nt, n))
-    mode_t = np.zeros((nt, n), dtype=np.int8)
     status = [Status.OK] * n
     valid = np.full(n, nt, dtype=np.int64)
     law_compiled = compiled is not False and fused.compilable(controller)
     if compiled and not law_compiled:
         raise ValueError("this controller has no compiled form")
+    whole_loop = (
+        law_compiled
+        and spec.track_limit is None
+        and spec.delay is None
+        and spec.sensor_noise is None
+        and fused.supported(plant, controller)
+    )
+    # the compiled loop writes each run's samples contiguously (run-major), the Python
+    # loop all runs of a period at once (time-major), transposed after
+    if whole_loop:
+        state_t = np.empty((n, nt, nx))
+        signals_t = np.empty((len(SIGNALS), n, nt))
+    else:
+        state_t = np.empty((nt, n, nx))
+        signals_t = np.empty((len(SIGNALS), nt, n))
+    mode_t = np.zeros((nt, n), dtype=np.int8)
     loop = _Loop(
         plant=plant,
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
@@ -121,19 +138,15 @@ def simulate(
         valid=valid, delay=spec.delay,
         noise=None if spec.sensor_noise is None else spec.sensor_noise.draw(nt, n),
     )  # fmt: skip
-    whole_loop = (
-        law_compiled
-        and spec.track_limit is None
-        and spec.delay is None
-        and spec.sensor_noise is None
-        and fused.supported(plant, controller)
-    )
     with mjlog.capture() as messages:
         (_run_compiled if whole_loop else _run_python)(loop)
 
     # runs that ended early keep their samples up to the end, NaN after
-    state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
-    rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
+    if whole_loop:
+        state, rec = state_t, {name: signals_t[j] for j, name in enumerate(SIGNALS)}
+    else:
+        state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
+        rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
     mode = np.ascontiguousarray(mode_t.T)
     for i in np.flatnonzero(valid < nt):
         state[i, valid[i] :] = np.nan
@@ -186,8 +199,8 @@ class _Loop:
     control_limits: tuple[float, float] | None
     track_limit: float | np.ndarray | None
     progress: Callable[[float], None] | None
-    state_t: np.ndarray  # (nt, n, nx)
-    signals_t: np.ndarray  # (len(SIGNALS), nt, n)
+    state_t: np.ndarray  # (nt, n, nx); run-major (n, nt, nx) for _run_compiled
+    signals_t: np.ndarray  # (len(SIGNALS), nt, n); (len(SIGNALS), n, nt) for _run_compiled
     mode_t: np.ndarray  # (nt, n)
     status: list[Status]
     valid: np.ndarray  # (n,)
@@ -196,29 +209,55 @@ class _Loop:
 
 
 def _run_compiled(loop: _Loop) -> None:
-    """The whole closed loop of an analytic plant in compiled chunks of periods."""
+    """The whole closed loop of an analytic plant in compiled chunks of periods, the runs
+    split into blocks that ``plant.nthread`` threads step side by side (0: one thread per
+    CPU, at most one per 8 runs)."""
     plant, law = loop.plant, loop.controller
     time, nsub, h = loop.time, loop.nsub, loop.physics_step
     nt, n = time.size, loop.x0.shape[0]
     lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
-    ref = np.array([loop.reference.sample(t) for t in time], dtype=np.float64)
-    truth = plant.row_params(n, h)
+    ref = references.table(loop.reference, time)
+    # new C-ordered writable arrays: one compiled signature whatever the inputs' layout
+    truth = np.asarray(plant.row_params(n, h), dtype=np.float64).T.copy()
     vi = -1 if plant.velocity_index is None else plant.velocity_index
-    x = loop.x0.copy()
-    z = np.zeros(n)
     alive = np.ones(n, dtype=bool)
-    chunk = max(1, min(-(-nt // 20), 2_000_000 // max(1, n * nsub)))
-    for k0 in range(0, nt, chunk):
-        k1 = min(nt, k0 + chunk)
-        dist = np.ascontiguousarray(loop.disturbance.means(k0 * nsub, h, (k1 - k0) * nsub, n))
-        kernels.run_chunk(
-            plant.kernel, law.model_kind, x, z, k0, k1, nsub, h, law.period, ref, dist,
+    # one chunk, unless progress is reported (about 20 times) or the disturbance table
+    # of a chunk would pass 2e6 values
+    chunk = nt if loop.progress is None else -(-nt // 20)
+    chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
+    threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
+    edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
+    # each block's own carried state: state columns, error integral, held command
+    blocks = [
+        (int(a), np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a),
+         np.zeros(b - a))
+        for a, b in pairwise(edges)
+    ]  # fmt: skip
+
+    def run(k0: int, k1: int, dist: np.ndarray, block: tuple) -> None:
+        first, xs, z, command = block
+        kernels.RUN_CHUNK[plant.kernel](
+            law.model_kind, xs, z, command, k0, k1, first, nsub, h, law.period, ref, dist,
             truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
             plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
             loop.valid, alive,
         )  # fmt: skip
-        if loop.progress is not None:
-            loop.progress(k1 / nt)
+
+    pool = ThreadPoolExecutor(len(blocks)) if len(blocks) > 1 else None
+    try:
+        for k0 in range(0, nt, chunk):
+            k1 = min(nt, k0 + chunk)
+            dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
+            if pool is None:
+                run(k0, k1, dist, blocks[0])
+            else:
+                for job in [pool.submit(run, k0, k1, dist, block) for block in blocks]:
+                    job.result()
+            if loop.progress is not None:
+                loop.progress(k1 / nt)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     for i in np.flatnonzero(~alive):
         loop.status[i] = Status.DIVERGED
 
@@ -283,6 +322,7 @@ def _run_python(loop: _Loop) -> None:
     dchunk = np.empty((n, 0, nsub))
     dperiod = np.empty((n, 0))
     delayed = None if loop.delay is None or not loop.delay.any() else _Delay(loop.delay, nsub)
+    ref_table = [tuple(row) for row in references.table(reference, time).tolist()]
 
     def end(runs: np.ndarray, k: int, why: Status) -> None:
         for i in np.flatnonzero(runs):
@@ -301,7 +341,7 @@ def _run_python(loop: _Loop) -> None:
         ym = plant.output(xm)
         y = ym if loop.noise is None else plant.output(x)
         y_dot = xm[:, vi] if vi is not None else zeros
-        ref = reference.sample(t)
+        ref = ref_table[k]
         if full_state:
             out, cstate = controller.step(cstate, t, ym, y_dot, ref, plant_state=xm)
         else:

@@ -5,7 +5,7 @@ plant (a few microseconds of physics per period). When the controller is one of 
 library's laws (any reaching law of :mod:`smcsim.laws`, or the PID) its per-period law
 runs in one compiled call (:class:`CompiledController`, any plant), and with an analytic
 plant :func:`smcsim.engine.simulate` runs the whole closed loop compiled
-(:func:`smcsim.kernels.run_chunk`). The arithmetic mirrors the Python laws term for term;
+(:data:`smcsim.kernels.RUN_CHUNK`). The arithmetic mirrors the Python laws term for term;
 ``tests/test_fused.py`` holds the paths to the same trajectories on every signal.
 """
 
@@ -71,8 +71,11 @@ def compilable(controller) -> bool:
 
 
 def supported(plant: Plant, controller) -> bool:
-    """Whether this whole closed loop (analytic plant and law) can run compiled."""
-    return plant.kernel is not None and compilable(controller)
+    """Whether this whole closed loop can run compiled: an analytic plant, and a law
+    that is the PID or model-based on that plant's own kind of model."""
+    if plant.kernel not in kernels.RUN_CHUNK or not compilable(controller):
+        return False
+    return isinstance(controller, PIDController) or controller.model.kernel == plant.kernel
 
 
 class CompiledController:

@@ -3,8 +3,11 @@
 numba invalidates a disk-cached function only when the source file that defines it
 changes: a cached function calling a compiled function of another file would keep the
 old code after that file changed. With every compiled function here the cache is exact.
-No compiled function takes another as an argument (numba cannot cache those; their key
-changes in every process): plants and nominal models are chosen by an integer ``kind``.
+No entry point takes a compiled function as an argument (numba cannot cache those; their
+key changes in every process): plants and nominal models are chosen by an integer
+``kind``, or, for the whole closed loop, by one entry point per plant
+(:data:`RUN_CHUNK`) that passes its plant's functions to the inlined loop, so a run
+compiles only its own plant.
 
 Per-run parameter rows (``q`` of a nominal model, ``p`` of a plant) are documented at
 each kernel; the Python classes in :mod:`smcsim.plants` build them. Signal rows of the
@@ -23,15 +26,14 @@ __all__ = [
     "CARTPOLE",
     "LAW_COLUMNS",
     "NO_MODEL",
+    "RUN_CHUNK",
     "TANK",
     "VDP",
-    "advance",
     "advance_batch",
     "affine",
     "affine_batch",
     "law_batch",
     "law_row",
-    "run_chunk",
 ]
 
 # kinds of nominal model (affine) and plant (advance)
@@ -52,15 +54,19 @@ KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, AW_LO, AW_HI = (
  ERROR_RATE) = (SIGNALS.index(name) for name in (
     "output", "reference", "error", "sliding", "control", "control_eq", "control_sw", "applied",
     "disturbance", "error_rate"))  # fmt: skip
-assert len(SIGNALS) == 10, "every signal of SIGNALS is recorded by run_chunk"
+assert len(SIGNALS) == 10, "every signal of SIGNALS is recorded by _run_chunk"
 
 # ----------------------------------------------------------------------------- models
+# (f, g) of one run: row i of the parameter table q. Rows are indexed, not sliced: a slice
+# is a new array whose reference count threads sharing q would contend for.
 
 
-@numba.njit(cache=True)
-def cartpole_affine(y, y_dot, q):
-    """Cart-pole ``(f, g)`` of ``theta'' = f + g F``; ``q = (M, m, I, l, g, hinge damping)``."""
-    cart, pole, inertia, com, gravity, damping = q[0], q[1], q[2], q[3], q[4], q[5]
+@numba.njit(cache=True, inline="always")
+def cartpole_affine(kind, y, y_dot, q, i):
+    """Cart-pole ``(f, g)`` of ``theta'' = f + g F``; ``q[i] = (M, m, I, l, g, hinge
+    damping)``."""
+    cart, pole, inertia, com = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+    gravity, damping = q[i, 4], q[i, 5]
     ml = pole * com
     s, c = np.sin(y), np.cos(y)
     mlc = ml * c
@@ -72,29 +78,29 @@ def cartpole_affine(y, y_dot, q):
     return num / den, -mlc / den
 
 
-@numba.njit(cache=True)
-def tank_affine(y, y_dot, q):
-    """Tank ``(f, g)`` of ``h' = f + g F_in``; ``q = (R, H, k, floor)``."""
-    level = max(y, q[3])
-    gain = LPH_TO_CM3_PER_S / (np.pi * q[0] ** 2 * level**2 / q[1] ** 2)
-    return -q[2] * np.sqrt(max(y, 0.0)) * gain, gain
+@numba.njit(cache=True, inline="always")
+def tank_affine(kind, y, y_dot, q, i):
+    """Tank ``(f, g)`` of ``h' = f + g F_in``; ``q[i] = (R, H, k, floor)``."""
+    level = max(y, q[i, 3])
+    gain = LPH_TO_CM3_PER_S / (np.pi * q[i, 0] ** 2 * level**2 / q[i, 1] ** 2)
+    return -q[i, 2] * np.sqrt(max(y, 0.0)) * gain, gain
 
 
-@numba.njit(cache=True)
-def vdp_affine(y, y_dot, q):
-    """Van der Pol ``(f, g)``; ``q = (a, mu, g)``."""
-    return -q[0] * y + q[1] * (1.0 - y * y) * y_dot, q[2]
+@numba.njit(cache=True, inline="always")
+def vdp_affine(kind, y, y_dot, q, i):
+    """Van der Pol ``(f, g)``; ``q[i] = (a, mu, g)``."""
+    return -q[i, 0] * y + q[i, 1] * (1.0 - y * y) * y_dot, q[i, 2]
 
 
-@numba.njit(cache=True)
-def affine(kind, y, y_dot, q):
-    """``(f, g)`` of nominal model ``kind`` for one run (``NO_MODEL``: ``(0, 1)``)."""
+@numba.njit(cache=True, inline="always")
+def affine(kind, y, y_dot, q, i):
+    """``(f, g)`` of nominal model ``kind`` (``NO_MODEL``: ``(0, 1)``)."""
     if kind == CARTPOLE:
-        return cartpole_affine(y, y_dot, q)
+        return cartpole_affine(kind, y, y_dot, q, i)
     if kind == TANK:
-        return tank_affine(y, y_dot, q)
+        return tank_affine(kind, y, y_dot, q, i)
     if kind == VDP:
-        return vdp_affine(y, y_dot, q)
+        return vdp_affine(kind, y, y_dot, q, i)
     return 0.0, 1.0
 
 
@@ -104,92 +110,102 @@ def affine_batch(kind, y, y_dot, q):
     n = y.shape[0]
     f, g = np.empty(n), np.empty(n)
     for i in range(n):
-        f[i], g[i] = affine(kind, y[i], y_dot[i], q[i])
+        f[i], g[i] = affine(kind, y[i], y_dot[i], q, i)
     return f, g
 
 
 # ----------------------------------------------------------------------------- plants
+# One RK4 sub-step of one run: state column b of xs (nx, b), parameter column i of
+# p (k, n), command u and disturbance dj held over the step, physics step index `step`.
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _tank_rate(x, q, ko, c, floor):
     x = max(x, floor)
     return (q - ko * np.sqrt(x)) / (c * x * x)
 
 
-@numba.njit(cache=True)
-def tank_advance(x, u, d, k0, h, p):
-    """RK4 over ``d.shape[0]`` sub-steps, in place; ``p = (R, H, k, leak_k, leak_step,
-    floor)``, the leak opening at sub-step ``leak_step``; the level stays in [floor, H]."""
-    radius, height, discharge, leak_k, leak_step, floor = p[0], p[1], p[2], p[3], p[4], p[5]
+@numba.njit(cache=True, inline="always")
+def tank_step(xs, b, i, u, dj, step, h, p):
+    """Tank, ``p = (R, H, k, leak_k, leak_step, floor)``: the leak opens at physics step
+    ``leak_step``; the level stays in [floor, H]."""
+    radius, height, floor = p[0, i], p[1, i], p[5, i]
     c = np.pi * radius**2 / height**2
-    level = x[0]
-    for j in range(d.shape[0]):
-        ko = (discharge + (leak_k if k0 + j >= leak_step else 0.0)) * LPH_TO_CM3_PER_S
-        q = (u + d[j]) * LPH_TO_CM3_PER_S
-        k1 = _tank_rate(level, q, ko, c, floor)
-        k2 = _tank_rate(level + 0.5 * h * k1, q, ko, c, floor)
-        k3 = _tank_rate(level + 0.5 * h * k2, q, ko, c, floor)
-        k4 = _tank_rate(level + h * k3, q, ko, c, floor)
-        level = level + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
-        level = min(max(level, floor), height)
-    x[0] = level
+    ko = (p[2, i] + (p[3, i] if step >= p[4, i] else 0.0)) * LPH_TO_CM3_PER_S
+    q = (u + dj) * LPH_TO_CM3_PER_S
+    level = xs[0, b]
+    k1 = _tank_rate(level, q, ko, c, floor)
+    k2 = _tank_rate(level + 0.5 * h * k1, q, ko, c, floor)
+    k3 = _tank_rate(level + 0.5 * h * k2, q, ko, c, floor)
+    k4 = _tank_rate(level + h * k3, q, ko, c, floor)
+    level = level + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+    xs[0, b] = min(max(level, floor), height)
 
 
-@numba.njit(cache=True)
-def vdp_advance(x, u, d, k0, h, p):
-    """RK4 over ``d.shape[0]`` sub-steps, in place; ``p = (a, mu, g)``."""
-    a, mu, b = p[0], p[1], p[2]
-    pos, vel = x[0], x[1]
-    for j in range(d.shape[0]):
-        f = b * u + d[j]
-        k1p, k1v = vel, -a * pos + mu * (1 - pos * pos) * vel + f
-        p2, v2 = pos + 0.5 * h * k1p, vel + 0.5 * h * k1v
-        k2p, k2v = v2, -a * p2 + mu * (1 - p2 * p2) * v2 + f
-        p3, v3 = pos + 0.5 * h * k2p, vel + 0.5 * h * k2v
-        k3p, k3v = v3, -a * p3 + mu * (1 - p3 * p3) * v3 + f
-        p4, v4 = pos + h * k3p, vel + h * k3v
-        k4p, k4v = v4, -a * p4 + mu * (1 - p4 * p4) * v4 + f
-        pos = pos + h * (k1p + 2 * k2p + 2 * k3p + k4p) / 6.0
-        vel = vel + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0
-    x[0], x[1] = pos, vel
+@numba.njit(cache=True, inline="always")
+def vdp_step(xs, b, i, u, dj, step, h, p):
+    """Van der Pol, ``p = (a, mu, g)``."""
+    a, mu = p[0, i], p[1, i]
+    f = p[2, i] * u + dj
+    pos, vel = xs[0, b], xs[1, b]
+    k1p, k1v = vel, -a * pos + mu * (1 - pos * pos) * vel + f
+    p2, v2 = pos + 0.5 * h * k1p, vel + 0.5 * h * k1v
+    k2p, k2v = v2, -a * p2 + mu * (1 - p2 * p2) * v2 + f
+    p3, v3 = pos + 0.5 * h * k2p, vel + 0.5 * h * k2v
+    k3p, k3v = v3, -a * p3 + mu * (1 - p3 * p3) * v3 + f
+    p4, v4 = pos + h * k3p, vel + h * k3v
+    k4p, k4v = v4, -a * p4 + mu * (1 - p4 * p4) * v4 + f
+    xs[0, b] = pos + h * (k1p + 2 * k2p + 2 * k3p + k4p) / 6.0
+    xs[1, b] = vel + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0
 
 
-@numba.njit(cache=True)
-def advance(kind, x, u, d, k0, h, p):
-    """Advance one run of plant ``kind`` in place over ``d.shape[0]`` sub-steps of ``h``."""
-    if kind == TANK:
-        tank_advance(x, u, d, k0, h, p)
-    elif kind == VDP:
-        vdp_advance(x, u, d, k0, h, p)
+@numba.njit(cache=True, inline="always")
+def advance(step_fn, xs, u, d, m, k0, h, p, first):
+    """Advance a block of runs in place with ``step_fn`` over ``m`` sub-steps of ``h``
+    from physics step ``k0`` with the commands ``u`` held: state columns ``xs (nx, b)`` of
+    the block's ``b`` runs, which are runs ``first ... first + b - 1`` of the batch (their
+    columns of the parameters ``p (k, n)``), and the block's disturbance ``d (m, b)``, a
+    row per sub-step.
+
+    The loop over runs is innermost, so the compiler vectorises it; each run's arithmetic
+    is that of a run stepped alone."""
+    for j in range(m):
+        for b in range(xs.shape[1]):
+            step_fn(xs, b, first + b, u[b], d[j, b], k0 + j, h, p)
 
 
 @numba.njit(cache=True)
 def advance_batch(kind, x, u, d, k0, h, p):
-    """A copy of ``x`` with each run advanced over its ``d.shape[1]`` sub-steps."""
-    out = x.copy()
-    for i in range(x.shape[0]):
-        advance(kind, out[i], u[i], d[i], k0, h, p[i])
-    return out
+    """States ``x (n, nx)`` of plant ``kind`` advanced over ``d.shape[1]`` sub-steps
+    (``d (n, m)``, parameter rows ``p (n, k)``): a new ``(n, nx)`` array."""
+    xs = np.ascontiguousarray(x.T)
+    dt = np.ascontiguousarray(d.T)
+    pt = np.ascontiguousarray(p.T)
+    if kind == TANK:
+        advance(tank_step, xs, u, dt, dt.shape[0], k0, h, pt, 0)
+    elif kind == VDP:
+        advance(vdp_step, xs, u, dt, dt.shape[0], k0, h, pt, 0)
+    return np.ascontiguousarray(xs.T)
 
 
 # ----------------------------------------------------------------------------- laws
 
 
-@numba.njit(cache=True, error_model="numpy")
-def law_row(model, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_degree,
-            input_sign):  # fmt: skip
-    """``(u, u_eq, u_sw, s, direction)`` of one run: the PID, or ``u = (a - R(s)) / b``;
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def law_row(model_fn, model, y, y_dot, e, e_dot, z, r_dot, r_ddot, laws, nominal, i,
+            relative_degree, input_sign):  # fmt: skip
+    """``(u, u_eq, u_sw, s, direction)`` of run ``i`` (rows ``laws[i]``, ``nominal[i]``,
+    ``(f, g)`` from ``model_fn(model, ...)``): the PID, or ``u = (a - R(s)) / b``;
     ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
 
     The arithmetic is that of :class:`smcsim.controllers.SlidingModeController` and
     :class:`smcsim.controllers.PIDController`, term for term.
     """
-    kp, ki, kd = law[KP], law[KI], law[KD]
-    if law[IS_PID] > 0.5:
+    kp, ki, kd = laws[i, KP], laws[i, KI], laws[i, KD]
+    if laws[i, IS_PID] > 0.5:
         u = input_sign * (kp * e + ki * z + kd * e_dot)
         return u, u, 0.0, np.nan, input_sign
-    f, g = affine(model, y, y_dot, nominal)
+    f, g = model_fn(model, y, y_dot, nominal, i)
     if relative_degree == 2:
         s = kp * e + kd * e_dot + ki * z
         a = ki * e + kp * e_dot + kd * (r_ddot - f)
@@ -198,17 +214,17 @@ def law_row(model, y, y_dot, e, e_dot, z, r_dot, r_ddot, law, nominal, relative_
         s = kp * e + ki * z
         a = ki * e + kp * (r_dot - f)
         b = kp * g
-    if law[USE_SAT] > 0.5:
-        sw = min(max(s / law[PHI], -1.0), 1.0)
+    if laws[i, USE_SAT] > 0.5:
+        sw = min(max(s / laws[i, PHI], -1.0), 1.0)
     else:
         sw = np.sign(s)
-    reach = -law[K] * s - law[KSC] * np.abs(s) ** law[ALPHA] * sw
+    reach = -laws[i, K] * s - laws[i, KSC] * np.abs(s) ** laws[i, ALPHA] * sw
     u_eq = a / b
     u_sw = -reach / b
     return u_eq + u_sw, u_eq, u_sw, s, np.sign(b)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def next_integral(z, e, period, u, direction, lo, hi):
     """``z + e T``, unless the command ``u`` is beyond a limit and the step would push it
     further out (conditional integration; ``lo, hi = -inf, inf`` turns it off)."""
@@ -226,7 +242,7 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
         e = r - y[i]
         e_dot = r_dot - y_dot[i]
         u, u_eq, u_sw, s, direction = law_row(
-            model, y[i], y_dot[i], e, e_dot, z[i], r_dot, r_ddot, laws[i], nominal[i],
+            affine, model, y[i], y_dot[i], e, e_dot, z[i], r_dot, r_ddot, laws, nominal, i,
             relative_degree, input_sign,
         )  # fmt: skip
         out[0, i], out[1, i], out[2, i], out[3, i] = u, u_eq, u_sw, s
@@ -236,60 +252,114 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
 # ----------------------------------------------------------------------------- closed loop
 
 
-@numba.njit(cache=True, error_model="numpy")
-def run_chunk(
-    plant, model, x, z, k_start, k_stop, nsub, h, period, ref, dist,
-    truth, nominal, laws, relative_degree, input_sign, oi, vi, lo, hi,
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _run_chunk(
+    step_fn, model_fn, model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref,
+    dist, truth, nominal, laws, relative_degree, input_sign, oi, vi, lo, hi,
     state_out, signals, valid, alive,
 ):  # fmt: skip
-    """Closed-loop periods ``[k_start, k_stop)`` of every live run, in place.
+    """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place.
 
-    ``x (n, nx)`` and ``z (n,)`` carry the plant state and the error integral between
-    chunks; ``dist (n, (k_stop - k_start) nsub)`` the per-sub-step disturbance; a run whose
-    control or state runs away is marked in ``valid``/``alive`` and left.
+    The block's own state columns ``xs (nx, b)``, error integrals ``z (b,)`` and held
+    commands ``command (b,)`` carry between chunks; its runs are ``first ... first + b - 1``
+    of the batch, whose rows (``laws``, ``nominal``, ``valid``, ``alive``, the run-major
+    trace ``state_out (n, nt, nx)`` and ``signals (len(SIGNALS), n, nt)``) and columns
+    (the disturbance per sub-step ``dist ((k_stop - k_start) nsub, n)``, or one column
+    for all runs, ``((k_stop - k_start) nsub, 1)``; the plant's
+    parameters ``truth (k, n)``) they use. A run whose control or state runs away is
+    marked in ``valid``/``alive``, zeroed and left. Each period computes the law run by
+    run, then steps the plant over the block at once. With the GIL released, threads run
+    disjoint blocks of one batch; no two write the same cache line.
     """
-    n = x.shape[0]
-    for i in range(n):
-        if not alive[i]:
-            continue
-        row = x[i]
-        for k in range(k_start, k_stop):
-            y = row[oi]
-            y_dot = row[vi] if vi >= 0 else 0.0
-            r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
+    nx, size = xs.shape
+    shared = dist.shape[1] == 1
+    block_dist = np.empty((nsub, size))  # this period's disturbance of the block
+    for k in range(k_start, k_stop):
+        r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
+        j0 = (k - k_start) * nsub
+        for j in range(nsub):
+            for b in range(size):
+                block_dist[j, b] = dist[j0 + j, 0] if shared else dist[j0 + j, first + b]
+        live = False
+        for b in range(size):
+            i = first + b
+            if not alive[i]:
+                continue
+            y = xs[oi, b]
+            y_dot = xs[vi, b] if vi >= 0 else 0.0
             e = r - y
             e_dot = r_dot - y_dot
             u, u_eq, u_sw, s, direction = law_row(
-                model, y, y_dot, e, e_dot, z[i], r_dot, r_ddot, laws[i], nominal[i],
+                model_fn, model, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws, nominal, i,
                 relative_degree, input_sign,
             )  # fmt: skip
-            z[i] = next_integral(z[i], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
+            z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
             applied = min(max(u, lo), hi)
-            j0 = (k - k_start) * nsub
             dmean = 0.0
             for j in range(nsub):
-                dmean += dist[i, j0 + j]
-            state_out[k, i, :] = row
-            signals[OUTPUT, k, i] = y
-            signals[REFERENCE, k, i] = r
-            signals[ERROR, k, i] = e
-            signals[SLIDING, k, i] = s
-            signals[CONTROL, k, i] = u
-            signals[CONTROL_EQ, k, i] = u_eq
-            signals[CONTROL_SW, k, i] = u_sw
-            signals[APPLIED, k, i] = applied
-            signals[DISTURBANCE, k, i] = dmean / nsub
-            signals[ERROR_RATE, k, i] = e_dot if vi >= 0 else np.nan
-            if not np.abs(applied) < RUNAWAY:
-                valid[i] = k + 1
-                alive[i] = False
-                break
-            advance(plant, row, applied, dist[i, j0 : j0 + nsub], k * nsub, h, truth[i])
-            finite = True
-            for c in range(row.shape[0]):
-                if not np.abs(row[c]) < RUNAWAY:
-                    finite = False
-            if not finite:
-                valid[i] = k + 1
-                alive[i] = False
-                break
+                dmean += block_dist[j, b]
+            for c in range(nx):
+                state_out[i, k, c] = xs[c, b]
+            signals[OUTPUT, i, k] = y
+            signals[REFERENCE, i, k] = r
+            signals[ERROR, i, k] = e
+            signals[SLIDING, i, k] = s
+            signals[CONTROL, i, k] = u
+            signals[CONTROL_EQ, i, k] = u_eq
+            signals[CONTROL_SW, i, k] = u_sw
+            signals[APPLIED, i, k] = applied
+            signals[DISTURBANCE, i, k] = dmean / nsub
+            signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
+            if np.abs(applied) < RUNAWAY:
+                command[b] = applied
+                live = True
+            else:
+                _drop(b, i, k, xs, command, valid, alive)
+        if not live:
+            return
+        advance(step_fn, xs, command, block_dist, nsub, k * nsub, h, truth, first)
+        for b in range(size):
+            if alive[first + b]:
+                for c in range(nx):
+                    if not np.abs(xs[c, b]) < RUNAWAY:
+                        _drop(b, first + b, k, xs, command, valid, alive)
+                        break
+
+
+@numba.njit(cache=True, inline="always")
+def _drop(b, i, k, xs, command, valid, alive):
+    """Run ``i`` (``b`` of its block) ran away in period ``k``: its samples end there;
+    zeroed, it steps on harmlessly with the others (its state is no longer recorded)."""
+    valid[i] = k + 1
+    alive[i] = False
+    command[b] = 0.0
+    for c in range(xs.shape[0]):
+        xs[c, b] = 0.0
+
+
+# one entry point per plant, with the plant's own nominal model (or none, for the PID)
+
+
+@numba.njit(cache=True, error_model="numpy", nogil=True)
+def run_tank(model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth,
+             nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals,
+             valid, alive):  # fmt: skip
+    """:func:`_run_chunk` of the tank (nominal model ``TANK`` or ``NO_MODEL``)."""
+    _run_chunk(tank_step, tank_affine, model, xs, z, command, k_start, k_stop, first, nsub, h,
+               period, ref, dist, truth, nominal, laws, relative_degree, input_sign, oi, vi,
+               lo, hi, state_out, signals, valid, alive)  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy", nogil=True)
+def run_vdp(model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth,
+            nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals,
+            valid, alive):  # fmt: skip
+    """:func:`_run_chunk` of the Van der Pol oscillator (model ``VDP`` or ``NO_MODEL``)."""
+    _run_chunk(vdp_step, vdp_affine, model, xs, z, command, k_start, k_stop, first, nsub, h,
+               period, ref, dist, truth, nominal, laws, relative_degree, input_sign, oi, vi,
+               lo, hi, state_out, signals, valid, alive)  # fmt: skip
+
+
+# the whole-loop entry point of each plant kind; the law's model must be the plant's own
+# kind or NO_MODEL (a PID), see smcsim.fused.supported
+RUN_CHUNK = {TANK: run_tank, VDP: run_vdp}

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from smcsim import references
 from smcsim import scenarios as sc
 from smcsim.controllers import ControlOutput, SlidingModeController
 from smcsim.engine import simulate
 from smcsim.plants.tank import TankParams, TankPlant
-from smcsim.references import Constant, Sine
+from smcsim.references import Constant, Sine, Steps
 from smcsim.result import Status
 from smcsim.spec import SimSpec
 
@@ -208,6 +209,23 @@ def test_tank_level_stays_between_floor_and_rim():
 
 def test_constant_reference_gives_zero_derivatives():
     assert Constant(2.0).sample(3.0) == (2.0, 0.0, 0.0)
+
+
+class _Ramp:
+    """A user's reference with ``sample`` only."""
+
+    def sample(self, t):
+        return 2.0 * t, 2.0, 0.0
+
+
+@pytest.mark.parametrize(
+    "reference", [Constant(2.0), Sine(0.1, 1.3, 0.5), Steps((0.0, 0.3), (1.0, 4.0)), _Ramp()]
+)
+def test_reference_table_is_the_samples(reference):
+    time = np.arange(100) * 0.01
+    table = references.table(reference, time)
+    assert table.shape == (100, 3)
+    np.testing.assert_allclose(table, [reference.sample(t) for t in time], rtol=1e-15, atol=0)
 
 
 def test_mujoco_warnings_mark_only_the_run_that_raised_them():

@@ -3,7 +3,16 @@
 import numpy as np
 import pytest
 
-from smcsim.disturbances import Impulse, Noise, Pulse, SineDisturbance, StepDisturbance, Sum
+from smcsim.disturbances import (
+    Impulse,
+    NoDisturbance,
+    Noise,
+    Pulse,
+    SineDisturbance,
+    StepDisturbance,
+    Sum,
+    columns,
+)
 
 
 @pytest.mark.parametrize("h", [1e-3, 1e-2, 0.0137])
@@ -50,3 +59,29 @@ def test_noise_is_seeded_and_independent_of_batch_size():
 def test_sum_adds_parts():
     d = Sum((StepDisturbance(1.0, 0.0), StepDisturbance(2.0, 0.0)))
     np.testing.assert_allclose(d.means(0, 1e-3, 3, 2), 3.0)
+
+
+@pytest.mark.parametrize(
+    "disturbance",
+    [
+        NoDisturbance(),
+        SineDisturbance(10.0, 1.3),
+        SineDisturbance(np.array([[1.0], [2.0], [3.0]]), 1.0),  # per-run amplitude
+        StepDisturbance(2.0, 0.004),
+        Pulse(3.0, 0.002, 0.005),
+        Impulse(5.0, 0.003),
+        Noise(1.0, seed=4),
+        Sum((SineDisturbance(1.0), StepDisturbance(1.0, 0.001))),
+    ],
+)
+def test_columns_are_the_means_sub_step_major(disturbance):
+    disturbance.reset(3)
+    means = disturbance.means(7, 1e-3, 20, 3)
+    disturbance.reset(3)
+    table = columns(disturbance, 7, 1e-3, 20, 3)
+    assert table.flags.c_contiguous and table.flags.writeable
+    assert table.shape in ((20, 1), (20, 3))
+    np.testing.assert_array_equal(np.broadcast_to(table, (20, 3)), means.T)
+    shared = isinstance(disturbance, NoDisturbance | SineDisturbance | StepDisturbance)
+    if shared and np.ndim(getattr(disturbance, "amplitude", 0.0)) == 0:
+        assert table.shape == (20, 1)  # one column for all runs, not n copies

@@ -1,8 +1,11 @@
 """The compiled closed loop of the analytic plants follows the Python loop."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from smcsim import fused, kernels
 from smcsim import scenarios as sc
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
@@ -96,3 +99,66 @@ def test_compiled_insists_on_a_library_law():
     setup = sc.build(config, "swingup")
     with pytest.raises(ValueError, match="no compiled form"):
         simulate(setup.spec, setup.controller, compiled=True)
+
+
+def _with_threads(setup, nthread):
+    return dataclasses.replace(
+        setup.spec, plant=dataclasses.replace(setup.spec.plant, nthread=nthread)
+    )
+
+
+@pytest.mark.parametrize("name", ["vdp-track", "tank-leak"])
+def test_threads_share_a_batch_without_changing_a_bit(name):
+    # blocks of runs stepped side by side give the one-thread result exactly, a diverged
+    # run included (on the oscillator kd 1e-9 makes the equivalent control blow up)
+    config = sc.load(name, {"duration": 3.0 if name == "vdp-track" else 60.0})
+    kd = np.where(np.arange(7) == 3, 1e-9, config["kd"])
+    setup = sc.build(config, "pid-smc", n=7, batch={"kd": kd, "kp": np.linspace(5, 300, 7)})
+    one = simulate(_with_threads(setup, 1), setup.controller)
+    assert one.status[0] is Status.OK
+    assert (one.status[3] is Status.DIVERGED) == (name == "vdp-track")
+    for nthread in (2, 3, 7):
+        many = simulate(_with_threads(setup, nthread), setup.controller)
+        assert many.status == one.status
+        for field in COMPARED:
+            np.testing.assert_array_equal(getattr(many, field), getattr(one, field), field)
+
+
+def test_a_shared_disturbance_equals_the_same_one_per_run():
+    config = sc.load("vdp-track", {"duration": 3.0})
+    shared = sc.build(config, "pid-smc", n=4)
+    per_run = sc.build(config, "pid-smc", n=4, batch={"dist_amp": np.full(4, config["dist_amp"])})
+    a = simulate(shared.spec, shared.controller)
+    b = simulate(per_run.spec, per_run.controller)
+    for field in COMPARED:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), field)
+
+
+def test_the_whole_loop_compiles_once_per_plant():
+    # batch sizes, one run (whose transposed inputs are views) and a shared or per-run
+    # disturbance all reuse one compiled signature: a second one would double the start-up
+    config = sc.load("vdp-track", {"duration": 0.5})
+    for n, batch in ((1, None), (3, None), (3, {"dist_amp": np.array([1.0, 2.0, 3.0])})):
+        setup = sc.build(config, "pid-smc", n=n, batch=batch)
+        simulate(setup.spec, setup.controller)
+        simulate(_with_threads(setup, 2), setup.controller)
+    assert len(kernels.run_vdp.signatures) == 1
+
+
+def test_a_law_on_another_plants_model_runs_in_the_python_loop():
+    from smcsim.plants.cartpole import CartPoleNominal
+
+    setup = sc.build(sc.load("vdp-track", {"duration": 0.5}), "pid-smc")
+    law = dataclasses.replace(setup.controller, model=CartPoleNominal())
+    assert fused.supported(setup.spec.plant, setup.controller)
+    assert not fused.supported(setup.spec.plant, law)  # the whole loop knows the plant's model
+    fast = simulate(setup.spec, law)  # the law compiled per period, the loop in Python
+    slow = simulate(setup.spec, law, compiled=False)
+    assert_same_trajectories(fast, slow)
+
+
+def test_analytic_plant_threads_are_checked():
+    plant = sc.build(sc.load("vdp-track"), "pid").spec.plant
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="nthread"):
+            dataclasses.replace(plant, nthread=bad)

@@ -10,7 +10,7 @@ engine can also run whole in compiled code; the MuJoCo cart-pole implements it w
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -90,12 +90,22 @@ class CompiledNominal:
         return f.reshape(y.shape), g.reshape(y.shape)
 
 
+@dataclass(frozen=True)
 class AnalyticPlant:
     """A compiled analytic plant (a frozen dataclass with a ``params`` field).
 
     Subclasses set ``kernel``, ``state_names``, ``output_index``, ``velocity_index`` and
-    ``row_params``; the stepping is shared.
+    ``row_params``; the stepping is shared. ``nthread`` (keyword only): threads that share
+    the runs of a whole compiled loop, 0 for one per CPU (as the MuJoCo plant's).
     """
+
+    nthread: int = field(default=0, kw_only=True)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.nthread, bool) or not isinstance(self.nthread, int | np.integer):
+            raise ValueError(f"nthread must be a whole number >= 0, got {self.nthread!r}")
+        if self.nthread < 0:
+            raise ValueError(f"nthread must be >= 0 (0: one per CPU), got {self.nthread}")
 
     kernel: ClassVar[int]
     state_names: ClassVar[tuple[str, ...]]

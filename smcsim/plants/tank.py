@@ -82,6 +82,7 @@ class TankPlant(AnalyticPlant):
     velocity_index = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         check_range(self.leak_k, "leak_k", low=0.0)
         check_range(self.leak_time_s, "leak_time", low=0.0)
 

@@ -121,7 +121,7 @@ def run_task(
 ) -> list[dict[str, Any]]:
     """The rows of one task: per sample its values, status, every metric and ``success``.
 
-    ``threads``: MuJoCo threads of the batch (0: all CPUs).
+    ``threads``: engine threads of the batch (MuJoCo or compiled loop; 0: all CPUs).
     """
     if not isinstance(study, Study):
         study = Study.from_json(study)
@@ -165,5 +165,5 @@ def sample_run(study: Study, design: Design, controller: str, i: int | None):
 
 
 def default_threads(workers: int) -> int:
-    """MuJoCo threads per worker so that the workers share the CPUs."""
+    """Engine threads per worker so that the workers share the CPUs."""
     return max(1, (os.cpu_count() or 1) // max(1, workers))
