@@ -236,12 +236,12 @@ def _run_compiled(loop: _Loop) -> None:
 
     def run(k0: int, k1: int, dist: np.ndarray, block: tuple) -> None:
         first, xs, z, command = block
-        kernels.RUN_CHUNK[plant.kernel](
+        kernels.RUN_CHUNK[plant.kernel]((
             law.model_kind, xs, z, command, k0, k1, first, nsub, h, law.period, ref, dist,
             truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
             plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
             loop.valid, alive,
-        )  # fmt: skip
+        ))  # fmt: skip
 
     pool = ThreadPoolExecutor(len(blocks)) if len(blocks) > 1 else None
     try:

@@ -253,12 +253,9 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _run_chunk(
-    step_fn, model_fn, model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref,
-    dist, truth, nominal, laws, relative_degree, input_sign, oi, vi, lo, hi,
-    state_out, signals, valid, alive,
-):  # fmt: skip
-    """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place.
+def _run_chunk(step_fn, model_fn, args):
+    """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place, for the
+    plant's ``step_fn`` and nominal ``model_fn``; ``args`` is the tuple unpacked below.
 
     The block's own state columns ``xs (nx, b)``, error integrals ``z (b,)`` and held
     commands ``command (b,)`` carry between chunks; its runs are ``first ... first + b - 1``
@@ -271,6 +268,9 @@ def _run_chunk(
     run, then steps the plant over the block at once. With the GIL released, threads run
     disjoint blocks of one batch; no two write the same cache line.
     """
+    (model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth, nominal,
+     laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
+     alive) = args  # fmt: skip
     nx, size = xs.shape
     shared = dist.shape[1] == 1
     block_dist = np.empty((nsub, size))  # this period's disturbance of the block
@@ -337,27 +337,20 @@ def _drop(b, i, k, xs, command, valid, alive):
         xs[c, b] = 0.0
 
 
-# one entry point per plant, with the plant's own nominal model (or none, for the PID)
+# one entry point per plant, with the plant's own nominal model (or none, for the PID);
+# ``args``: the tuple of :func:`_run_chunk`
 
 
 @numba.njit(cache=True, error_model="numpy", nogil=True)
-def run_tank(model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth,
-             nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals,
-             valid, alive):  # fmt: skip
+def run_tank(args):
     """:func:`_run_chunk` of the tank (nominal model ``TANK`` or ``NO_MODEL``)."""
-    _run_chunk(tank_step, tank_affine, model, xs, z, command, k_start, k_stop, first, nsub, h,
-               period, ref, dist, truth, nominal, laws, relative_degree, input_sign, oi, vi,
-               lo, hi, state_out, signals, valid, alive)  # fmt: skip
+    _run_chunk(tank_step, tank_affine, args)
 
 
 @numba.njit(cache=True, error_model="numpy", nogil=True)
-def run_vdp(model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth,
-            nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals,
-            valid, alive):  # fmt: skip
+def run_vdp(args):
     """:func:`_run_chunk` of the Van der Pol oscillator (model ``VDP`` or ``NO_MODEL``)."""
-    _run_chunk(vdp_step, vdp_affine, model, xs, z, command, k_start, k_stop, first, nsub, h,
-               period, ref, dist, truth, nominal, laws, relative_degree, input_sign, oi, vi,
-               lo, hi, state_out, signals, valid, alive)  # fmt: skip
+    _run_chunk(vdp_step, vdp_affine, args)
 
 
 # the whole-loop entry point of each plant kind; the law's model must be the plant's own
