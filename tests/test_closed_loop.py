@@ -245,3 +245,20 @@ def test_mujoco_warnings_mark_only_the_run_that_raised_them():
             d[1] = 1e13  # a hinge torque beyond any sense: bad qacc
         _, failed = stepper.advance(None, x, np.zeros(3), d, 10)
         assert failed.tolist() == [False, True, False]
+
+
+def test_mujoco_runs_left_alone_keep_their_own_disturbance_gains():
+    # once a run has ended, the others step as a subset whose per-run parameters (here the
+    # pole channel's gain) must follow the live runs each time they change
+    from smcsim.plants.cartpole import CartPoleParams, channel_gains
+    from smcsim.plants.mjcf import build_model
+    from smcsim.plants.mujoco_cartpole import MujocoCartPole
+
+    params = CartPoleParams(pole_mass=np.array([0.1, 0.2, 0.3, 0.4]))
+    stepper = MujocoCartPole(build_model(), params=params).start(np.zeros((4, 4)), 0.001)
+    theta = np.array([0.1, 0.2, 0.3, 0.4])
+    for ids in (np.array([0, 2, 3]), np.array([0, 2, 3]), np.array([2, 3]), np.array([0, 3])):
+        picked = stepper._rows(ids)
+        want = channel_gains("pole", params, theta, 0.6)[1][ids]
+        np.testing.assert_array_equal(channel_gains("pole", picked, theta[ids], 0.6)[1], want)
+    assert stepper._rows(None) is stepper.params

@@ -187,6 +187,7 @@ class _Stepper:
         self._ctrl = self.batch.bind("ctrl")
         self._qfrc = self.batch.bind("qfrc_applied")
         self._qfrc_dirty = True
+        self._picked: tuple[np.ndarray, CartPoleParams] | None = None
 
     def _apply_params(self, p: CartPoleParams) -> None:
         model, b, n = self.plant.model, self.batch, self.n
@@ -226,8 +227,7 @@ class _Stepper:
         self._qfrc_dirty = True
         control = self._buffer(m, nsub)
         control[:, :, 0] = u if u.ndim == 2 else u[:, None]
-        params = self.params if ids is None else select_rows(self.params, ids)
-        slider, hinge = channel_gains(self.plant.channel, params, x[:, 1], self.tip_length)
+        slider, hinge = channel_gains(self.plant.channel, self._rows(ids), x[:, 1], self.tip_length)
         control[:, :, self._slider_col] = d * slider[:, None]
         control[:, :, self._hinge_col] = d * hinge[:, None]
         return self._run(
@@ -235,6 +235,15 @@ class _Stepper:
             lambda: self.batch.rollout(nsub, control, control_spec=_SPEC, record=(), ids=ids),
             k0 + nsub,
         )
+
+    def _rows(self, ids: np.ndarray | None) -> CartPoleParams:
+        """The true parameters of runs ``ids``, selected again only when the live runs
+        change (runs end rarely; a selection validates every field)."""
+        if ids is None:
+            return self.params
+        if self._picked is None or not np.array_equal(self._picked[0], ids):
+            self._picked = (ids.copy(), select_rows(self.params, ids))
+        return self._picked[1]
 
     def _advance_undisturbed(
         self, ids: np.ndarray | None, u: np.ndarray, nsub: int, k0: int
