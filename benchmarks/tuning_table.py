@@ -38,13 +38,8 @@ def run_all(path: str, scenarios, seeds, iters: int) -> dict:
         with open(path) as fh:
             done = json.load(fh)
     for name in scenarios:
-        # the paper's law: no anti-windup (it acts on the tank, whose pump saturates); the
-        # tank's rows at a 0.1 s control period, as measured before the scenario took the
-        # paper's 0.01 s: ten times the periods would make the table's tank rows take hours
-        overrides = {"anti_windup": "off"}
-        if name == "tank-leak":
-            overrides["control_period"] = 0.1
-        config = smcsim.load(name, overrides)
+        # the paper's law: no anti-windup (it acts on the tank, whose pump saturates)
+        config = smcsim.load(name, {"anti_windup": "off"})
         for method in METHODS:
             for seed in seeds:
                 key = f"{name}|{method}|{seed}"
