@@ -3,9 +3,11 @@
 - ``vdp-track``: the whole ``smcsim tune`` command in a fresh process with an empty numba
   cache, so the time includes start-up and compilation (target: under 5 s).
 - ``cartpole-balance`` (10 s episodes, 1 ms physics, 10 ms control, MuJoCo): the tuning
-  run's wall time beside 90 batched closed-loop calls of the engine alone on the same
-  batch of 50 (target: under 40 s, close to the engine's own throughput), and the
-  optimiser's share of the wall time (target: under 5 %).
+  run's wall time (capped, as ``smcsim tune`` runs it: a point that cannot beat its
+  particle's best stops early) beside the same run with every point evaluated in full
+  (``--no-cap``; it must find the same gains) and 90 batched closed-loop calls of the
+  engine alone on the same batch of 50 (target: under 40 s, close to the engine's own
+  throughput), and the optimiser's share of the wall time (target: under 5 %).
 
 Usage: ``python benchmarks/bench_tuning.py [--scenario-iters N]`` (``N < 90`` for a quick look).
 """
@@ -55,9 +57,15 @@ def cartpole(iters: int) -> tuple[float, float, dict]:
         simulate(setup.spec, setup.controller)
         calls.append(time.perf_counter() - t0)
     engine = min(calls) * iters
-    t0 = time.perf_counter()
-    report, _, _ = tune(config, "pid-smc", params=PARAMS, iters=iters, validation=[])
-    return time.perf_counter() - t0, engine, report
+    walls, reports = [], []
+    for cap in (True, False):
+        t0 = time.perf_counter()
+        report, _, _ = tune(config, "pid-smc", params=PARAMS, iters=iters, validation=[], cap=cap)
+        walls.append(time.perf_counter() - t0)
+        reports.append(report)
+    if reports[0]["best_gains"] != reports[1]["best_gains"]:
+        raise SystemExit("capped and full tuning runs found different gains")
+    return walls, engine, reports
 
 
 def main() -> None:
@@ -74,15 +82,22 @@ def main() -> None:
     )
     print(f"  optimiser share of the tuning loop                     "
           f"{100 * report['optimizer_time_fraction']:5.2f} %")  # fmt: skip
-    wall, engine, report = cartpole(iters)
+    (wall, full), engine, (report, full_report) = cartpole(iters)
     print(
-        f"cartpole-balance, tuning run                             {wall:6.2f} s  (target < 40 s)"
+        f"cartpole-balance, tuning run (capped, the default)       {wall:6.2f} s  (target < 40 s)"
     )
-    print(f"  the engine alone, {iters} calls of 50 runs, paper gains  {engine:6.2f} s")
-    print(f"  engine time / tuning time                              {engine / wall:6.2f}"
+    share = 100 * report["capping"]["periods_simulated_fraction"]
+    stopped = report["capping"]["points_stopped_early"]
+    print(f"  control periods simulated                              {share:5.1f} %  "
+          f"({stopped} points stopped at their bound)")  # fmt: skip
+    print(f"  the same run, every point in full (--no-cap)           {full:6.2f} s  "
+          "(same gains found)")  # fmt: skip
+    print(f"  the engine alone, {iters} calls of 50 runs, paper gains    {engine:6.2f} s")
+    print(f"  engine time / full tuning time                         {engine / full:6.2f}"
           "  (> 1: runs that diverge stop early)")  # fmt: skip
-    print(f"  optimiser share of the wall time                       "
-          f"{100 * report['optimizer_time_fraction']:5.2f} %  (target < 5 %)")  # fmt: skip
+    print(f"  optimiser share of the wall time (capped, full)        "
+          f"{100 * report['optimizer_time_fraction']:5.2f} %, "
+          f"{100 * full_report['optimizer_time_fraction']:.2f} %  (target < 5 %)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -96,6 +96,12 @@ def add_tune_parser(sub, trace_options) -> None:
         "--case", nargs="+", action="append", default=[], metavar="KEY=VALUE",
         help="a tuning case (repeatable); the costs of all cases are averaged",
     )  # fmt: skip
+    p.add_argument(
+        "--cap", action=argparse.BooleanOptionalAction, default=None,
+        help="stop a point's runs once it cannot beat its particle's best: the same result "
+        "from fewer simulated periods (a swarm on cost ise only; default: on where the loop "
+        "runs period by period, as MuJoCo's does)",
+    )  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
@@ -126,6 +132,13 @@ def _print_report(report: dict[str, Any]) -> None:
         tuned, paper = val["best_mean"], val["paper_mean"]
         print(f"  cost (held-out, mean)   tuned {tuned:.5g}  paper {paper:.5g}")
     print(f"  optimiser share of wall time {100 * report['optimizer_time_fraction']:.1f} %")
+    capping = report["capping"]
+    if capping["enabled"] and capping["periods_simulated_fraction"] is not None:
+        print(
+            f"  capping: {capping['points_stopped_early']} points stopped at their particle's "
+            f"best, {100 * capping['periods_simulated_fraction']:.0f} % of control periods "
+            "simulated"
+        )
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -164,6 +177,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 preset=args.bounds_preset, cases=cases, cost=cost,
                 weights=_floats(flat(args.weights), "--weights"),
                 checkpoint=args.checkpoint, resume=args.resume, on_iteration=on_iteration,
+                cap=args.cap,
             )  # fmt: skip
         _print_report(report)
         if args.json:

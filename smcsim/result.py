@@ -31,6 +31,7 @@ class Status(StrEnum):
     OK = "ok"
     DIVERGED = "diverged"  # non-finite or runaway state or control, or MuJoCo gave up
     LEFT_TRACK = "left_track"  # the cart reached the end of a finite track
+    STOPPED = "stopped"  # ended early by the caller's stop rule (e.g. a tuning cost cap)
 
 
 @dataclass(frozen=True)

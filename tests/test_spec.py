@@ -105,7 +105,7 @@ LAYERS = [
     ["scenarios"],
     ["policy"],
     ["engine"],
-    ["spec", "fused"],
+    ["spec", "fused", "loops"],
     ["swingup", "controllers", "laws"],
     ["metrics", "disturbances", "references", "mjlog"],
     ["plants.mujoco_cartpole", "plants.mjcf", "models"],

@@ -18,6 +18,12 @@ works on the box ``bounds`` (``(d, 2)``: low, high) and stops at ``budget`` eval
   (``vectorized=True``), population and iterations chosen to spend the same budget.
 - ``cmaes``: CMA-ES of the ``cma`` package, whole population per ask/tell.
 
+With ``cap=True`` the swarms call ``cost(x, bound)``, ``bound`` being each particle's
+best cost so far (``inf`` at first): a swarm only asks whether a point beats its particle's
+best, so a cost may stop evaluating a point once it is sure to exceed that bound and return
+any value above it (:class:`smcsim.tuning.problem.TuningProblem` does); the search is then
+exactly the one on full costs, while the history's mean and spread become lower bounds.
+
 An :class:`OptimizeResult` carries the best point and cost, a per-iteration history
 (best so far, population mean and spread) and, for the swarms, each iteration's
 positions.
@@ -32,9 +38,10 @@ from typing import Any
 import numpy as np
 from smcsim.tuning.schedules import c1_schedule, c2_schedule, inertia_schedule
 
-__all__ = ["METHODS", "OptimizeResult", "minimize"]
+__all__ = ["METHODS", "SWARMS", "OptimizeResult", "minimize"]
 
 METHODS = ("mpso", "mpso-literal", "pso", "de", "cmaes")
+SWARMS = ("mpso", "mpso-literal", "pso")
 Cost = Callable[[np.ndarray], np.ndarray]
 
 
@@ -68,9 +75,10 @@ class _Tracker:
     def left(self) -> int:
         return self.budget - self.nfev
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def __call__(self, x: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
-        f = np.asarray(self.cost(x), dtype=np.float64).reshape(-1)
+        f = self.cost(x) if bound is None else self.cost(x, bound.copy())
+        f = np.asarray(f, dtype=np.float64).reshape(-1)
         if f.shape != (x.shape[0],):
             raise ValueError(f"cost must return one value per row, got shape {f.shape}")
         f = np.where(np.isfinite(f), f, np.finfo(np.float64).max)
@@ -112,7 +120,7 @@ def _as_bounds(bounds: Any) -> np.ndarray:
 def _swarm(
     track: _Tracker, bounds: np.ndarray, rng: np.random.Generator, *, particles: int,
     literal: bool, schedule: bool, subpops: int, regroup: int, w: float, c1: float, c2: float,
-    vmax: float | None, k_max: int, box: bool,
+    vmax: float | None, k_max: int, box: bool, cap: bool,
 ) -> None:  # fmt: skip
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo
@@ -147,7 +155,7 @@ def _swarm(
             out = (x < lo) | (x > hi)
             x = np.clip(x, lo, hi)
             v = np.where(out, 0.0, v)  # a particle stopped by a wall loses that velocity
-        f = track(x)
+        f = track(x, pbest_f if cap else None)
         better = f < pbest_f
         pbest[better], pbest_f[better] = x[better], f[better]
         it += 1
@@ -211,6 +219,7 @@ def minimize(
     box: str = "clip",
     sigma: float = 0.3,
     keep_positions: bool = True,
+    cap: bool = False,
 ) -> OptimizeResult:
     """Minimise ``cost`` over the box ``bounds`` with ``method`` (one of :data:`METHODS`).
 
@@ -221,7 +230,8 @@ def minimize(
     ``regroup``, ``vmax`` (velocity clamp as a fraction of the box width, ``None`` for
     none), ``box`` (``clip``: a particle leaving
     the box is put back on its wall and loses that velocity component; ``none``). CMA-ES:
-    ``sigma``, its initial step as a fraction of the box width.
+    ``sigma``, its initial step as a fraction of the box width. ``cap`` (swarms only):
+    pass each particle's best cost to the cost as its bound (see the module's notes).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -229,6 +239,8 @@ def minimize(
         raise ValueError(f"box must be clip or none, got {box!r}")
     if vmax is not None and not vmax > 0:
         raise ValueError(f"vmax must be > 0 (a fraction of the box width) or None, got {vmax}")
+    if cap and method not in SWARMS:
+        raise ValueError(f"cap needs a swarm method ({', '.join(SWARMS)}), got {method!r}")
     b = _as_bounds(bounds)
     for name, value, low in (("particles", particles, 2), ("iters", iters, 1)):
         if not isinstance(value, int | np.integer) or value < low:
@@ -242,13 +254,13 @@ def minimize(
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     track = _Tracker(cost, int(budget), b.shape[0], keep_positions and method not in ("de",))
     status = "budget"
-    if method in ("pso", "mpso", "mpso-literal"):
+    if method in SWARMS:
         _swarm(
             track, b, rng, particles=particles, literal=method == "mpso-literal",
             schedule=method != "pso", subpops=subpops if method != "pso" else 1,
             regroup=regroup, w=w, c1=c1, c2=c2,
             vmax=None if method == "mpso-literal" else vmax, k_max=iters,
-            box=box == "clip" and method != "mpso-literal",
+            box=box == "clip" and method != "mpso-literal", cap=cap,
         )  # fmt: skip
     elif method == "de":
         status = _de(track, b, rng, particles)

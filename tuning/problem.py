@@ -9,8 +9,13 @@ Cost of one run (``cost="ise"``, the paper's eq. 17): ``ISE`` plus the optional 
 terms ``reach * reaching_time_s + tv * control_tv + effort * int u^2 dt``; for
 ``cartpole-swingup`` (``cost="swingup"``) the swing-up time if the run succeeds by the
 scenario's criteria, else ``2 duration`` plus the final angle error. Several cases are
-averaged per particle. A point that cannot be run (a gain outside its parameter's range,
-e.g. ``Kd <= 0``, so a non-Hurwitz or singular surface; NaN) costs ``INFEASIBLE``; a run
+averaged per particle. Given a ``bound`` per point (an optimiser's personal best), the
+``ise`` cost may stop a point's runs once the cost they have run up is sure to exceed it
+(engine status ``stopped``, checked 20 - 100 times a run): that point then costs a lower
+bound of its mean cost, still above its bound, so an optimiser that only asks "better than
+the bound?" takes exactly the steps it would take on full costs. A point that cannot be
+run (a gain outside its parameter's range, e.g. ``Kd <= 0``, so a non-Hurwitz or singular
+surface; NaN) costs ``INFEASIBLE``; a run
 that diverges or leaves its track costs ``DIVERGED`` scaled up by the share of the run it
 missed. Both are finite and rank below every run that completed, whose cost is at most
 ``RUNAWAY^2 * duration`` (< 1e16 here); they are never an exception.
@@ -25,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.engine import whole_loop_compiles
 from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
 
@@ -41,6 +47,9 @@ __all__ = [
 
 INFEASIBLE = 4e18
 DIVERGED = 1e18
+# a point stops only once its running cost passes its bound by this relative margin, far
+# above the rounding of a sum of nt squares, so its final cost stays above its bound
+CAP_MARGIN = 1e-9
 # default search ranges (and whether on a log scale) of every tunable gain
 DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "kp": (1.0, 1000.0, True),
@@ -159,7 +168,9 @@ class TuningProblem:
 
     Each case is a dict of parameter overrides (initial states, disturbances, ``true_*``
     errors); batchable ones vary per run inside one engine call, the others make one call
-    per distinct configuration. ``weights``: ``reach``, ``tv``, ``effort``.
+    per distinct configuration. Case ``j`` draws noise stream ``j`` (``run_index``) for
+    every point, unless it sets ``run_index`` itself. ``weights``: ``reach``, ``tv``,
+    ``effort``.
     """
 
     config: sc.ScenarioConfig
@@ -169,6 +180,8 @@ class TuningProblem:
     cost: str = "ise"
     weights: Mapping[str, float] = field(default_factory=dict)
     evaluations: int = 0
+    stopped_points: int = 0  # points whose evaluation stopped at their bound
+    periods: list[int] = field(default_factory=lambda: [0, 0])  # simulated, of all
 
     def __post_init__(self) -> None:
         if self.cost not in ("ise", "swingup"):
@@ -180,7 +193,10 @@ class TuningProblem:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort")
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
-        sc.build(self.config, self.controller)  # the controller exists for this scenario
+        setup = sc.build(self.config, self.controller)  # the controller exists here
+        # the compiled loop steps a block's stopped runs on with the others, so stopping
+        # runs early saves time only in the period-by-period loop
+        self.stops_pay = not whole_loop_compiles(setup.spec, setup.controller)
 
     def _group_cases(
         self, cases: Sequence[Mapping[str, Any]]
@@ -188,12 +204,15 @@ class TuningProblem:
         """Cases grouped by their non-batchable overrides: one engine call per group."""
         schema = self._schema
         groups: dict[tuple, tuple[sc.ScenarioConfig, list]] = {}
-        for case in cases or ({},):
+        for number, case in enumerate(cases or ({},)):
             unknown = [k for k in case if k not in schema]
             if unknown:
                 raise ValueError(f"unknown case parameter {unknown[0]!r} for {self.config.name}")
             fixed = {k: v for k, v in case.items() if not schema[k].batchable}
             per_run = {k: float(v) for k, v in case.items() if schema[k].batchable}
+            # common random numbers: every point sees case j's noise stream j, wherever it
+            # sits in the batch (so a point's cost does not depend on the other points)
+            per_run.setdefault("run_index", float(number))
             key = tuple(sorted(fixed.items()))
             if key not in groups:
                 groups[key] = (self.config.with_overrides(fixed), [])
@@ -207,42 +226,65 @@ class TuningProblem:
             ok &= self._schema[name].admits(values[:, j])
         return ok
 
-    def __call__(self, z: np.ndarray) -> np.ndarray:
-        """Mean cost over the cases of each point ``(n, d)`` of the optimiser's space."""
-        return self.score(self.space.values(np.asarray(z, dtype=np.float64)))
+    def __call__(self, z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+        """Mean cost over the cases of each point ``(n, d)`` of the optimiser's space;
+        ``bound`` (n,): see :meth:`score`."""
+        return self.score(self.space.values(np.asarray(z, dtype=np.float64)), bound=bound)
 
-    def score(self, values: np.ndarray, cases: Sequence[Mapping[str, Any]] | None = None):
+    def score(
+        self,
+        values: np.ndarray,
+        cases: Sequence[Mapping[str, Any]] | None = None,
+        bound: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Mean cost over ``cases`` (default: the problem's) of gain rows ``(n, d)``.
 
-        Only runs of the problem's own cases count in :attr:`evaluations`.
+        ``bound`` (n,), cost ``ise`` only: a point whose cost is sure to exceed its bound
+        stops early and costs a lower bound of its cost (above the bound). Only runs of the
+        problem's own cases count in :attr:`evaluations`.
         """
-        groups = self._groups if cases is None else self._group_cases(cases)
+        own = cases is None
+        groups = self._groups if own else self._group_cases(cases)
         values = np.atleast_2d(values)
         n = values.shape[0]
         out = np.full(n, INFEASIBLE)
         ok = np.flatnonzero(self.feasible(values))
         if ok.size == 0:
             return out
-        total = np.zeros(ok.size)
-        count = 0
+        count = sum(len(runs) for _, runs in groups)
+        limit = np.full(n, np.inf)
+        if bound is not None and self.cost == "ise":
+            b = np.broadcast_to(np.asarray(bound, dtype=np.float64), (n,))
+            limit = np.where(np.isfinite(b), b * count * (1.0 + CAP_MARGIN), np.inf)
+        total, cut = np.zeros(n), np.zeros(n, dtype=bool)
         for config, runs in groups:
+            todo = ok[total[ok] <= limit[ok]]  # a point past its bound skips its other cases
+            if todo.size == 0:
+                continue
             m = len(runs)
-            batch = {name: np.repeat(values[ok, j], m) for j, name in enumerate(self.space.names)}
+            batch = {name: np.repeat(values[todo, j], m) for j, name in enumerate(self.space.names)}
             for key in {k for r in runs for k in r}:
                 base = config[key]
-                batch[key] = np.tile([r.get(key, base) for r in runs], ok.size)
-            result = sc.run(config, self.controller, n=ok.size * m, batch=batch)
-            if cases is None:
-                self.evaluations += ok.size * m
-            total += self._run_costs(config, result).reshape(ok.size, m).sum(axis=1)
-            count += m
-        out[ok] = total / count
+                batch[key] = np.tile([r.get(key, base) for r in runs], todo.size)
+            room = limit[todo] - total[todo]
+            stop = _Cap(room, m, config, self.weights) if np.isfinite(room).any() else None
+            result = sc.run(config, self.controller, n=todo.size * m, batch=batch, stop=stop)
+            if own:
+                self.evaluations += todo.size * m
+                self.periods[0] += int(result.valid_samples.sum())
+                self.periods[1] += todo.size * m * result.time.size
+            total[todo] += self._run_costs(config, result).reshape(todo.size, m).sum(axis=1)
+            stopped = np.array([st == Status.STOPPED for st in result.status])
+            cut[todo] |= stopped.reshape(todo.size, m).any(axis=1)
+        if own:
+            self.stopped_points += int(np.count_nonzero(cut))
+        out[ok] = total[ok] / count
         return out
 
     def _run_costs(self, config: sc.ScenarioConfig, result: SimResult) -> np.ndarray:
         dt, nt = result.control_period, result.time.size
         valid = result.valid_samples
-        done = np.array([s == Status.OK for s in result.status])
+        done = np.array([s in (Status.OK, Status.STOPPED) for s in result.status])
         if self.cost == "swingup":
             cost = np.empty(result.n)
             for i in range(result.n):
@@ -270,6 +312,39 @@ class TuningProblem:
                 first = np.where(inside.any(axis=1), inside.argmax(axis=1), nt)
                 cost = cost + w["reach"] * first * dt
         return np.where(done, cost, DIVERGED * (2.0 - valid / nt))
+
+
+class _Cap:
+    """A stop rule: ends a point's ``m`` runs once the cost they have run up (the ``ise``
+    terms of :meth:`TuningProblem._run_costs` over the samples so far, the reaching term
+    counted as 0) passes the point's ``room``."""
+
+    def __init__(
+        self, room: np.ndarray, m: int, config: sc.ScenarioConfig, weights: Mapping[str, float]
+    ) -> None:
+        self.room, self.m = room, m
+        self.dt = float(config["control_period"])
+        self.tv, self.effort = weights.get("tv", 0.0), weights.get("effort", 0.0)
+        self.sofar = np.zeros(room.size * m)
+        self.last: np.ndarray | None = None  # the previous window's last applied control
+
+    def __call__(self, k0: int, k1: int, signals: Mapping[str, np.ndarray]) -> np.ndarray:
+        # runs that ended hold meaningless samples: whatever they add, the engine ignores
+        with np.errstate(all="ignore"):
+            e = np.nan_to_num(signals["error"], nan=0.0)
+            self.sofar += np.sum(e**2, axis=1) * self.dt
+            if self.tv or self.effort:
+                u = np.nan_to_num(signals["applied"], nan=0.0)
+                if self.effort:
+                    self.sofar += self.effort * np.sum(u**2, axis=1) * self.dt
+                if self.tv:
+                    jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+                    if self.last is not None:
+                        jumps += np.abs(u[:, 0] - self.last)
+                    self.sofar += self.tv * jumps
+                    self.last = u[:, -1].copy()
+            over = self.sofar.reshape(-1, self.m).sum(axis=1) > self.room
+        return np.repeat(over, self.m)
 
 
 def validation_cases(config: sc.ScenarioConfig) -> list[dict[str, Any]]:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcsim.tuning.optimizers import OptimizeResult, minimize
+from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
 from smcsim.tuning.problem import Space, TuningProblem, validation_cases
 
 from smcsim import scenarios as sc
@@ -66,8 +66,8 @@ class Checkpoint:
     def logged(self) -> int:
         return len(self.xs)
 
-    def wrap(self, cost: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
-        def logged_cost(x: np.ndarray) -> np.ndarray:
+    def wrap(self, cost: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+        def logged_cost(x: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
             if self.replayed < len(self.xs):
                 expected = self.xs[self.replayed]
                 if expected.shape != x.shape or not np.array_equal(expected, x):
@@ -78,7 +78,7 @@ class Checkpoint:
                 f = self.fs[self.replayed]
                 self.replayed += 1
                 return f.copy()
-            f = np.asarray(cost(x), dtype=np.float64)
+            f = np.asarray(cost(x) if bound is None else cost(x, bound), dtype=np.float64)
             self.xs.append(x.copy())
             self.fs.append(f.copy())
             self.replayed += 1
@@ -95,13 +95,6 @@ class Checkpoint:
         buf = io.BytesIO()
         np.savez(buf, meta=json.dumps(self.meta), count=len(self.xs), **arrays)
         atomic_write_bytes(self.path, buf.getvalue(), "--checkpoint")
-
-
-def _in_box(problem: TuningProblem, space: Space, gains: dict, row: np.ndarray) -> bool:
-    """Whether the gains are feasible and inside the search box."""
-    z = space.point(gains)
-    inside = np.all((z >= space.box[:, 0]) & (z <= space.box[:, 1]))
-    return bool(problem.feasible(row)[0] and inside)
 
 
 def _in_box(problem: TuningProblem, space: Space, gains: dict, row: np.ndarray) -> bool:
@@ -131,11 +124,26 @@ def tune(
     checkpoint: str | Path | None = None,
     resume: bool = False,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
+    cap: bool | None = None,
 ) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
     """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
-    optimiser's result and the problem. See :mod:`smcsim.tuning` for the options."""
+    optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
+
+    ``cap``: stop a point's runs once it cannot beat its particle's best (same result,
+    fewer simulated periods); ``None`` caps where that is exact (a swarm on cost ``ise``)
+    and pays (a closed loop stepped period by period, such as MuJoCo's; the compiled
+    loop steps stopped runs on with the others).
+    """
+    exact = method in SWARMS and cost == "ise"
+    if cap and not exact:
+        raise ValueError(
+            f"capping needs a swarm optimizer ({', '.join(SWARMS)}) and cost ise, "
+            f"got {method} and {cost}"
+        )
     space = Space.make(params, bounds, log, preset)
     problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
+    if cap is None:
+        cap = exact and problem.stops_pay
     meta = {
         "scenario": config.name,
         "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
@@ -150,21 +158,22 @@ def tune(
         "cost": cost,
         "weights": dict(weights or {}),
         "cases": [dict(c) for c in cases],
+        "cap": cap,
     }
     ck = Checkpoint(checkpoint, meta, resume)
     cost_time = [0.0]
     history: list[dict[str, float]] = []
 
-    def timed(z: np.ndarray) -> np.ndarray:
+    def timed(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         t0 = time.perf_counter()
-        f = problem(z)
+        f = problem(z, bound)
         cost_time[0] += time.perf_counter() - t0
         return f
 
     logged = ck.wrap(timed)
 
-    def reporting(z: np.ndarray) -> np.ndarray:
-        f = logged(z)
+    def reporting(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+        f = logged(z, bound)
         finite = f[f < 1e17]
         entry = {
             "iteration": len(history),
@@ -179,9 +188,10 @@ def tune(
     t0 = time.perf_counter()
     res = minimize(
         reporting, space.box, method=method, particles=particles, iters=iters, seed=seed,
-        subpops=subpops,
+        subpops=subpops, cap=cap,
     )  # fmt: skip
     wall = time.perf_counter() - t0
+    simulated, periods = problem.periods
     best = dict(zip(space.names, space.values(res.x)[0].tolist(), strict=True))
     paper = {name: float(config[name]) for name in space.names}
     paper_row = np.array([[paper[n] for n in space.names]])
@@ -209,6 +219,11 @@ def tune(
         },
         "evaluations": res.nfev,
         "episodes": problem.evaluations,
+        "capping": {
+            "enabled": cap,
+            "points_stopped_early": problem.stopped_points,
+            "periods_simulated_fraction": simulated / periods if periods else None,
+        },
         "status": res.status,
         "wall_time_s": wall,
         "replayed_iterations": ck.loaded,

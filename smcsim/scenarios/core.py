@@ -31,7 +31,7 @@ from smcsim.disturbances import (
     StepDisturbance,
     Sum,
 )
-from smcsim.engine import Controller, simulate
+from smcsim.engine import Controller, StopRule, simulate
 from smcsim.metrics import compute_metrics, swingup_metrics
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
@@ -347,13 +347,15 @@ def run(
     n: int = 1,
     batch: Batch | None = None,
     progress: Callable[[float], None] | None = None,
+    stop: StopRule | None = None,
 ) -> SimResult:
     """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values).
 
-    ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``).
+    ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``);
+    ``stop`` may end runs early (:data:`smcsim.loops.StopRule`).
     """
     setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
-    return simulate(setup.spec, setup.controller, progress=progress)
+    return simulate(setup.spec, setup.controller, progress=progress, stop=stop)
 
 
 def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:

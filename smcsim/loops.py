@@ -1,0 +1,272 @@
+"""The closed loop itself, in its two forms: period by period in Python (any plant and
+controller), and an analytic plant's whole loop compiled, blocks of runs on threads.
+
+:func:`smcsim.engine.simulate` checks its inputs, allocates the trace and picks the form.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+
+from smcsim import disturbances, kernels, references
+from smcsim.disturbances import Disturbance
+from smcsim.plants.cartpole import TRACK_MARGIN_M
+from smcsim.references import Reference
+from smcsim.result import SIGNALS, Status
+
+__all__ = ["Loop", "StopRule", "run_compiled", "run_python"]
+
+RUNAWAY = kernels.RUNAWAY
+# ``rule(k0, k1, signals)``: the samples ``k0:k1`` of every run, ``{name: (n, k1 - k0)}``
+# for each name of ``SIGNALS`` (a run that already ended holds meaningless values there);
+# returns a ``(n,)`` bool mask of the runs to stop after sample ``k1 - 1``. Called every
+# ``max(1, nt // 100)`` periods in the Python loop, every ``max(1, nt // 20)`` in the
+# compiled one.
+StopRule = Callable[[int, int, Mapping[str, np.ndarray]], np.ndarray]
+
+
+@dataclass
+class Loop:
+    """One call's inputs and its time-major output buffers."""
+
+    plant: Any
+    controller: Any
+    x0: np.ndarray
+    time: np.ndarray
+    nsub: int
+    physics_step: float
+    reference: Reference
+    disturbance: Disturbance
+    control_limits: tuple[float, float] | None
+    track_limit: float | np.ndarray | None
+    progress: Callable[[float], None] | None
+    stop: StopRule | None
+    state_t: np.ndarray  # (nt, n, nx); run-major (n, nt, nx) for run_compiled
+    signals_t: np.ndarray  # (len(SIGNALS), nt, n); (len(SIGNALS), n, nt) for run_compiled
+    mode_t: np.ndarray  # (nt, n)
+    status: list[Status]
+    valid: np.ndarray  # (n,)
+    delay: np.ndarray | None = None  # (n,) physics steps
+    noise: np.ndarray | None = None  # (nt, n, nx) measurement noise
+
+
+def run_compiled(loop: Loop) -> None:
+    """The whole closed loop of an analytic plant in compiled chunks of periods, the runs
+    split into blocks that ``plant.nthread`` threads step side by side (0: one thread per
+    CPU, at most one per 8 runs)."""
+    plant, law = loop.plant, loop.controller
+    time, nsub, h = loop.time, loop.nsub, loop.physics_step
+    nt, n = time.size, loop.x0.shape[0]
+    lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
+    ref = references.table(loop.reference, time)
+    # new C-ordered writable arrays: one compiled signature whatever the inputs' layout
+    truth = np.asarray(plant.row_params(n, h), dtype=np.float64).T.copy()
+    vi = -1 if plant.velocity_index is None else plant.velocity_index
+    alive = np.ones(n, dtype=bool)
+    # one chunk, unless progress is reported or a stop rule applied (about 20 times) or
+    # the disturbance table of a chunk would pass 2e6 values
+    chunk = nt if loop.progress is None and loop.stop is None else -(-nt // 20)
+    chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
+    threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
+    edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
+    # each block's own carried state: state columns, error integral, held command
+    blocks = [
+        (int(a), np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a),
+         np.zeros(b - a))
+        for a, b in pairwise(edges)
+    ]  # fmt: skip
+
+    def run(k0: int, k1: int, dist: np.ndarray, block: tuple) -> None:
+        first, xs, z, command = block
+        kernels.RUN_CHUNK[plant.kernel]((
+            law.model_kind, xs, z, command, k0, k1, first, nsub, h, law.period, ref, dist,
+            truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
+            plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
+            loop.valid, alive,
+        ))  # fmt: skip
+
+    pool = ThreadPoolExecutor(len(blocks)) if len(blocks) > 1 else None
+    try:
+        for k0 in range(0, nt, chunk):
+            k1 = min(nt, k0 + chunk)
+            dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
+            if pool is None:
+                run(k0, k1, dist, blocks[0])
+            else:
+                for job in [pool.submit(run, k0, k1, dist, block) for block in blocks]:
+                    job.result()
+            if loop.stop is not None:
+                signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
+                for i in np.flatnonzero(apply_stop(loop, k0, k1, signals, alive)):
+                    first, _, _, command = blocks[np.searchsorted(edges, i, "right") - 1]
+                    command[i - first] = 0.0  # steps on harmlessly, no longer recorded
+            if loop.progress is not None:
+                loop.progress(k1 / nt)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    for i in np.flatnonzero(~alive):
+        if loop.status[i] == Status.OK:
+            loop.status[i] = Status.DIVERGED
+
+
+def apply_stop(
+    loop: Loop, k0: int, k1: int, signals: Mapping[str, np.ndarray], alive: np.ndarray
+) -> np.ndarray:
+    """Ask the stop rule about samples ``k0:k1``; mark the live runs it stops."""
+    assert loop.stop is not None
+    mask = np.asarray(loop.stop(k0, k1, signals))
+    if mask.shape != alive.shape or mask.dtype != np.bool_:
+        raise ValueError(
+            f"a stop rule returns one bool per run, shape {alive.shape}; got {mask.dtype} "
+            f"{mask.shape}"
+        )
+    mask = mask & alive
+    for i in np.flatnonzero(mask):
+        loop.status[i] = Status.STOPPED
+        loop.valid[i] = k1
+    alive[mask] = False
+    return mask
+
+
+class Delay:
+    """Commands in transit: per run, ``delay`` physics steps between command and actuator."""
+
+    def __init__(self, delay: np.ndarray, nsub: int) -> None:
+        self.periods, self.steps = np.divmod(delay, nsub)
+        self.nsub = nsub
+        self.ring = np.zeros((int(self.periods.max()) + 2, delay.size))
+        self.rows = np.arange(delay.size)
+        self.split = bool(self.steps.any())
+        self.sub = np.arange(nsub)[None, :] >= self.steps[:, None]  # (n, nsub): new command
+
+    def push(self, k: int, command: np.ndarray) -> np.ndarray:
+        """Store period ``k``'s command; the actuator's input over period ``k``: ``(n,)``,
+        or ``(n, nsub)`` where a delay splits the period."""
+        size = self.ring.shape[0]
+        self.ring[k % size] = command
+        now = self.ring[(k - self.periods) % size, self.rows]
+        now = np.where(k - self.periods >= 0, now, 0.0)
+        if not self.split:
+            return now
+        before = self.ring[(k - self.periods - 1) % size, self.rows]
+        before = np.where(k - self.periods - 1 >= 0, before, 0.0)
+        return np.where(self.sub, now[:, None], before[:, None])
+
+
+def run_python(loop: Loop) -> None:
+    """The closed loop period by period: the law in Python (or one compiled call), the
+    plant in one call per period."""
+    plant, controller, x0, time = loop.plant, loop.controller, loop.x0, loop.time
+    nsub, physics_step, reference = loop.nsub, loop.physics_step, loop.reference
+    disturbance, control_limits, track_limit = (
+        loop.disturbance,
+        loop.control_limits,
+        loop.track_limit,
+    )
+    progress, state_t, mode_t, status, valid = (
+        loop.progress,
+        loop.state_t,
+        loop.mode_t,
+        loop.status,
+        loop.valid,
+    )
+    signals_t = loop.signals_t
+    nt, (n, _nx) = time.size, x0.shape
+    stepper = plant.start(x0, physics_step)
+    vi = plant.velocity_index
+    rec_t = {name: signals_t[j] for j, name in enumerate(SIGNALS)}
+    alive = np.ones(n, dtype=bool)
+    everyone = True
+    x = x0.copy()
+    cstate = controller.init(n)
+    limited = control_limits is not None
+    lo, hi = control_limits if limited else (-np.inf, np.inf)
+    report_every = max(1, nt // 20)
+    stop_every = max(1, nt // 100)
+    zeros = np.zeros(n)
+    full_state = bool(controller.needs_plant_state)
+    chunk = max(1, min(nt, 20_000 // nsub))
+    dchunk = np.empty((n, 0, nsub))
+    dperiod = np.empty((n, 0))
+    delayed = None if loop.delay is None or not loop.delay.any() else Delay(loop.delay, nsub)
+    ref_table = [tuple(row) for row in references.table(reference, time).tolist()]
+
+    def end(runs: np.ndarray, k: int, why: Status) -> None:
+        for i in np.flatnonzero(runs):
+            status[i] = why
+            valid[i] = k
+        alive[runs] = False
+
+    for k in range(nt):
+        if k % chunk == 0:
+            steps = min(chunk, nt - k) * nsub
+            dchunk = disturbance.means(k * nsub, physics_step, steps, n).reshape(n, -1, nsub)
+            dperiod = dchunk.mean(axis=2)
+        dmeans = dchunk[:, k % chunk]
+        t = time[k]
+        xm = x if loop.noise is None else x + loop.noise[k]  # what the controller reads
+        ym = plant.output(xm)
+        y = ym if loop.noise is None else plant.output(x)
+        y_dot = xm[:, vi] if vi is not None else zeros
+        ref = ref_table[k]
+        if full_state:
+            out, cstate = controller.step(cstate, t, ym, y_dot, ref, plant_state=xm)
+        else:
+            out, cstate = controller.step(cstate, t, ym, y_dot, ref)
+        applied = np.clip(out.u, lo, hi) if limited else out.u
+        actuated = applied if delayed is None else delayed.push(k, applied)
+
+        state_t[k] = x
+        rec_t["output"][k] = y
+        rec_t["reference"][k] = ref[0]
+        rec_t["error"][k] = ref[0] - y
+        rec_t["sliding"][k] = out.s
+        rec_t["control"][k] = out.u
+        rec_t["control_eq"][k] = out.u_eq
+        rec_t["control_sw"][k] = out.u_sw
+        rec_t["applied"][k] = applied
+        rec_t["disturbance"][k] = dperiod[:, k % chunk]
+        rec_t["error_rate"][k] = ref[1] - y_dot if vi is not None else np.nan
+        if out.mode is not None:
+            mode_t[k] = out.mode
+        bad_u = ~(np.abs(applied) < RUNAWAY)
+        if bad_u.any():
+            end(bad_u & alive, k + 1, Status.DIVERGED)
+            everyone = bool(alive.all())
+        if not everyone and not alive.any():
+            break
+        if everyone:
+            x, failed = stepper.advance(None, x, actuated, dmeans, k * nsub)
+        else:
+            ids = np.flatnonzero(alive)
+            x_new, failed_sub = stepper.advance(ids, x[ids], actuated[ids], dmeans[ids], k * nsub)
+            x = x.copy()
+            x[ids] = x_new
+            failed = np.zeros(n, dtype=bool)
+            failed[ids] = failed_sub
+        runaway = failed
+        if not np.abs(x).max() < RUNAWAY:  # one reduction in the common case
+            runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
+        if track_limit is not None:
+            off = np.abs(x[:, 0]) >= track_limit - TRACK_MARGIN_M
+            if off.any():
+                end(off & alive & ~runaway, k + 1, Status.LEFT_TRACK)
+                everyone = bool(alive.all())
+        if runaway.any():
+            end(runaway & alive, k + 1, Status.DIVERGED)
+            everyone = bool(alive.all())
+        if loop.stop is not None and (k + 1) % stop_every == 0:
+            k0 = k + 1 - stop_every
+            signals = {name: rec_t[name][k0 : k + 1].T for name in SIGNALS}
+            if apply_stop(loop, k0, k + 1, signals, alive).any():
+                everyone = bool(alive.all())
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / nt)

@@ -1,0 +1,131 @@
+"""Stop rules in the engine, and the tuning cost capped at each particle's best."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from smcsim.tuning import tune
+from smcsim.tuning.optimizers import minimize
+from smcsim.tuning.problem import Space, TuningProblem
+
+import smcsim
+from smcsim.engine import simulate
+from smcsim.result import Status
+
+STOP = (1, 3)
+
+
+def _stop_some(n: int, calls: list):
+    """A rule that stops runs ``STOP`` at its first call and records its windows."""
+
+    def rule(k0, k1, signals):
+        calls.append((k0, k1, {name: a.shape for name, a in signals.items()}))
+        mask = np.zeros(n, dtype=bool)
+        if len(calls) == 1:
+            mask[list(STOP)] = True
+        return mask
+
+    return rule
+
+
+@pytest.mark.parametrize(
+    ("name", "duration", "compiled", "checks"),
+    [("cartpole-balance", 1.0, None, 100), ("vdp-track", 10.0, None, 20),
+     ("vdp-track", 10.0, False, 100)],
+)  # fmt: skip
+def test_a_stop_rule_ends_runs_and_leaves_the_others_untouched(name, duration, compiled, checks):
+    # cartpole and vdp with compiled=False: the Python loop; vdp: the compiled one
+    config = smcsim.load(name, {"duration": duration})
+    n = 6
+    setup = smcsim.build(config, "pid-smc", n=n, batch={"kp": np.linspace(20, 120, n)})
+    free = simulate(setup.spec, setup.controller, compiled=compiled)
+    calls: list = []
+    cut = simulate(setup.spec, setup.controller, compiled=compiled, stop=_stop_some(n, calls))
+    nt = free.time.size
+    every = nt // checks
+    assert [(k0, k1) for k0, k1, _ in calls] == [(k, k + every) for k in range(0, nt, every)]
+    assert all(shape == (n, every) for _, _, shapes in calls for shape in shapes.values())
+    for i in range(n):
+        if i in STOP:
+            assert cut.status[i] == Status.STOPPED and cut.valid_samples[i] == every
+            assert np.array_equal(cut.output[i, :every], free.output[i, :every])
+            assert np.isnan(cut.output[i, every:]).all() and np.isnan(cut.state[i, every:]).all()
+        else:
+            assert cut.status[i] == free.status[i] == Status.OK
+            assert np.array_equal(cut.state[i], free.state[i])
+            assert np.array_equal(cut.applied[i], free.applied[i])
+
+
+def test_a_stop_rule_returning_the_wrong_shape_is_refused():
+    setup = smcsim.build(smcsim.load("vdp-track", {"duration": 1.0}), "pid-smc", n=3)
+    with pytest.raises(ValueError, match=r"one bool per run, shape \(3,\)"):
+        simulate(setup.spec, setup.controller, stop=lambda k0, k1, s: np.zeros(2, dtype=bool))
+
+
+@pytest.mark.parametrize("weights", [{}, {"tv": 0.01, "effort": 1e-4}])
+def test_a_capped_point_costs_more_than_its_bound_and_the_others_their_full_cost(weights):
+    # two cases that need separate engine calls (noise is not per run): a point past its
+    # bound after the first skips the second
+    config = smcsim.load("vdp-track", {"duration": 5.0})
+    space = Space.make(["kp", "kd"])
+    cases = [{"x10": -0.1}, {"noise_std": 0.05}]
+    problem = TuningProblem(config, "pid-smc", space, cases, weights=weights)
+    rng = np.random.default_rng(1)
+    values = np.column_stack([rng.uniform(5, 200, 12), rng.uniform(0.2, 5, 12)])
+    full = problem.score(values)
+    bound = np.where(np.arange(12) % 2 == 0, 0.3 * full, 2.0 * full)
+    bound[1] = np.inf
+    before = problem.stopped_points
+    capped = problem.score(values, bound=bound)
+    low = bound < full
+    assert np.all(capped[low] > bound[low]) and np.all(capped[low] <= full[low])
+    assert np.array_equal(capped[~low], full[~low])  # common random numbers: same noise
+    assert problem.stopped_points - before == np.count_nonzero(low)
+
+
+def test_capped_tuning_takes_exactly_the_uncapped_steps():
+    config = smcsim.load("cartpole-balance", {"duration": 2.0})
+    kwargs = dict(params=["kp", "kd", "k"], particles=10, iters=6, seed=3, validation=[])
+    full, full_res, _ = tune(config, "pid-smc", cap=False, **kwargs)
+    capped, capped_res, _ = tune(config, "pid-smc", **kwargs)  # on by default for MuJoCo
+    assert capped["cap"] is True and full["cap"] is False
+    assert capped["best_gains"] == full["best_gains"]
+    assert capped["best_cost"] == full["best_cost"]
+    assert [h["best"] for h in capped["history"]] == [h["best"] for h in full["history"]]
+    pairs = zip(capped_res.positions, full_res.positions, strict=True)
+    assert all(np.array_equal(a, b) for a, b in pairs)
+    stats, base = capped["capping"], full["capping"]
+    assert stats["points_stopped_early"] > 0 and base["points_stopped_early"] == 0
+    assert stats["periods_simulated_fraction"] < 0.8 * base["periods_simulated_fraction"]
+    # a capped cost is a lower bound: the history's mean can only drop
+    assert all(
+        c["mean"] <= f["mean"] for c, f in zip(capped["history"], full["history"], strict=True)
+    )
+
+
+def test_capping_is_on_only_where_exact_and_useful():
+    vdp = smcsim.load("vdp-track", {"duration": 1.0})
+    kwargs = dict(params=["kp"], particles=4, iters=2, validation=[])
+    assert tune(vdp, "pid-smc", **kwargs)[0]["cap"] is False  # the compiled loop
+    assert tune(vdp, "pid-smc", cap=True, **kwargs)[0]["capping"]["enabled"] is True
+    assert tune(vdp, "pid-smc", method="cmaes", **kwargs)[0]["cap"] is False
+    with pytest.raises(ValueError, match="capping needs a swarm optimizer"):
+        tune(vdp, "pid-smc", method="de", cap=True, **kwargs)
+    with pytest.raises(ValueError, match="cap needs a swarm method"):
+        minimize(lambda x: np.sum(x**2, axis=1), [[-1, 1]], method="cmaes", cap=True)
+
+
+def test_the_swarm_passes_each_particles_best_as_its_bound():
+    seen = []
+
+    def cost(x, bound=None):
+        seen.append(None if bound is None else bound.copy())
+        return np.sum(x**2, axis=1)
+
+    res = minimize(cost, [[-2, 2], [-2, 2]], method="pso", particles=6, iters=5, cap=True)
+    assert seen[0] is None and all(b is not None for b in seen[1:])
+    best = np.full(6, np.inf)
+    for k, x in enumerate(res.positions):
+        if k > 0:
+            assert np.array_equal(seen[k], best)
+        best = np.minimum(best, np.sum(x**2, axis=1))
