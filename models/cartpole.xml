@@ -4,10 +4,15 @@
   l = 0.3 m, g = 9.8 m/s^2, no friction.  theta is measured from upright; positive
   theta tips the pole towards +x (hinge about +y).  Contacts are off; the track
   length and force limit are scenario parameters applied with mujoco.MjSpec.
+  Solver PGS: the only constraints are the joints' optional Coulomb friction
+  (frictionloss) and the slider's range; for them PGS reaches the solution Newton
+  reaches (10 s with friction: 1.3e-6 m apart, as far as Newton at its default
+  tolerance is from Newton at 1e-12) in about 0.85 of Newton's time per step.
+  Without friction there is no constraint and the solver never runs.
 -->
 <mujoco model="smcsim-cartpole">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" gravity="0 0 -9.8">
+  <option timestep="0.001" gravity="0 0 -9.8" solver="PGS">
     <flag contact="disable"/>
   </option>
 
