@@ -99,8 +99,7 @@ def add_tune_parser(sub, trace_options) -> None:
     p.add_argument(
         "--cap", action=argparse.BooleanOptionalAction, default=None,
         help="stop a point's runs once it cannot beat its particle's best: the same result "
-        "from fewer simulated periods (a swarm on cost ise only; default: on where the loop "
-        "runs period by period, as MuJoCo's does)",
+        "from fewer simulated periods (default: on for a swarm on cost ise, where it is exact)",
     )  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")

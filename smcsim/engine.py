@@ -24,7 +24,7 @@ from smcsim.loops import Loop, StopRule, run_compiled, run_python
 from smcsim.result import SIGNALS, SimResult, Status
 from smcsim.spec import SimSpec
 
-__all__ = ["RUNAWAY", "Controller", "StopRule", "simulate", "substeps", "whole_loop_compiles"]
+__all__ = ["RUNAWAY", "Controller", "StopRule", "simulate", "substeps"]
 
 RUNAWAY = kernels.RUNAWAY  # a state or control beyond this magnitude counts as diverged
 MAX_TRACE_BYTES = 4 * 2**30  # recorded trace of one call
@@ -109,7 +109,13 @@ def simulate(
     law_compiled = compiled is not False and fused.compilable(controller)
     if compiled and not law_compiled:
         raise ValueError("this controller has no compiled form")
-    whole_loop = law_compiled and whole_loop_compiles(spec, controller)
+    whole_loop = (
+        law_compiled
+        and spec.track_limit is None
+        and spec.delay is None
+        and spec.sensor_noise is None
+        and fused.supported(plant, controller)
+    )
     # the compiled loop writes each run's samples contiguously (run-major), the Python
     # loop all runs of a period at once (time-major), transposed after
     if whole_loop:
@@ -163,19 +169,6 @@ def simulate(
         meta=_result_meta(spec),
         warnings=mjlog.summarize(messages),
         **rec,
-    )
-
-
-def whole_loop_compiles(spec: SimSpec, controller: Controller) -> bool:
-    """Whether :func:`simulate` runs this closed loop wholly compiled (unless told
-    ``compiled=False``): a library law on an analytic plant with its own kind of model,
-    no track, delay or sensor noise. Otherwise it steps the loop period by period."""
-    return (
-        fused.compilable(controller)
-        and spec.track_limit is None
-        and spec.delay is None
-        and spec.sensor_noise is None
-        and fused.supported(spec.plant, controller)
     )
 
 

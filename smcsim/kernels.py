@@ -160,18 +160,17 @@ def vdp_step(xs, b, i, u, dj, step, h, p):
 
 
 @numba.njit(cache=True, inline="always")
-def advance(step_fn, xs, u, d, m, k0, h, p, first):
-    """Advance a block of runs in place with ``step_fn`` over ``m`` sub-steps of ``h``
-    from physics step ``k0`` with the commands ``u`` held: state columns ``xs (nx, b)`` of
-    the block's ``b`` runs, which are runs ``first ... first + b - 1`` of the batch (their
-    columns of the parameters ``p (k, n)``), and the block's disturbance ``d (m, b)``, a
-    row per sub-step.
+def advance(step_fn, xs, u, d, m, k0, h, p, size):
+    """Advance the first ``size`` runs of a block in place with ``step_fn`` over ``m``
+    sub-steps of ``h`` from physics step ``k0`` with the commands ``u`` held: state
+    columns ``xs (nx, b)``, parameter columns ``p (k, b)`` and the disturbance
+    ``d (m, b)``, a row per sub-step.
 
     The loop over runs is innermost, so the compiler vectorises it; each run's arithmetic
     is that of a run stepped alone."""
     for j in range(m):
-        for b in range(xs.shape[1]):
-            step_fn(xs, b, first + b, u[b], d[j, b], k0 + j, h, p)
+        for b in range(size):
+            step_fn(xs, b, b, u[b], d[j, b], k0 + j, h, p)
 
 
 @numba.njit(cache=True)
@@ -182,9 +181,9 @@ def advance_batch(kind, x, u, d, k0, h, p):
     dt = np.ascontiguousarray(d.T)
     pt = np.ascontiguousarray(p.T)
     if kind == TANK:
-        advance(tank_step, xs, u, dt, dt.shape[0], k0, h, pt, 0)
+        advance(tank_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
     elif kind == VDP:
-        advance(vdp_step, xs, u, dt, dt.shape[0], k0, h, pt, 0)
+        advance(vdp_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
     return np.ascontiguousarray(xs.T)
 
 
@@ -256,35 +255,42 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
 def _run_chunk(step_fn, model_fn, args):
     """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place, for the
     plant's ``step_fn`` and nominal ``model_fn``; ``args`` is the tuple unpacked below.
+    Returns the number of slots in use (a run that ended in the last period gives its
+    slot up at the next chunk's start).
 
-    The block's own state columns ``xs (nx, b)``, error integrals ``z (b,)`` and held
-    commands ``command (b,)`` carry between chunks; its runs are ``first ... first + b - 1``
-    of the batch, whose rows (``laws``, ``nominal``, ``valid``, ``alive``, the run-major
-    trace ``state_out (n, nt, nx)`` and ``signals (len(SIGNALS), n, nt)``) and columns
-    (the disturbance per sub-step ``dist ((k_stop - k_start) nsub, n)``, or one column
-    for all runs, ``((k_stop - k_start) nsub, 1)``; the plant's
-    parameters ``truth (k, n)``) they use. A run whose control or state runs away is
-    marked in ``valid``/``alive``, zeroed and left. Each period computes the law run by
-    run, then steps the plant over the block at once. With the GIL released, threads run
-    disjoint blocks of one batch; no two write the same cache line.
+    The block holds its runs in slots: slot ``b < live`` is run ``rows[b]`` of the batch,
+    with its state column ``xs[:, b]``, error integral ``z[b]``, held command
+    ``command[b]`` and plant parameters ``p[:, b]``, all carried between chunks. The slots
+    of runs that have ended (``alive`` false: they ran away here, or the caller stopped
+    them) are closed up at the next period, so only live runs are stepped. Rows of ``laws``,
+    ``nominal``, ``valid``, ``alive``, the run-major trace ``state_out (n, nt, nx)`` and
+    ``signals (len(SIGNALS), n, nt)``, and columns of the disturbance per sub-step
+    ``dist ((k_stop - k_start) nsub, n)`` (or one column for all runs) are the batch's.
+    A run whose control or state runs away is marked in ``valid``/``alive``. Each period
+    computes the law run by run, then steps the live runs at once. With the GIL released,
+    threads run disjoint blocks of one batch; no two write the same cache line.
     """
-    (model, xs, z, command, k_start, k_stop, first, nsub, h, period, ref, dist, truth, nominal,
-     laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
+    (model, rows, live, xs, z, command, p, k_start, k_stop, nsub, h, period, ref, dist,
+     nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
      alive) = args  # fmt: skip
-    nx, size = xs.shape
+    nx = xs.shape[0]
     shared = dist.shape[1] == 1
-    block_dist = np.empty((nsub, size))  # this period's disturbance of the block
+    block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
+    ended = True  # the caller may have stopped runs since the last chunk
     for k in range(k_start, k_stop):
+        if ended:
+            live = _compact(live, rows, xs, z, command, p, alive)
+            ended = False
+            if live == 0:
+                return 0
         r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
         j0 = (k - k_start) * nsub
         for j in range(nsub):
-            for b in range(size):
-                block_dist[j, b] = dist[j0 + j, 0] if shared else dist[j0 + j, first + b]
-        live = False
-        for b in range(size):
-            i = first + b
-            if not alive[i]:
-                continue
+            for b in range(live):
+                block_dist[j, b] = dist[j0 + j, 0] if shared else dist[j0 + j, rows[b]]
+        ended = False
+        for b in range(live):
+            i = rows[b]
             y = xs[oi, b]
             y_dot = xs[vi, b] if vi >= 0 else 0.0
             e = r - y
@@ -312,29 +318,46 @@ def _run_chunk(step_fn, model_fn, args):
             signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
             if np.abs(applied) < RUNAWAY:
                 command[b] = applied
-                live = True
             else:
                 _drop(b, i, k, xs, command, valid, alive)
-        if not live:
-            return
-        advance(step_fn, xs, command, block_dist, nsub, k * nsub, h, truth, first)
-        for b in range(size):
-            if alive[first + b]:
+                ended = True
+        advance(step_fn, xs, command, block_dist, nsub, k * nsub, h, p, live)
+        for b in range(live):
+            if alive[rows[b]]:
                 for c in range(nx):
                     if not np.abs(xs[c, b]) < RUNAWAY:
-                        _drop(b, first + b, k, xs, command, valid, alive)
+                        _drop(b, rows[b], k, xs, command, valid, alive)
+                        ended = True
                         break
+    return live
 
 
 @numba.njit(cache=True, inline="always")
 def _drop(b, i, k, xs, command, valid, alive):
-    """Run ``i`` (``b`` of its block) ran away in period ``k``: its samples end there;
-    zeroed, it steps on harmlessly with the others (its state is no longer recorded)."""
+    """Run ``i`` (slot ``b``) ran away in period ``k``: its samples end there; zeroed, it
+    steps harmlessly to the period's end, then leaves its slot."""
     valid[i] = k + 1
     alive[i] = False
     command[b] = 0.0
     for c in range(xs.shape[0]):
         xs[c, b] = 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _compact(live, rows, xs, z, command, p, alive):
+    """Close the gaps ended runs leave in the first ``live`` slots, in order; the number of
+    slots still in use."""
+    kept = 0
+    for b in range(live):
+        if alive[rows[b]]:
+            if kept != b:
+                rows[kept], z[kept], command[kept] = rows[b], z[b], command[b]
+                for c in range(xs.shape[0]):
+                    xs[c, kept] = xs[c, b]
+                for c in range(p.shape[0]):
+                    p[c, kept] = p[c, b]
+            kept += 1
+    return kept
 
 
 # one entry point per plant, with the plant's own nominal model (or none, for the PID);
@@ -344,13 +367,13 @@ def _drop(b, i, k, xs, command, valid, alive):
 @numba.njit(cache=True, error_model="numpy", nogil=True)
 def run_tank(args):
     """:func:`_run_chunk` of the tank (nominal model ``TANK`` or ``NO_MODEL``)."""
-    _run_chunk(tank_step, tank_affine, args)
+    return _run_chunk(tank_step, tank_affine, args)
 
 
 @numba.njit(cache=True, error_model="numpy", nogil=True)
 def run_vdp(args):
     """:func:`_run_chunk` of the Van der Pol oscillator (model ``VDP`` or ``NO_MODEL``)."""
-    _run_chunk(vdp_step, vdp_affine, args)
+    return _run_chunk(vdp_step, vdp_affine, args)
 
 
 # the whole-loop entry point of each plant kind; the law's model must be the plant's own

@@ -76,18 +76,20 @@ def run_compiled(loop: Loop) -> None:
     chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
     threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
-    # each block's own carried state: state columns, error integral, held command
+    # each block's own carried slots: its runs' indices and number still going, their
+    # state columns, error integrals, held commands and plant parameters
     blocks = [
-        (int(a), np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a),
-         np.zeros(b - a))
+        [np.arange(a, b, dtype=np.int64), int(b - a),
+         np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a), np.zeros(b - a),
+         truth[:, a:b].copy()]
         for a, b in pairwise(edges)
     ]  # fmt: skip
 
-    def run(k0: int, k1: int, dist: np.ndarray, block: tuple) -> None:
-        first, xs, z, command = block
-        kernels.RUN_CHUNK[plant.kernel]((
-            law.model_kind, xs, z, command, k0, k1, first, nsub, h, law.period, ref, dist,
-            truth, law.nominal, law.laws, law.relative_degree, law.input_sign,
+    def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
+        rows, live, xs, z, command, p = block
+        block[1] = kernels.RUN_CHUNK[plant.kernel]((
+            law.model_kind, rows, live, xs, z, command, p, k0, k1, nsub, h, law.period, ref,
+            dist, law.nominal, law.laws, law.relative_degree, law.input_sign,
             plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
             loop.valid, alive,
         ))  # fmt: skip
@@ -96,17 +98,19 @@ def run_compiled(loop: Loop) -> None:
     try:
         for k0 in range(0, nt, chunk):
             k1 = min(nt, k0 + chunk)
-            dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-            if pool is None:
-                run(k0, k1, dist, blocks[0])
-            else:
-                for job in [pool.submit(run, k0, k1, dist, block) for block in blocks]:
+            going = [block for block in blocks if block[1] > 0]
+            if going:
+                dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
+            if pool is None or len(going) == 1:
+                for block in going:
+                    run(k0, k1, dist, block)
+            elif going:
+                for job in [pool.submit(run, k0, k1, dist, block) for block in going]:
                     job.result()
             if loop.stop is not None:
+                # a stopped run leaves its slot when its block's next chunk starts
                 signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
-                for i in np.flatnonzero(apply_stop(loop, k0, k1, signals, alive)):
-                    first, _, _, command = blocks[np.searchsorted(edges, i, "right") - 1]
-                    command[i - first] = 0.0  # steps on harmlessly, no longer recorded
+                apply_stop(loop, k0, k1, signals, alive)
             if loop.progress is not None:
                 loop.progress(k1 / nt)
     finally:

@@ -103,12 +103,14 @@ def test_capped_tuning_takes_exactly_the_uncapped_steps():
     )
 
 
-def test_capping_is_on_only_where_exact_and_useful():
+def test_capping_is_on_only_where_exact():
     vdp = smcsim.load("vdp-track", {"duration": 1.0})
     kwargs = dict(params=["kp"], particles=4, iters=2, validation=[])
-    assert tune(vdp, "pid-smc", **kwargs)[0]["cap"] is False  # the compiled loop
-    assert tune(vdp, "pid-smc", cap=True, **kwargs)[0]["capping"]["enabled"] is True
+    assert tune(vdp, "pid-smc", **kwargs)[0]["capping"]["enabled"] is True
+    assert tune(vdp, "pid-smc", cap=False, **kwargs)[0]["cap"] is False
     assert tune(vdp, "pid-smc", method="cmaes", **kwargs)[0]["cap"] is False
+    swing = smcsim.load("cartpole-swingup", {"duration": 0.5})
+    assert tune(swing, "swingup", cost="swingup", **kwargs)[0]["cap"] is False
     with pytest.raises(ValueError, match="capping needs a swarm optimizer"):
         tune(vdp, "pid-smc", method="de", cap=True, **kwargs)
     with pytest.raises(ValueError, match="cap needs a swarm method"):

@@ -124,6 +124,34 @@ def test_threads_share_a_batch_without_changing_a_bit(name):
             np.testing.assert_array_equal(getattr(many, field), getattr(one, field), field)
 
 
+def test_runs_that_end_give_up_their_slots_without_moving_the_others_a_bit():
+    # runs diverging at different times (tiny kd) and runs stopped by a rule leave their
+    # slots mid-run; every other run equals itself simulated alone, bit for bit
+    config = sc.load("vdp-track", {"duration": 4.0})
+    n = 10
+    kd = np.where(np.isin(np.arange(n), (0, 4, 5, 8)), np.geomspace(1e-9, 1e-6, n), 1.0)
+    kp = np.linspace(5, 300, n)
+    mu = np.linspace(1.5, 6.0, n)  # each run's own plant (the model keeps mu = 3)
+    setup = sc.build(config, "pid-smc", n=n, batch={"kd": kd, "kp": kp, "true_damping": mu})
+
+    def stop(k0, k1, signals):
+        return np.isin(np.arange(n), (2, 6)) & (k0 >= 100)
+
+    both = simulate(_with_threads(setup, 2), setup.controller, stop=stop)
+    status = np.array([st.value for st in both.status])
+    assert set(np.flatnonzero(status == "stopped")) == {2, 6}
+    assert {0, 4, 5, 8} <= set(np.flatnonzero(status == "diverged"))
+    assert np.count_nonzero(status == "ok") >= 2
+    assert len(set(both.valid_samples[status != "ok"])) > 2  # they end at different times
+    for i in range(n):
+        row = {"kd": kd[i : i + 1], "kp": kp[i : i + 1], "true_damping": mu[i : i + 1]}
+        alone = sc.build(config, "pid-smc", n=1, batch=row)
+        one = simulate(alone.spec, alone.controller)
+        k = both.valid_samples[i]
+        for field in ("state", *SIGNALS):
+            np.testing.assert_array_equal(getattr(both, field)[i, :k], getattr(one, field)[0, :k])
+
+
 def test_a_shared_disturbance_equals_the_same_one_per_run():
     config = sc.load("vdp-track", {"duration": 3.0})
     shared = sc.build(config, "pid-smc", n=4)

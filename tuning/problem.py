@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.engine import whole_loop_compiles
 from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
 
@@ -193,10 +192,7 @@ class TuningProblem:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort")
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
-        setup = sc.build(self.config, self.controller)  # the controller exists here
-        # the compiled loop steps a block's stopped runs on with the others, so stopping
-        # runs early saves time only in the period-by-period loop
-        self.stops_pay = not whole_loop_compiles(setup.spec, setup.controller)
+        sc.build(self.config, self.controller)  # the controller exists for this scenario
 
     def _group_cases(
         self, cases: Sequence[Mapping[str, Any]]

@@ -130,9 +130,7 @@ def tune(
     optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
 
     ``cap``: stop a point's runs once it cannot beat its particle's best (same result,
-    fewer simulated periods); ``None`` caps where that is exact (a swarm on cost ``ise``)
-    and pays (a closed loop stepped period by period, such as MuJoCo's; the compiled
-    loop steps stopped runs on with the others).
+    fewer simulated periods); ``None`` caps where that is exact (a swarm on cost ``ise``).
     """
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
@@ -143,7 +141,7 @@ def tune(
     space = Space.make(params, bounds, log, preset)
     problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
     if cap is None:
-        cap = exact and problem.stops_pay
+        cap = exact
     meta = {
         "scenario": config.name,
         "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
