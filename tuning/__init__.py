@@ -6,7 +6,9 @@
   ``cmaes`` (``cma``), each on a whole population per call, seeded.
 - :mod:`.problem`: a scenario's gains as a search space and a batched cost (ISE, eq. 17,
   with optional terms; the swing-up time for ``cartpole-swingup``), infeasible points
-  penalised, never fatal; held-out validation cases.
+  penalised, never fatal; held-out validation cases. Given each particle's best as a
+  bound, the ISE cost stops a point's runs once it cannot beat it (``cap``: the swarm's
+  search is unchanged, far fewer periods are simulated).
 - :mod:`.run`: a whole run with checkpoints every iteration and exact resume.
 - :mod:`.schedules`: the coefficient schedules of eq. 16 and PSO's stability region
   (``docs/paper.md`` explains why the printed schedule diverges).
