@@ -7,7 +7,8 @@ period; analytic plants in one compiled fixed-step RK4 call, or, with a library 
 whole closed loop compiled, blocks of runs on ``plant.nthread`` threads (results do not
 depend on the thread count). A run that diverges or leaves its track is marked, keeps its
 data up to that point (NaN after) and is no longer stepped; the others go on. A caller's
-stop rule (:data:`smcsim.loops.StopRule`) may end runs early in the same way (status ``stopped``).
+stop rule (:data:`smcsim.loops.StopRule`) may end runs early in the same way (status
+``stopped``).
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def simulate(
         disturbance=disturbance, control_limits=spec.control_limits,
         track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
         progress=progress, stop=stop, state_t=state_t, signals_t=signals_t, mode_t=mode_t,
-        status=status,        valid=valid, delay=spec.delay,
+        status=status, valid=valid, delay=spec.delay,
         noise=None if spec.sensor_noise is None else spec.sensor_noise.draw(nt, n),
     )  # fmt: skip
     with mjlog.capture() as messages:

@@ -34,7 +34,8 @@ StopRule = Callable[[int, int, Mapping[str, np.ndarray]], np.ndarray]
 
 @dataclass
 class Loop:
-    """One call's inputs and its time-major output buffers."""
+    """One call's inputs and its output buffers (time-major, or run-major for
+    :func:`run_compiled`)."""
 
     plant: Any
     controller: Any
@@ -66,8 +67,7 @@ def run_compiled(loop: Loop) -> None:
     nt, n = time.size, loop.x0.shape[0]
     lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
     ref = references.table(loop.reference, time)
-    # new C-ordered writable arrays: one compiled signature whatever the inputs' layout
-    truth = np.asarray(plant.row_params(n, h), dtype=np.float64).T.copy()
+    truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
     vi = -1 if plant.velocity_index is None else plant.velocity_index
     alive = np.ones(n, dtype=bool)
     # one chunk, unless progress is reported or a stop rule applied (about 20 times) or
@@ -77,11 +77,12 @@ def run_compiled(loop: Loop) -> None:
     threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
-    # state columns, error integrals, held commands and plant parameters
+    # state columns, error integrals, held commands and plant parameters (new C-ordered
+    # writable arrays: one compiled signature whatever the inputs' layout)
     blocks = [
         [np.arange(a, b, dtype=np.int64), int(b - a),
          np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a), np.zeros(b - a),
-         truth[:, a:b].copy()]
+         truth[a:b].T.copy()]
         for a, b in pairwise(edges)
     ]  # fmt: skip
 
@@ -101,12 +102,12 @@ def run_compiled(loop: Loop) -> None:
             going = [block for block in blocks if block[1] > 0]
             if going:
                 dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-            if pool is None or len(going) == 1:
-                for block in going:
-                    run(k0, k1, dist, block)
-            elif going:
-                for job in [pool.submit(run, k0, k1, dist, block) for block in going]:
-                    job.result()
+                if pool is None or len(going) == 1:
+                    for block in going:
+                        run(k0, k1, dist, block)
+                else:
+                    for job in [pool.submit(run, k0, k1, dist, block) for block in going]:
+                        job.result()
             if loop.stop is not None:
                 # a stopped run leaves its slot when its block's next chunk starts
                 signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
@@ -133,11 +134,16 @@ def apply_stop(
             f"{mask.shape}"
         )
     mask = mask & alive
-    for i in np.flatnonzero(mask):
-        loop.status[i] = Status.STOPPED
-        loop.valid[i] = k1
-    alive[mask] = False
+    _end(loop, alive, mask, k1, Status.STOPPED)
     return mask
+
+
+def _end(loop: Loop, alive: np.ndarray, runs: np.ndarray, k: int, why: Status) -> None:
+    """Runs ``runs`` (a mask) end with status ``why``, their first ``k`` samples valid."""
+    for i in np.flatnonzero(runs):
+        loop.status[i] = why
+        loop.valid[i] = k
+    alive[runs] = False
 
 
 class Delay:
@@ -175,13 +181,7 @@ def run_python(loop: Loop) -> None:
         loop.control_limits,
         loop.track_limit,
     )
-    progress, state_t, mode_t, status, valid = (
-        loop.progress,
-        loop.state_t,
-        loop.mode_t,
-        loop.status,
-        loop.valid,
-    )
+    progress, state_t, mode_t = loop.progress, loop.state_t, loop.mode_t
     signals_t = loop.signals_t
     nt, (n, _nx) = time.size, x0.shape
     stepper = plant.start(x0, physics_step)
@@ -204,10 +204,7 @@ def run_python(loop: Loop) -> None:
     ref_table = [tuple(row) for row in references.table(reference, time).tolist()]
 
     def end(runs: np.ndarray, k: int, why: Status) -> None:
-        for i in np.flatnonzero(runs):
-            status[i] = why
-            valid[i] = k
-        alive[runs] = False
+        _end(loop, alive, runs, k, why)
 
     for k in range(nt):
         if k % chunk == 0:
