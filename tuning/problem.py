@@ -15,10 +15,10 @@ averaged per particle. Given a ``bound`` per point (an optimiser's personal best
 bound of its mean cost, still above its bound, so an optimiser that only asks "better than
 the bound?" takes exactly the steps it would take on full costs. A point that cannot be
 run (a gain outside its parameter's range, e.g. ``Kd <= 0``, so a non-Hurwitz or singular
-surface; NaN) costs ``INFEASIBLE``; a run
-that diverges or leaves its track costs ``DIVERGED`` scaled up by the share of the run it
-missed. Both are finite and rank below every run that completed, whose cost is at most
-``RUNAWAY^2 * duration`` (< 1e16 here); they are never an exception.
+surface; NaN) costs ``INFEASIBLE``; a run that diverges or leaves its track costs
+``DIVERGED`` scaled up by the share of the run it missed. Both are finite and rank below
+every run that completed, whose cost is at most ``RUNAWAY^2 * duration`` (< 1e16 here);
+they are never an exception.
 """
 
 from __future__ import annotations
@@ -180,7 +180,8 @@ class TuningProblem:
     weights: Mapping[str, float] = field(default_factory=dict)
     evaluations: int = 0
     stopped_points: int = 0  # points whose evaluation stopped at their bound
-    periods: list[int] = field(default_factory=lambda: [0, 0])  # simulated, of all
+    periods_simulated: int = 0  # control periods of the problem's own runs, simulated
+    periods_started: int = 0  # and in full, of the runs started
 
     def __post_init__(self) -> None:
         if self.cost not in ("ise", "swingup"):
@@ -267,8 +268,8 @@ class TuningProblem:
             result = sc.run(config, self.controller, n=todo.size * m, batch=batch, stop=stop)
             if own:
                 self.evaluations += todo.size * m
-                self.periods[0] += int(result.valid_samples.sum())
-                self.periods[1] += todo.size * m * result.time.size
+                self.periods_simulated += int(result.valid_samples.sum())
+                self.periods_started += todo.size * m * result.time.size
             total[todo] += self._run_costs(config, result).reshape(todo.size, m).sum(axis=1)
             stopped = np.array([st == Status.STOPPED for st in result.status])
             cut[todo] |= stopped.reshape(todo.size, m).any(axis=1)
@@ -292,15 +293,8 @@ class TuningProblem:
                 else:
                     cost[i] = 2 * config["duration"] + (m["final_max_abs_theta_rad"] or np.pi)
         else:
-            e = np.nan_to_num(result.error, nan=0.0)
-            cost = np.sum(e**2, axis=1) * dt
+            cost = _ise_terms(result.error, result.applied, dt, self.weights)
             w = self.weights
-            if w.get("tv"):
-                u = np.nan_to_num(result.applied, nan=0.0)
-                cost = cost + w["tv"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
-            if w.get("effort"):
-                u = np.nan_to_num(result.applied, nan=0.0)
-                cost = cost + w["effort"] * np.sum(u**2, axis=1) * dt
             if w.get("reach"):
                 phi = result.boundary_layer[:, None]
                 with np.errstate(invalid="ignore"):
@@ -310,35 +304,48 @@ class TuningProblem:
         return np.where(done, cost, DIVERGED * (2.0 - valid / nt))
 
 
+def _ise_terms(
+    error: np.ndarray,
+    applied: np.ndarray,
+    dt: float,
+    weights: Mapping[str, float],
+    last: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per run (rows of ``(n, k)`` samples): ISE plus the weighted control total variation
+    and effort; ``last`` (n,), the applied control just before these samples, adds the
+    first jump (a window of a longer run). NaN samples count as 0."""
+    cost = np.sum(np.nan_to_num(error, nan=0.0) ** 2, axis=1) * dt
+    if weights.get("tv") or weights.get("effort"):
+        u = np.nan_to_num(applied, nan=0.0)
+        if weights.get("tv"):
+            jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+            if last is not None:
+                jumps = jumps + np.abs(u[:, 0] - last)
+            cost = cost + weights["tv"] * jumps
+        if weights.get("effort"):
+            cost = cost + weights["effort"] * np.sum(u**2, axis=1) * dt
+    return cost
+
+
 class _Cap:
-    """A stop rule: ends a point's ``m`` runs once the cost they have run up (the ``ise``
-    terms of :meth:`TuningProblem._run_costs` over the samples so far, the reaching term
-    counted as 0) passes the point's ``room``."""
+    """A stop rule: ends a point's ``m`` runs once the cost they have run up (the
+    :func:`_ise_terms` of the samples so far; the reaching term, which only grows, counted
+    as 0) passes the point's ``room``."""
 
     def __init__(
         self, room: np.ndarray, m: int, config: sc.ScenarioConfig, weights: Mapping[str, float]
     ) -> None:
-        self.room, self.m = room, m
+        self.room, self.m, self.weights = room, m, weights
         self.dt = float(config["control_period"])
-        self.tv, self.effort = weights.get("tv", 0.0), weights.get("effort", 0.0)
         self.sofar = np.zeros(room.size * m)
         self.last: np.ndarray | None = None  # the previous window's last applied control
 
     def __call__(self, k0: int, k1: int, signals: Mapping[str, np.ndarray]) -> np.ndarray:
         # runs that ended hold meaningless samples: whatever they add, the engine ignores
         with np.errstate(all="ignore"):
-            e = np.nan_to_num(signals["error"], nan=0.0)
-            self.sofar += np.sum(e**2, axis=1) * self.dt
-            if self.tv or self.effort:
-                u = np.nan_to_num(signals["applied"], nan=0.0)
-                if self.effort:
-                    self.sofar += self.effort * np.sum(u**2, axis=1) * self.dt
-                if self.tv:
-                    jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
-                    if self.last is not None:
-                        jumps += np.abs(u[:, 0] - self.last)
-                    self.sofar += self.tv * jumps
-                    self.last = u[:, -1].copy()
+            applied = signals["applied"]
+            self.sofar += _ise_terms(signals["error"], applied, self.dt, self.weights, self.last)
+            self.last = np.nan_to_num(applied[:, -1], nan=0.0)
             over = self.sofar.reshape(-1, self.m).sum(axis=1) > self.room
         return np.repeat(over, self.m)
 

@@ -138,10 +138,9 @@ def tune(
             f"capping needs a swarm optimizer ({', '.join(SWARMS)}) and cost ise, "
             f"got {method} and {cost}"
         )
+    cap = exact if cap is None else cap
     space = Space.make(params, bounds, log, preset)
     problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
-    if cap is None:
-        cap = exact
     meta = {
         "scenario": config.name,
         "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
@@ -189,7 +188,7 @@ def tune(
         subpops=subpops, cap=cap,
     )  # fmt: skip
     wall = time.perf_counter() - t0
-    simulated, periods = problem.periods
+    simulated, periods = problem.periods_simulated, problem.periods_started
     best = dict(zip(space.names, space.values(res.x)[0].tolist(), strict=True))
     paper = {name: float(config[name]) for name in space.names}
     paper_row = np.array([[paper[n] for n in space.names]])
