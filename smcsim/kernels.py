@@ -115,8 +115,8 @@ def affine_batch(kind, y, y_dot, q):
 
 
 # ----------------------------------------------------------------------------- plants
-# One RK4 sub-step of one run: state column b of xs (nx, b), parameter column i of
-# p (k, n), command u and disturbance dj held over the step, physics step index `step`.
+# One RK4 sub-step of one run: state column b of xs (nx, b) and of its parameters p
+# (k, b), command u and disturbance dj held over the step, physics step index `step`.
 
 
 @numba.njit(cache=True, inline="always")
@@ -126,12 +126,12 @@ def _tank_rate(x, q, ko, c, floor):
 
 
 @numba.njit(cache=True, inline="always")
-def tank_step(xs, b, i, u, dj, step, h, p):
+def tank_step(xs, b, u, dj, step, h, p):
     """Tank, ``p = (R, H, k, leak_k, leak_step, floor)``: the leak opens at physics step
     ``leak_step``; the level stays in [floor, H]."""
-    radius, height, floor = p[0, i], p[1, i], p[5, i]
+    radius, height, floor = p[0, b], p[1, b], p[5, b]
     c = np.pi * radius**2 / height**2
-    ko = (p[2, i] + (p[3, i] if step >= p[4, i] else 0.0)) * LPH_TO_CM3_PER_S
+    ko = (p[2, b] + (p[3, b] if step >= p[4, b] else 0.0)) * LPH_TO_CM3_PER_S
     q = (u + dj) * LPH_TO_CM3_PER_S
     level = xs[0, b]
     k1 = _tank_rate(level, q, ko, c, floor)
@@ -143,10 +143,10 @@ def tank_step(xs, b, i, u, dj, step, h, p):
 
 
 @numba.njit(cache=True, inline="always")
-def vdp_step(xs, b, i, u, dj, step, h, p):
+def vdp_step(xs, b, u, dj, step, h, p):
     """Van der Pol, ``p = (a, mu, g)``."""
-    a, mu = p[0, i], p[1, i]
-    f = p[2, i] * u + dj
+    a, mu = p[0, b], p[1, b]
+    f = p[2, b] * u + dj
     pos, vel = xs[0, b], xs[1, b]
     k1p, k1v = vel, -a * pos + mu * (1 - pos * pos) * vel + f
     p2, v2 = pos + 0.5 * h * k1p, vel + 0.5 * h * k1v
@@ -170,7 +170,7 @@ def advance(step_fn, xs, u, d, m, k0, h, p, size):
     is that of a run stepped alone."""
     for j in range(m):
         for b in range(size):
-            step_fn(xs, b, b, u[b], d[j, b], k0 + j, h, p)
+            step_fn(xs, b, u[b], d[j, b], k0 + j, h, p)
 
 
 @numba.njit(cache=True)
