@@ -21,7 +21,7 @@ import numpy as np
 from smcsim import fused, kernels, mjlog
 from smcsim._validate import substeps
 from smcsim.controllers import ControllerState, ControlOutput
-from smcsim.loops import Loop, StopRule, run_compiled, run_python
+from smcsim.loops import CostCap, Loop, StopRule, run_compiled, run_python
 from smcsim.result import SIGNALS, SimResult, Status
 from smcsim.spec import SimSpec
 
@@ -74,7 +74,7 @@ def simulate(
     *,
     progress: Callable[[float], None] | None = None,
     compiled: bool | None = None,
-    stop: StopRule | None = None,
+    stop: StopRule | CostCap | None = None,
 ) -> SimResult:
     """Simulate the ``spec.n`` closed-loop runs of ``spec`` for ``spec.duration`` s.
 
@@ -95,6 +95,8 @@ def simulate(
     nsub, nt = spec.nsub, spec.nt
     control_period, physics_step = spec.control_period, spec.physics_step
     n, nx = x0.shape
+    if isinstance(stop, CostCap) and stop.runs != n:
+        raise ValueError(f"the cost cap covers {stop.runs} runs; the simulation has {n}")
     trace_bytes = 8 * n * nt * (nx + len(SIGNALS) + 1)  # states, signals, mode
     if trace_bytes > MAX_TRACE_BYTES:
         raise ValueError(

@@ -16,20 +16,85 @@ from typing import Any
 import numpy as np
 
 from smcsim import disturbances, kernels, references
+from smcsim._validate import check_range
 from smcsim.disturbances import Disturbance
 from smcsim.plants.cartpole import TRACK_MARGIN_M
 from smcsim.references import Reference
 from smcsim.result import SIGNALS, Status
 
-__all__ = ["Loop", "StopRule", "run_compiled", "run_python"]
+__all__ = ["CostCap", "Loop", "StopRule", "quadratic_cost", "run_compiled", "run_python"]
 
 RUNAWAY = kernels.RUNAWAY
 # ``rule(k0, k1, signals)``: the samples ``k0:k1`` of every run, ``{name: (n, k1 - k0)}``
 # for each name of ``SIGNALS`` (a run that already ended holds meaningless values there);
 # returns a ``(n,)`` bool mask of the runs to stop after sample ``k1 - 1``. Called every
 # ``max(1, nt // 100)`` periods in the Python loop, every ``max(1, nt // 20)`` in the
-# compiled one.
+# compiled one. A :class:`CostCap` is also accepted where a rule is.
 StopRule = Callable[[int, int, Mapping[str, np.ndarray]], np.ndarray]
+
+
+def quadratic_cost(
+    error: np.ndarray,
+    applied: np.ndarray,
+    dt: float,
+    tv: float = 0.0,
+    effort: float = 0.0,
+    last: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per run (rows of ``(n, k)`` samples): ``int e^2 dt + tv sum |du| + effort int u^2 dt``
+    of the error and the applied control; ``last`` (n,), the applied control just before
+    these samples, adds the first jump (a window of a longer run). NaN samples count as 0."""
+    e = np.where(np.isnan(error), 0.0, error)
+    cost = np.sum(e * e, axis=1) * dt
+    if tv or effort:
+        u = np.where(np.isnan(applied), 0.0, applied)
+        if tv:
+            jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+            if last is not None:
+                jumps = jumps + np.abs(u[:, 0] - last)
+            cost = cost + tv * jumps
+        if effort:
+            cost = cost + effort * np.sum(u**2, axis=1) * dt
+    return cost
+
+
+class CostCap:
+    """Stop each group of ``group`` consecutive runs once the :func:`quadratic_cost` its
+    runs have run up passes its ``room`` (``(n // group,)``; ``inf``: never). A run that
+    ends otherwise (diverged, off its track) leaves its group's sum from then on.
+
+    Applied at each stop-rule window (see :data:`StopRule`), where it is told which runs
+    are still going; one instance serves one simulation.
+    """
+
+    def __init__(
+        self, room: np.ndarray, dt: float, *, group: int = 1, tv: float = 0.0,
+        effort: float = 0.0,
+    ) -> None:  # fmt: skip
+        room = check_range(room, "cost cap room", allow_inf=True)
+        self.room = np.atleast_1d(np.asarray(room, dtype=np.float64))
+        if isinstance(group, bool) or not isinstance(group, int | np.integer) or group < 1:
+            raise ValueError(f"cost cap group must be a whole number >= 1, got {group!r}")
+        self.group = int(group)
+        self.dt = float(check_range(dt, "cost cap dt", low=0.0, low_open=True))
+        self.tv = float(check_range(tv, "cost cap tv", low=0.0))
+        self.effort = float(check_range(effort, "cost cap effort", low=0.0))
+        self.runs = self.room.size * self.group
+        self.sofar = np.zeros(self.runs)
+        self.last: np.ndarray | None = None  # the previous window's last applied control
+
+    def window(self, signals: Mapping[str, np.ndarray], alive: np.ndarray) -> np.ndarray:
+        """The runs to stop after the window ``signals`` (see :data:`StopRule`); ``alive``:
+        the runs still going at its end (the others' samples are not counted)."""
+        with np.errstate(all="ignore"):  # an ended run's samples mean nothing; not counted
+            applied = signals["applied"]
+            self.sofar += quadratic_cost(
+                signals["error"], applied, self.dt, self.tv, self.effort, self.last
+            )
+            self.sofar[~alive] = 0.0
+            self.last = np.where(np.isnan(applied[:, -1]), 0.0, applied[:, -1])
+        over = self.sofar.reshape(-1, self.group).sum(axis=1) > self.room
+        return np.repeat(over, self.group) & alive
 
 
 @dataclass
@@ -48,7 +113,7 @@ class Loop:
     control_limits: tuple[float, float] | None
     track_limit: float | np.ndarray | None
     progress: Callable[[float], None] | None
-    stop: StopRule | None
+    stop: StopRule | CostCap | None
     state_t: np.ndarray  # (nt, n, nx); run-major (n, nt, nx) for run_compiled
     signals_t: np.ndarray  # (len(SIGNALS), nt, n); (len(SIGNALS), n, nt) for run_compiled
     mode_t: np.ndarray  # (nt, n)
@@ -70,9 +135,10 @@ def run_compiled(loop: Loop) -> None:
     truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
     vi = -1 if plant.velocity_index is None else plant.velocity_index
     alive = np.ones(n, dtype=bool)
+    rule = loop.stop
     # one chunk, unless progress is reported or a stop rule applied (about 20 times) or
     # the disturbance table of a chunk would pass 2e6 values
-    chunk = nt if loop.progress is None and loop.stop is None else -(-nt // 20)
+    chunk = nt if loop.progress is None and rule is None else -(-nt // 20)
     chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
     threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
@@ -108,7 +174,7 @@ def run_compiled(loop: Loop) -> None:
                 else:
                     for job in [pool.submit(run, k0, k1, dist, block) for block in going]:
                         job.result()
-            if loop.stop is not None:
+            if rule is not None:
                 # a stopped run leaves its slot when its block's next chunk starts
                 signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
                 apply_stop(loop, k0, k1, signals, alive)
@@ -126,8 +192,12 @@ def apply_stop(
     loop: Loop, k0: int, k1: int, signals: Mapping[str, np.ndarray], alive: np.ndarray
 ) -> np.ndarray:
     """Ask the stop rule about samples ``k0:k1``; mark the live runs it stops."""
-    assert loop.stop is not None
-    mask = np.asarray(loop.stop(k0, k1, signals))
+    rule = loop.stop
+    assert rule is not None
+    if isinstance(rule, CostCap):
+        mask = rule.window(signals, alive)
+    else:
+        mask = np.asarray(rule(k0, k1, signals))
     if mask.shape != alive.shape or mask.dtype != np.bool_:
         raise ValueError(
             f"a stop rule returns one bool per run, shape {alive.shape}; got {mask.dtype} "

@@ -10,6 +10,7 @@ from smcsim.tuning.problem import Space, TuningProblem
 
 import smcsim
 from smcsim.engine import simulate
+from smcsim.loops import CostCap, quadratic_cost
 from smcsim.result import Status
 
 STOP = (1, 3)
@@ -131,3 +132,65 @@ def test_the_swarm_passes_each_particles_best_as_its_bound():
         if k > 0:
             assert np.array_equal(seen[k], best)
         best = np.minimum(best, np.sum(x**2, axis=1))
+
+
+def _group_cost(result, runs, k1, dt, **weights):
+    """The quadratic cost runs ``runs`` of a free run have run up by sample ``k1``."""
+    return quadratic_cost(result.error[runs, :k1], result.applied[runs, :k1], dt, **weights).sum()
+
+
+@pytest.mark.parametrize(("compiled", "checks"), [(None, 20), (False, 100)])
+@pytest.mark.parametrize("weights", [{}, {"tv": 0.01, "effort": 1e-4}])
+def test_a_cost_cap_stops_a_group_at_the_first_window_past_its_room(compiled, checks, weights):
+    # groups of two runs: one never capped, one past its room in its fourth window, one
+    # whose room is below its first window's cost
+    config = smcsim.load("vdp-track", {"duration": 10.0})
+    n, dt = 6, config["control_period"]
+    setup = smcsim.build(config, "pid-smc", n=n, batch={"kp": np.linspace(20, 120, n)})
+    free = simulate(setup.spec, setup.controller, compiled=compiled)
+    every = free.time.size // checks
+    third, fourth = (_group_cost(free, [2, 3], w * every, dt, **weights) for w in (3, 4))
+    first = _group_cost(free, [4, 5], every, dt, **weights)
+    room = np.array([np.inf, (third + fourth) / 2, first / 2])
+    cap = CostCap(room, dt, group=2, **weights)
+    cut = simulate(setup.spec, setup.controller, compiled=compiled, stop=cap)
+    assert cut.status == (Status.OK,) * 2 + (Status.STOPPED,) * 4
+    assert list(cut.valid_samples) == [free.time.size] * 2 + [4 * every] * 2 + [every] * 2
+    np.testing.assert_array_equal(cut.state[:2], free.state[:2])
+    np.testing.assert_array_equal(cut.error[2:4, : 4 * every], free.error[2:4, : 4 * every])
+    # the cost of the samples kept passes the room
+    assert _group_cost(cut, [2, 3], 4 * every, dt, **weights) > room[1]
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_a_run_that_diverges_leaves_its_groups_sum(compiled):
+    # run 0 diverges (kd 1e-9: the equivalent control blows up) after running up a cost
+    # far above run 1's whole cost; the room lies between run 1's cost and the two summed.
+    # Counted, the diverged run's samples would stop run 1, whose cost is below the room
+    config = smcsim.load("vdp-track", {"duration": 4.0})
+    dt, effort = config["control_period"], 1e-3
+    batch = {"kd": np.array([1e-9, 1.0])}
+    setup = smcsim.build(config, "pid-smc", n=2, batch=batch)
+    free = simulate(setup.spec, setup.controller, compiled=compiled)
+    assert free.status == (Status.DIVERGED, Status.OK)
+    diverged = _group_cost(free, [0], free.valid_samples[0], dt, effort=effort)
+    whole = _group_cost(free, [1], free.time.size, dt, effort=effort)
+    assert diverged > 10 * whole
+    cap = CostCap([2 * whole], dt, group=2, effort=effort)
+    cut = simulate(setup.spec, setup.controller, compiled=compiled, stop=cap)
+    assert cut.status == free.status
+    np.testing.assert_array_equal(cut.state[1], free.state[1])
+
+
+def test_a_cost_cap_is_checked_before_any_work():
+    setup = smcsim.build(smcsim.load("vdp-track", {"duration": 1.0}), "pid-smc", n=4)
+    with pytest.raises(ValueError, match="the cost cap covers 3 runs; the simulation has 4"):
+        simulate(setup.spec, setup.controller, stop=CostCap(np.ones(3), 0.01))
+    with pytest.raises(ValueError, match="cost cap room must be a number"):
+        CostCap([np.nan], 0.01)
+    with pytest.raises(ValueError, match=r"cost cap dt must lie in \(0, inf\)"):
+        CostCap([1.0], 0.0)
+    with pytest.raises(ValueError, match=r"cost cap tv must lie in \[0, inf\)"):
+        CostCap([1.0], 0.01, tv=-1.0)
+    with pytest.raises(ValueError, match="cost cap group must be a whole number >= 1"):
+        CostCap([1.0], 0.01, group=0)

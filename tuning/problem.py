@@ -11,11 +11,12 @@ terms ``reach * reaching_time_s + tv * control_tv + effort * int u^2 dt``; for
 scenario's criteria, else ``2 duration`` plus the final angle error. Several cases are
 averaged per particle. Given a ``bound`` per point (an optimiser's personal best), the
 ``ise`` cost may stop a point's runs once the cost they have run up is sure to exceed it
-(engine status ``stopped``, checked 20 - 100 times a run): that point then costs a lower
-bound of its mean cost, still above its bound, so an optimiser that only asks "better than
-the bound?" takes exactly the steps it would take on full costs. A point that cannot be
-run (a gain outside its parameter's range, e.g. ``Kd <= 0``, so a non-Hurwitz or singular
-surface; NaN) costs ``INFEASIBLE``; a run that diverges or leaves its track costs
+(:class:`smcsim.loops.CostCap`, engine status ``stopped``, checked 20 - 100 times a run; a
+run that diverges drops out of the sum, its penalty being larger): that point then costs a
+lower bound of its mean cost, still above its bound, so an optimiser that only asks
+"better than the bound?" takes exactly the steps it would take on full costs. A point that
+cannot be run (a gain outside its parameter's range, e.g. ``Kd <= 0``, so a non-Hurwitz or
+singular surface; NaN) costs ``INFEASIBLE``; a run that diverges or leaves its track costs
 ``DIVERGED`` scaled up by the share of the run it missed. Both are finite and rank below
 every run that completed, whose cost is at most ``RUNAWAY^2 * duration`` (< 1e16 here);
 they are never an exception.
@@ -30,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.loops import CostCap, quadratic_cost
 from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
 
@@ -264,7 +266,11 @@ class TuningProblem:
                 base = config[key]
                 batch[key] = np.tile([r.get(key, base) for r in runs], todo.size)
             room = limit[todo] - total[todo]
-            stop = _Cap(room, m, config, self.weights) if np.isfinite(room).any() else None
+            stop = None
+            if np.isfinite(room).any():
+                w, dt = self.weights, float(config["control_period"])
+                # the reaching term, which only grows, counts as 0 in the cap
+                stop = CostCap(room, dt, group=m, tv=w.get("tv", 0.0), effort=w.get("effort", 0.0))
             result = sc.run(config, self.controller, n=todo.size * m, batch=batch, stop=stop)
             if own:
                 self.evaluations += todo.size * m
@@ -293,8 +299,10 @@ class TuningProblem:
                 else:
                     cost[i] = 2 * config["duration"] + (m["final_max_abs_theta_rad"] or np.pi)
         else:
-            cost = _ise_terms(result.error, result.applied, dt, self.weights)
             w = self.weights
+            cost = quadratic_cost(
+                result.error, result.applied, dt, w.get("tv", 0.0), w.get("effort", 0.0)
+            )
             if w.get("reach"):
                 phi = result.boundary_layer[:, None]
                 with np.errstate(invalid="ignore"):
@@ -302,52 +310,6 @@ class TuningProblem:
                 first = np.where(inside.any(axis=1), inside.argmax(axis=1), nt)
                 cost = cost + w["reach"] * first * dt
         return np.where(done, cost, DIVERGED * (2.0 - valid / nt))
-
-
-def _ise_terms(
-    error: np.ndarray,
-    applied: np.ndarray,
-    dt: float,
-    weights: Mapping[str, float],
-    last: np.ndarray | None = None,
-) -> np.ndarray:
-    """Per run (rows of ``(n, k)`` samples): ISE plus the weighted control total variation
-    and effort; ``last`` (n,), the applied control just before these samples, adds the
-    first jump (a window of a longer run). NaN samples count as 0."""
-    cost = np.sum(np.nan_to_num(error, nan=0.0) ** 2, axis=1) * dt
-    if weights.get("tv") or weights.get("effort"):
-        u = np.nan_to_num(applied, nan=0.0)
-        if weights.get("tv"):
-            jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
-            if last is not None:
-                jumps = jumps + np.abs(u[:, 0] - last)
-            cost = cost + weights["tv"] * jumps
-        if weights.get("effort"):
-            cost = cost + weights["effort"] * np.sum(u**2, axis=1) * dt
-    return cost
-
-
-class _Cap:
-    """A stop rule: ends a point's ``m`` runs once the cost they have run up (the
-    :func:`_ise_terms` of the samples so far; the reaching term, which only grows, counted
-    as 0) passes the point's ``room``."""
-
-    def __init__(
-        self, room: np.ndarray, m: int, config: sc.ScenarioConfig, weights: Mapping[str, float]
-    ) -> None:
-        self.room, self.m, self.weights = room, m, weights
-        self.dt = float(config["control_period"])
-        self.sofar = np.zeros(room.size * m)
-        self.last: np.ndarray | None = None  # the previous window's last applied control
-
-    def __call__(self, k0: int, k1: int, signals: Mapping[str, np.ndarray]) -> np.ndarray:
-        # runs that ended hold meaningless samples: whatever they add, the engine ignores
-        with np.errstate(all="ignore"):
-            applied = signals["applied"]
-            self.sofar += _ise_terms(signals["error"], applied, self.dt, self.weights, self.last)
-            self.last = np.nan_to_num(applied[:, -1], nan=0.0)
-            over = self.sofar.reshape(-1, self.m).sum(axis=1) > self.room
-        return np.repeat(over, self.m)
 
 
 def validation_cases(config: sc.ScenarioConfig) -> list[dict[str, Any]]:
