@@ -142,17 +142,21 @@ def simulate(
         (run_compiled if whole_loop else run_python)(loop)
 
     # runs that ended early keep their samples up to the end, NaN after
+    for i in np.flatnonzero(valid < nt):
+        end = valid[i]
+        if whole_loop:
+            state_t[i, end:] = np.nan
+            signals_t[:, i, end:] = np.nan
+        else:
+            state_t[end:, i] = np.nan
+            signals_t[:, end:, i] = np.nan
+        mode_t[end:, i] = 0
     if whole_loop:
         state, rec = state_t, {name: signals_t[j] for j, name in enumerate(SIGNALS)}
     else:
         state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
         rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
     mode = np.ascontiguousarray(mode_t.T)
-    for i in np.flatnonzero(valid < nt):
-        state[i, valid[i] :] = np.nan
-        for buf in rec.values():
-            buf[i, valid[i] :] = np.nan
-        mode[i, valid[i] :] = 0
     boundary = controller.boundary_layer
     return SimResult(
         time=time,

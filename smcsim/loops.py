@@ -7,6 +7,7 @@ controller), and an analytic plant's whole loop compiled, blocks of runs on thre
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -161,31 +162,50 @@ def run_compiled(loop: Loop) -> None:
             loop.valid, alive,
         ))  # fmt: skip
 
-    pool = ThreadPoolExecutor(len(blocks)) if len(blocks) > 1 else None
-    try:
-        for k0 in range(0, nt, chunk):
-            k1 = min(nt, k0 + chunk)
-            going = [block for block in blocks if block[1] > 0]
-            if going:
+    pool = _pool(len(blocks) - 1) if len(blocks) > 1 else None
+    # the whole run's disturbance table at once where it fits (the same sub-step means,
+    # one call instead of one per chunk), else chunk by chunk
+    whole = None
+    if nt * nsub * n <= 2_000_000:
+        whole = disturbances.columns(loop.disturbance, 0, h, nt * nsub, n)
+    for k0 in range(0, nt, chunk):
+        k1 = min(nt, k0 + chunk)
+        going = [block for block in blocks if block[1] > 0]
+        if going:
+            if whole is not None:
+                dist = whole[k0 * nsub : k1 * nsub]
+            else:
                 dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-                if pool is None or len(going) == 1:
-                    for block in going:
-                        run(k0, k1, dist, block)
-                else:
-                    for job in [pool.submit(run, k0, k1, dist, block) for block in going]:
-                        job.result()
-            if rule is not None:
-                # a stopped run leaves its slot when its block's next chunk starts
-                signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
-                apply_stop(loop, k0, k1, signals, alive)
-            if loop.progress is not None:
-                loop.progress(k1 / nt)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+            # the calling thread runs the first block, the pool the others
+            jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
+            for block in going[: 1 if jobs else None]:
+                run(k0, k1, dist, block)
+            for job in jobs:
+                job.result()
+        if rule is not None:
+            # a stopped run leaves its slot when its block's next chunk starts
+            signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
+            apply_stop(loop, k0, k1, signals, alive)
+        if loop.progress is not None:
+            loop.progress(k1 / nt)
     for i in np.flatnonzero(~alive):
         if loop.status[i] == Status.OK:
             loop.status[i] = Status.DIVERGED
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
+# a forked child has none of its parent's threads: it starts pools of its own
+os.register_at_fork(after_in_child=_POOLS.clear)
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """A process-wide pool of ``workers`` threads, kept for the next call (starting
+    threads for each call of a tuning run cost more than its short runs)."""
+    with _POOLS_LOCK:
+        if workers not in _POOLS:
+            _POOLS[workers] = ThreadPoolExecutor(workers, thread_name_prefix="smcsim-loop")
+        return _POOLS[workers]
 
 
 def apply_stop(

@@ -190,3 +190,45 @@ def test_analytic_plant_threads_are_checked():
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="nthread"):
             dataclasses.replace(plant, nthread=bad)
+
+
+@pytest.mark.parametrize("n", [8, 120])
+def test_chunks_and_progress_leave_the_result_bit_for_bit(n):
+    # a noisy disturbance (a random stream per run) and a sine: 8 runs draw the whole
+    # run's table at once, 120 runs (past 2e6 sub-step values) chunk by chunk; reporting
+    # progress splits the loop into 20 chunks either way
+    config = sc.load("vdp-track", {"duration": 20.0, "noise_std": 0.5})
+    setup = sc.build(config, "pid-smc", n=n, batch={"kp": np.linspace(20, 300, n)})
+    assert (n * setup.spec.nt * setup.spec.nsub > 2_000_000) == (n == 120)
+    whole = simulate(setup.spec, setup.controller)
+    seen = []
+    chunked = simulate(setup.spec, setup.controller, progress=seen.append)
+    assert len(seen) == 20 and seen[-1] == 1.0
+    assert chunked.status == whole.status
+    for field in COMPARED:
+        np.testing.assert_array_equal(getattr(chunked, field), getattr(whole, field), field)
+
+
+def _simulate_in(queue, n):
+    setup = sc.build(sc.load("vdp-track", {"duration": 2.0}), "pid-smc", n=n)
+    queue.put(simulate(setup.spec, setup.controller).state)
+
+
+def test_a_forked_process_steps_the_compiled_loop_on_threads_of_its_own():
+    # the parent's pool of threads is not in a forked child; the child starts its own
+    import multiprocessing
+
+    n = 40
+    setup = sc.build(sc.load("vdp-track", {"duration": 2.0}), "pid-smc", n=n)
+    here = simulate(_with_threads(setup, 2), setup.controller)  # the parent's pool exists
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_simulate_in, args=(queue, n))
+    child.start()
+    try:
+        state = queue.get(timeout=60)  # a child waiting on threads it lacks never answers
+        child.join(timeout=30)
+    finally:
+        child.kill()
+    assert child.exitcode == 0
+    np.testing.assert_array_equal(state, here.state)
