@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
@@ -178,8 +178,11 @@ def run_compiled(loop: Loop) -> None:
                 dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
             # the calling thread runs the first block, the pool the others
             jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
-            for block in going[: 1 if jobs else None]:
-                run(k0, k1, dist, block)
+            try:
+                for block in going[: 1 if jobs else None]:
+                    run(k0, k1, dist, block)
+            finally:
+                wait(jobs)  # no block outlives the call
             for job in jobs:
                 job.result()
         if rule is not None:
@@ -195,8 +198,16 @@ def run_compiled(loop: Loop) -> None:
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _POOLS_LOCK = threading.Lock()
-# a forked child has none of its parent's threads: it starts pools of its own
-os.register_at_fork(after_in_child=_POOLS.clear)
+
+
+def _forget_pools() -> None:
+    """In a forked child, which has none of its parent's threads: start afresh."""
+    global _POOLS_LOCK
+    _POOLS_LOCK = threading.Lock()
+    _POOLS.clear()
+
+
+os.register_at_fork(after_in_child=_forget_pools)
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:
