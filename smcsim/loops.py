@@ -126,8 +126,8 @@ class Loop:
 
 def run_compiled(loop: Loop) -> None:
     """The whole closed loop of an analytic plant in compiled chunks of periods, the runs
-    split into blocks that ``plant.nthread`` threads step side by side (0: one thread per
-    CPU, at most one per 8 runs)."""
+    split into blocks that ``plant.nthread`` threads step side by side (0: see
+    :func:`default_threads`)."""
     plant, law = loop.plant, loop.controller
     time, nsub, h = loop.time, loop.nsub, loop.physics_step
     nt, n = time.size, loop.x0.shape[0]
@@ -141,7 +141,7 @@ def run_compiled(loop: Loop) -> None:
     # the disturbance table of a chunk would pass 2e6 values
     chunk = nt if loop.progress is None and rule is None else -(-nt // 20)
     chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
-    threads = getattr(plant, "nthread", 0) or min(os.cpu_count() or 1, -(-n // 8))
+    threads = default_threads(n, chunk * nsub, getattr(plant, "nthread", 0))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
     # state columns, error integrals, held commands and plant parameters (new C-ordered
@@ -194,6 +194,23 @@ def run_compiled(loop: Loop) -> None:
     for i in np.flatnonzero(~alive):
         if loop.status[i] == Status.OK:
             loop.status[i] = Status.DIVERGED
+
+
+# below this many sub-steps of all runs a chunk, one thread: handing blocks to threads
+# costs more than it saves (measured on a 50-run Van der Pol tuning call: 20 chunks of
+# 5e4 sub-steps ran 0.08 - 0.12 s faster over 99 calls on one thread than on two)
+MIN_THREADED_SUBSTEPS = 200_000
+
+
+def default_threads(n: int, substeps: int, nthread: int = 0) -> int:
+    """Threads for ``n`` runs stepped ``substeps`` physics steps a chunk: ``nthread`` if set,
+    else one per CPU, at most one per 8 runs, and one for chunks under
+    :data:`MIN_THREADED_SUBSTEPS` sub-steps of all runs."""
+    if nthread:
+        return nthread
+    if n * substeps < MIN_THREADED_SUBSTEPS:
+        return 1
+    return min(os.cpu_count() or 1, -(-n // 8))
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}

@@ -1,6 +1,7 @@
 """The compiled closed loop of the analytic plants follows the Python loop."""
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -211,7 +212,7 @@ def test_chunks_and_progress_leave_the_result_bit_for_bit(n):
 
 def _simulate_in(queue, n):
     setup = sc.build(sc.load("vdp-track", {"duration": 2.0}), "pid-smc", n=n)
-    queue.put(simulate(setup.spec, setup.controller).state)
+    queue.put(simulate(_with_threads(setup, 2), setup.controller).state)
 
 
 def test_a_forked_process_steps_the_compiled_loop_on_threads_of_its_own():
@@ -232,3 +233,12 @@ def test_a_forked_process_steps_the_compiled_loop_on_threads_of_its_own():
         child.kill()
     assert child.exitcode == 0
     np.testing.assert_array_equal(state, here.state)
+
+
+def test_short_chunks_run_on_one_thread_unless_threads_are_asked_for():
+    from smcsim.loops import MIN_THREADED_SUBSTEPS, default_threads
+
+    assert default_threads(50, MIN_THREADED_SUBSTEPS // 50 - 1) == 1
+    assert default_threads(50, MIN_THREADED_SUBSTEPS // 50 - 1, nthread=3) == 3
+    big = default_threads(50, MIN_THREADED_SUBSTEPS)
+    assert big == min(os.cpu_count() or 1, 7) and default_threads(8, 10**6) == 1

@@ -96,7 +96,8 @@ class AnalyticPlant:
 
     Subclasses set ``kernel``, ``state_names``, ``output_index``, ``velocity_index`` and
     ``row_params``; the stepping is shared. ``nthread`` (keyword only): threads that share
-    the runs of a whole compiled loop, 0 for one per CPU (as the MuJoCo plant's).
+    the runs of a whole compiled loop, 0 for :func:`smcsim.loops.default_threads` (one per
+    CPU, fewer for short chunks or few runs).
     """
 
     nthread: int = field(default=0, kw_only=True)
