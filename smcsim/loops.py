@@ -26,6 +26,7 @@ from smcsim.result import SIGNALS, Status
 __all__ = ["CostCap", "Loop", "StopRule", "quadratic_cost", "run_compiled", "run_python"]
 
 RUNAWAY = kernels.RUNAWAY
+MAX_DIST_VALUES = 2_000_000  # the most disturbance sub-step means drawn at once
 # ``rule(k0, k1, signals)``: the samples ``k0:k1`` of every run, ``{name: (n, k1 - k0)}``
 # for each name of ``SIGNALS`` (a run that already ended holds meaningless values there);
 # returns a ``(n,)`` bool mask of the runs to stop after sample ``k1 - 1``. Called every
@@ -138,9 +139,9 @@ def run_compiled(loop: Loop) -> None:
     alive = np.ones(n, dtype=bool)
     rule = loop.stop
     # one chunk, unless progress is reported or a stop rule applied (about 20 times) or
-    # the disturbance table of a chunk would pass 2e6 values
+    # the disturbance table of a chunk would pass MAX_DIST_VALUES
     chunk = nt if loop.progress is None and rule is None else -(-nt // 20)
-    chunk = max(1, min(chunk, 2_000_000 // max(1, n * nsub)))
+    chunk = max(1, min(chunk, MAX_DIST_VALUES // max(1, n * nsub)))
     threads = default_threads(n, chunk * nsub, getattr(plant, "nthread", 0))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
@@ -166,7 +167,7 @@ def run_compiled(loop: Loop) -> None:
     # the whole run's disturbance table at once where it fits (the same sub-step means,
     # one call instead of one per chunk), else chunk by chunk
     whole = None
-    if nt * nsub * n <= 2_000_000:
+    if nt * nsub * n <= MAX_DIST_VALUES:
         whole = disturbances.columns(loop.disturbance, 0, h, nt * nsub, n)
     for k0 in range(0, nt, chunk):
         k1 = min(nt, k0 + chunk)
@@ -176,11 +177,11 @@ def run_compiled(loop: Loop) -> None:
                 dist = whole[k0 * nsub : k1 * nsub]
             else:
                 dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-            # the calling thread runs the first block, the pool the others
+            # the calling thread runs the first block, the pool the others (there is no
+            # pool for a single block)
             jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
             try:
-                for block in going[: 1 if jobs else None]:
-                    run(k0, k1, dist, block)
+                run(k0, k1, dist, going[0])
             finally:
                 wait(jobs)  # no block outlives the call
             for job in jobs:
