@@ -5,8 +5,8 @@ changes: a cached function calling a compiled function of another file would kee
 old code after that file changed. With every compiled function here the cache is exact.
 No entry point takes a compiled function as an argument (numba cannot cache those; their
 key changes in every process): plants and nominal models are chosen by an integer
-``kind``, or, for the whole closed loop, by one entry point per plant
-(:data:`RUN_CHUNK`) that passes its plant's functions to the inlined loop, so a run
+``kind``, or, for the whole closed loop, by one compiled function per plant
+(:data:`RUN_CHUNK`) made from one loop in which the kind is a constant, so a run
 compiles only its own plant.
 
 Per-run parameter rows (``q`` of a nominal model, ``p`` of a plant) are documented at
@@ -251,85 +251,106 @@ def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degr
 # ----------------------------------------------------------------------------- closed loop
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _run_chunk(step_fn, model_fn, args):
-    """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place, for the
-    plant's ``step_fn`` and nominal ``model_fn``; ``args`` is the tuple unpacked below.
-    Returns the number of slots in use (a run that ended in the last period gives its
-    slot up at the next chunk's start).
-
-    The block holds its runs in slots: slot ``b < live`` is run ``rows[b]`` of the batch,
-    with its state column ``xs[:, b]``, error integral ``z[b]``, held command
-    ``command[b]`` and plant parameters ``p[:, b]``, all carried between chunks. The slots
-    of runs that have ended (``alive`` false: they ran away here, or the caller stopped
-    them) are closed up at the next period, so only live runs are stepped. Rows of ``laws``,
-    ``nominal``, ``valid``, ``alive``, the run-major trace ``state_out (n, nt, nx)`` and
-    ``signals (len(SIGNALS), n, nt)``, and columns of the disturbance per sub-step
-    ``dist ((k_stop - k_start) nsub, n)`` (or one column for all runs) are the batch's.
-    A run whose control or state runs away is marked in ``valid``/``alive``. Each period
-    computes the law run by run, then steps the live runs at once. With the GIL released,
-    threads run disjoint blocks of one batch; no two write the same cache line.
+def _closed_loop(kind):
+    """The closed loop of plant ``kind`` (``TANK`` or ``VDP``), for numba to compile: a
+    closure over the integer ``kind`` alone (numba keys a closure's disk cache on the
+    values it closes over; a compiled function there would change the key in every
+    process). ``kind`` is a constant of the loop, so numba drops the other plant's branch
+    before typing it, and the loop is compiled as it stands (written as a function inlined
+    into one small function per plant, the copy numba makes of it cost more than the rest
+    of its compile).
     """
-    (model, rows, live, xs, z, command, p, k_start, k_stop, nsub, h, period, ref, dist,
-     nominal, laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
-     alive) = args  # fmt: skip
-    nx = xs.shape[0]
-    shared = dist.shape[1] == 1
-    block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
-    ended = True  # the caller may have stopped runs since the last chunk
-    for k in range(k_start, k_stop):
-        if ended:
-            live = _compact(live, rows, xs, z, command, p, alive)
-            ended = False
-            if live == 0:
-                return 0
-        r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
-        j0 = (k - k_start) * nsub
-        for j in range(nsub):
-            for b in range(live):
-                block_dist[j, b] = dist[j0 + j, 0] if shared else dist[j0 + j, rows[b]]
-        ended = False
-        for b in range(live):
-            i = rows[b]
-            y = xs[oi, b]
-            y_dot = xs[vi, b] if vi >= 0 else 0.0
-            e = r - y
-            e_dot = r_dot - y_dot
-            u, u_eq, u_sw, s, direction = law_row(
-                model_fn, model, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws, nominal, i,
-                relative_degree, input_sign,
-            )  # fmt: skip
-            z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
-            applied = min(max(u, lo), hi)
-            dmean = 0.0
+
+    def run_chunk(args):
+        """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place; ``args``
+        is the tuple unpacked below. Returns the number of slots in use (a run that ended in
+        the last period gives its slot up at the next chunk's start).
+
+        The block holds its runs in slots: slot ``b < live`` is run ``rows[b]`` of the batch,
+        with its state column ``xs[:, b]``, error integral ``z[b]``, held command
+        ``command[b]`` and plant parameters ``p[:, b]``, all carried between chunks. The slots
+        of runs that have ended (``alive`` false: they ran away here, or the caller stopped
+        them) are closed up at the next period, so only live runs are stepped. Rows of
+        ``laws``, ``nominal``, ``valid``, ``alive``, the run-major trace ``state_out (n, nt,
+        nx)`` and ``signals (len(SIGNALS), n, nt)``, and columns of the disturbance per
+        sub-step ``dist ((k_stop - k_start) nsub, n)`` (or one column for all runs) are the
+        batch's. A run whose control or state runs away is marked in ``valid``/``alive``.
+        Each period computes the law run by run, then steps the live runs at once. With the
+        GIL released, threads run disjoint blocks of one batch; no two write the same cache
+        line. The law's nominal model is the plant's own (the caller checks that; a PID's
+        rows never call it).
+        """
+        (rows, live, xs, z, command, p, k_start, k_stop, nsub, h, period, ref, dist, nominal,
+         laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
+         alive) = args  # fmt: skip
+        nx = xs.shape[0]
+        shared = dist.shape[1] == 1
+        block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
+        ended = True  # the caller may have stopped runs since the last chunk
+        for k in range(k_start, k_stop):
+            if ended:
+                live = _compact(live, rows, xs, z, command, p, alive)
+                ended = False
+                if live == 0:
+                    return 0
+            r, r_dot, r_ddot = ref[k, 0], ref[k, 1], ref[k, 2]
+            j0 = (k - k_start) * nsub
             for j in range(nsub):
-                dmean += block_dist[j, b]
-            for c in range(nx):
-                state_out[i, k, c] = xs[c, b]
-            signals[OUTPUT, i, k] = y
-            signals[REFERENCE, i, k] = r
-            signals[ERROR, i, k] = e
-            signals[SLIDING, i, k] = s
-            signals[CONTROL, i, k] = u
-            signals[CONTROL_EQ, i, k] = u_eq
-            signals[CONTROL_SW, i, k] = u_sw
-            signals[APPLIED, i, k] = applied
-            signals[DISTURBANCE, i, k] = dmean / nsub
-            signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
-            if np.abs(applied) < RUNAWAY:
-                command[b] = applied
-            else:
-                _drop(b, i, k, xs, command, valid, alive)
-                ended = True
-        advance(step_fn, xs, command, block_dist, nsub, k * nsub, h, p, live)
-        for b in range(live):
-            if alive[rows[b]]:
+                for b in range(live):
+                    block_dist[j, b] = dist[j0 + j, 0] if shared else dist[j0 + j, rows[b]]
+            ended = False
+            for b in range(live):
+                i = rows[b]
+                y = xs[oi, b]
+                y_dot = xs[vi, b] if vi >= 0 else 0.0
+                e = r - y
+                e_dot = r_dot - y_dot
+                if kind == TANK:
+                    u, u_eq, u_sw, s, direction = law_row(
+                        tank_affine, kind, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws,
+                        nominal, i, relative_degree, input_sign,
+                    )  # fmt: skip
+                else:
+                    u, u_eq, u_sw, s, direction = law_row(
+                        vdp_affine, kind, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws,
+                        nominal, i, relative_degree, input_sign,
+                    )  # fmt: skip
+                z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
+                applied = min(max(u, lo), hi)
+                dmean = 0.0
+                for j in range(nsub):
+                    dmean += block_dist[j, b]
                 for c in range(nx):
-                    if not np.abs(xs[c, b]) < RUNAWAY:
-                        _drop(b, rows[b], k, xs, command, valid, alive)
-                        ended = True
-                        break
-    return live
+                    state_out[i, k, c] = xs[c, b]
+                signals[OUTPUT, i, k] = y
+                signals[REFERENCE, i, k] = r
+                signals[ERROR, i, k] = e
+                signals[SLIDING, i, k] = s
+                signals[CONTROL, i, k] = u
+                signals[CONTROL_EQ, i, k] = u_eq
+                signals[CONTROL_SW, i, k] = u_sw
+                signals[APPLIED, i, k] = applied
+                signals[DISTURBANCE, i, k] = dmean / nsub
+                signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
+                if np.abs(applied) < RUNAWAY:
+                    command[b] = applied
+                else:
+                    _drop(b, i, k, xs, command, valid, alive)
+                    ended = True
+            if kind == TANK:
+                advance(tank_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+            else:
+                advance(vdp_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+            for b in range(live):
+                if alive[rows[b]]:
+                    for c in range(nx):
+                        if not np.abs(xs[c, b]) < RUNAWAY:
+                            _drop(b, rows[b], k, xs, command, valid, alive)
+                            ended = True
+                            break
+        return live
+
+    return run_chunk
 
 
 @numba.njit(cache=True, inline="always")
@@ -360,22 +381,9 @@ def _compact(live, rows, xs, z, command, p, alive):
     return kept
 
 
-# one entry point per plant, with the plant's own nominal model (or none, for the PID);
-# ``args``: the tuple of :func:`_run_chunk`
-
-
-@numba.njit(cache=True, error_model="numpy", nogil=True)
-def run_tank(args):
-    """:func:`_run_chunk` of the tank (nominal model ``TANK`` or ``NO_MODEL``)."""
-    return _run_chunk(tank_step, tank_affine, args)
-
-
-@numba.njit(cache=True, error_model="numpy", nogil=True)
-def run_vdp(args):
-    """:func:`_run_chunk` of the Van der Pol oscillator (model ``VDP`` or ``NO_MODEL``)."""
-    return _run_chunk(vdp_step, vdp_affine, args)
-
-
-# the whole-loop entry point of each plant kind; the law's model must be the plant's own
-# kind or NO_MODEL (a PID), see smcsim.fused.supported
+# the closed loop of each plant kind; the law's model must be the plant's own kind or
+# NO_MODEL (a PID), see smcsim.fused.supported
+_compile_loop = numba.njit(cache=True, error_model="numpy", nogil=True)
+run_tank = _compile_loop(_closed_loop(TANK))
+run_vdp = _compile_loop(_closed_loop(VDP))
 RUN_CHUNK = {TANK: run_tank, VDP: run_vdp}

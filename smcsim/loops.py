@@ -157,10 +157,9 @@ def run_compiled(loop: Loop) -> None:
     def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
         rows, live, xs, z, command, p = block
         block[1] = kernels.RUN_CHUNK[plant.kernel]((
-            law.model_kind, rows, live, xs, z, command, p, k0, k1, nsub, h, law.period, ref,
-            dist, law.nominal, law.laws, law.relative_degree, law.input_sign,
-            plant.output_index, vi, float(lo), float(hi), loop.state_t, loop.signals_t,
-            loop.valid, alive,
+            rows, live, xs, z, command, p, k0, k1, nsub, h, law.period, ref, dist, law.nominal,
+            law.laws, law.relative_degree, law.input_sign, plant.output_index, vi, float(lo),
+            float(hi), loop.state_t, loop.signals_t, loop.valid, alive,
         ))  # fmt: skip
 
     pool = _pool(len(blocks) - 1) if len(blocks) > 1 else None
