@@ -1,20 +1,21 @@
 """MuJoCo's warnings routed through Python instead of ``MUJOCO_LOG.TXT``.
 
 Without a user handler MuJoCo prints each warning and appends it to ``MUJOCO_LOG.TXT``
-in the working directory. smcsim installs its own handler when it is imported:
-inside :func:`capture` (every :func:`smcsim.simulate` call) the messages are collected
-and end up in :attr:`smcsim.SimResult.warnings`; elsewhere each becomes a Python
+in the working directory. smcsim installs its own handler when it loads MuJoCo (any
+MuJoCo model, plant or policy of smcsim; importing smcsim for the analytic plants does
+not load MuJoCo), or when it is imported after MuJoCo: inside :func:`capture` (every
+:func:`smcsim.simulate` call) the messages are collected and end up in
+:attr:`smcsim.SimResult.warnings`; elsewhere each becomes a Python
 :class:`MujocoWarning`. The handler is safe to call from MuJoCo's worker threads.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-
-import mujoco
 
 __all__ = ["MujocoWarning", "capture", "install"]
 
@@ -36,7 +37,9 @@ def _handler(message: str) -> None:
 
 
 def install() -> None:
-    """Make :func:`_handler` MuJoCo's warning handler (idempotent)."""
+    """Make :func:`_handler` MuJoCo's warning handler (idempotent; loads MuJoCo)."""
+    import mujoco
+
     if mujoco.get_mju_user_warning() is not _handler:
         mujoco.set_mju_user_warning(_handler)
 
@@ -45,8 +48,13 @@ def install() -> None:
 def capture() -> Iterator[list[str]]:
     """Collect MuJoCo's warnings raised inside the block into the yielded list.
 
-    Another library's handler (dm_control installs one) is restored afterwards.
+    Another library's handler (dm_control installs one) is restored afterwards. Where
+    MuJoCo is not loaded, nothing of it can warn: the list stays empty.
     """
+    mujoco = sys.modules.get("mujoco")
+    if mujoco is None:
+        yield []
+        return
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(_handler)
     buf: list[str] = []
@@ -75,4 +83,5 @@ def summarize(messages: list[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
-install()
+if "mujoco" in sys.modules:  # loaded before smcsim: route its warnings from now on
+    install()

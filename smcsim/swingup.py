@@ -39,7 +39,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 from smcsim._validate import check_range
 from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
@@ -208,6 +207,8 @@ class SwingUpController:
         """Discrete LQR gain ``K`` (``F = -K z``, ``z = (x, theta, x', theta')``) of the
         nominal model linearised about upright, zero-order hold over the control period;
         ``(4,)``, or ``(n, 4)`` for a per-run model."""
+        import scipy.linalg  # loaded with the first capture LQR, not with smcsim
+
         p, g = self.params, self.gains
         columns = np.broadcast_arrays(
             *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (

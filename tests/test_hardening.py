@@ -278,6 +278,48 @@ def test_the_cli_reports_mujoco_warnings(tmp_path):
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
+ANALYTIC_ONLY = """
+import sys
+import smcsim
+from smcsim.cli import main
+assert {"cartpole-balance", "cartpole-swingup"} <= set(smcsim.SCENARIOS)
+smcsim.run(smcsim.load("vdp-track", {"duration": 0.5}))
+main(["run", "tank-leak", "--set", "duration=20"])
+print(sorted(m for m in ("mujoco", "dm_control", "smcsim.policy") if m in sys.modules))
+"""
+
+OUTSIDE_A_RUN = """
+import sys, warnings
+import smcsim
+assert "mujoco" not in sys.modules
+from smcsim.plants.mjcf import build_model
+import mujoco
+model = build_model()
+data = mujoco.MjData(model)
+data.qvel[:] = 1e30
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    mujoco.mj_step(model, data)
+print([str(w.message) for w in caught if w.category.__name__ == "MujocoWarning"])
+"""
+
+
+def test_the_analytic_plants_run_without_loading_mujoco(tmp_path):
+    # every scenario is listed, but MuJoCo loads only with a MuJoCo model
+    proc = subprocess.run([sys.executable, "-c", ANALYTIC_ONLY], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_mujoco_warnings_outside_a_run_are_python_warnings_once_smcsim_loads_it(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", OUTSIDE_A_RUN], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "Nan, Inf or huge value" in proc.stdout
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 def test_no_mujoco_log_is_committed():
     tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout
     if not tracked:

@@ -107,12 +107,12 @@ LAYERS = [
     ["engine"],
     ["spec", "fused", "loops"],
     ["swingup", "controllers", "laws"],
-    ["metrics", "disturbances", "references", "mjlog"],
-    ["plants.mujoco_cartpole", "plants.mjcf", "models"],
+    ["metrics", "disturbances", "references"],
+    ["plants.mujoco_cartpole", "plants.mjcf", "plants.mujoco_fields", "models"],
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base"],
     ["kernels"],
-    ["result", "io", "network", "_validate"],
+    ["result", "io", "network", "_validate", "mjlog"],
 ]
 
 
@@ -133,6 +133,9 @@ def test_each_module_imports_only_its_layer_or_below():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module == "smcsim":
                 names = [f"smcsim.{a.name}" for a in node.names if not a.name.startswith("__")]
+            elif isinstance(node, ast.ImportFrom) and node.module in ("smcsim.plants",):
+                # modules of a package: each its own row
+                names = [f"{node.module}.{a.name}" for a in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module]
             elif isinstance(node, ast.Import):

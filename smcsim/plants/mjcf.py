@@ -19,9 +19,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from smcsim import mjlog
 from smcsim._validate import check_range
 from smcsim.models import model_path
 from smcsim.plants.cartpole import CartPoleParams
+from smcsim.plants.mujoco_fields import INTEGRATOR_NAMES
+
+mjlog.install()  # MuJoCo's warnings through Python from here on (see smcsim.mjlog)
 
 __all__ = [
     "INTEGRATORS",
@@ -41,11 +45,17 @@ def tip_length(model: mujoco.MjModel, params: CartPoleParams) -> float:
     return 2.0 * float(np.mean(params.pole_com))
 
 
-INTEGRATORS = {
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
+INTEGRATORS = dict(
+    zip(
+        INTEGRATOR_NAMES,
+        (
+            mujoco.mjtIntegrator.mjINT_EULER,
+            mujoco.mjtIntegrator.mjINT_RK4,
+            mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+        ),
+        strict=True,
+    )
+)
 
 
 def build_model(

@@ -25,58 +25,10 @@ from mujoco.batch import Batch, SimulationError
 from smcsim._validate import select_rows
 from smcsim.plants.cartpole import CHANNELS, CartPoleParams, channel_gains, wrap_angle
 from smcsim.plants.mjcf import read_cartpole, tip_length
+from smcsim.plants.mujoco_fields import JOINT_MOTOR_FIELDS, JointMotor
 
 __all__ = ["JOINT_MOTOR_FIELDS", "JointMotor", "MujocoCartPole"]
 _SPEC = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED)
-
-
-@dataclass(frozen=True)
-class JointMotor:
-    """Per-run values of the true plant's joints and motor, written into each simulation's
-    compiled model (``mujoco.batch.Batch.expand``); ``None`` keeps the model's.
-
-    Damping in N s/m (slider) and N m s/rad (hinge), Coulomb friction (``frictionloss``) in
-    N and N m, ``motor_gain`` a factor on the actuator's gain, ``force_limit`` the motor's
-    ``ctrlrange`` (N) and ``track_limit`` the slider's range (m), each ``(n,)`` or scalar.
-    The model must already limit the motor or the slider for the last two to act.
-    """
-
-    slider_damping: np.ndarray | None = None
-    hinge_damping: np.ndarray | None = None
-    slider_friction: np.ndarray | None = None
-    hinge_friction: np.ndarray | None = None
-    motor_gain: np.ndarray | None = None
-    force_limit: np.ndarray | None = None
-    track_limit: np.ndarray | None = None
-
-    def apply(self, batch: Batch, model: mujoco.MjModel, n: int) -> None:
-        """Write the values into ``batch``'s per-simulation model fields."""
-        dofs = {
-            "slider": int(model.joint("slider").dofadr[0]),
-            "hinge": int(model.joint("hinge").dofadr[0]),
-        }
-        for joint, dof in dofs.items():
-            for attr, name in (("damping", "dof_damping"), ("friction", "dof_frictionloss")):
-                value = getattr(self, f"{joint}_{attr}")
-                if value is not None:
-                    batch.expand(name)[:, dof] = np.broadcast_to(value, (n,))
-        if self.motor_gain is not None:
-            gain = batch.expand("actuator_gainprm")
-            gain[:, 0, 0] = model.actuator_gainprm[0, 0] * np.broadcast_to(self.motor_gain, (n,))
-        if self.force_limit is not None:
-            if not model.actuator_ctrllimited[0]:
-                raise ValueError("a per-run force limit needs a model whose motor is limited")
-            limit = np.broadcast_to(self.force_limit, (n,))
-            batch.expand("actuator_ctrlrange")[:, 0, :] = np.stack([-limit, limit], axis=1)
-        if self.track_limit is not None:
-            slider = model.joint("slider").id
-            if not model.jnt_limited[slider]:
-                raise ValueError("a per-run track limit needs a model whose slider is limited")
-            limit = np.broadcast_to(self.track_limit, (n,))
-            batch.expand("jnt_range")[:, slider, :] = np.stack([-limit, limit], axis=1)
-
-
-JOINT_MOTOR_FIELDS = tuple(f for f in JointMotor.__dataclass_fields__)
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,7 @@ import numpy as np
 
 from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
 from smcsim.plants.cartpole import CHANNELS, TRACK_MARGIN_M, CartPoleNominal, CartPoleParams
-from smcsim.plants.mjcf import INTEGRATORS, build_model
-from smcsim.plants.mjcf import build_spec as build_mjspec
-from smcsim.plants.mujoco_cartpole import JOINT_MOTOR_FIELDS, JointMotor, MujocoCartPole
+from smcsim.plants.mujoco_fields import INTEGRATOR_NAMES, JOINT_MOTOR_FIELDS, JointMotor
 from smcsim.references import Constant
 from smcsim.scenarios.core import (
     Batch,
@@ -50,13 +48,11 @@ SWING_GAINS = {
                       "full braking (m; 0: never)", 0.0, GAIN_MAX),
     "lean_kx": ("balance outer loop: lean per cart offset (rad/m)", 0.0, GAIN_MAX),
     "lean_kv": ("balance outer loop: lean per cart velocity (rad/(m/s))", 0.0, GAIN_MAX),
-    "lean_ki": ("balance outer loop: lean per integral of the cart offset (rad/(m s))", 0.0,
-                GAIN_MAX),
+    "lean_ki": ("balance outer loop: lean per integral of cart offset (rad/(m s))", 0.0, GAIN_MAX),
     "lean_max": ("balance outer loop: lean limit (rad)", 0.0, 0.5),
     "lean_zone": ("balance outer loop: integrate the cart offset only this close to the "
                   "centre (m)", 0.0, GAIN_MAX),
-    "brake_lean": ("balance outer loop: lean limit while the cart would overrun (rad)", 0.0,
-                   0.5),
+    "brake_lean": ("balance outer loop: lean limit while the cart would overrun (rad)", 0.0, 0.5),
     "capture_lean": ("fraction of the lean loop (no integral) active in capture", 0.0, 1.0),
 }  # fmt: skip
 
@@ -111,7 +107,7 @@ def params() -> dict[str, Param]:
             choices=CHANNELS,
             kind=str,
         ),
-        "integrator": Param("Euler", "MuJoCo integrator", choices=tuple(INTEGRATORS), kind=str),
+        "integrator": Param("Euler", "MuJoCo integrator", choices=INTEGRATOR_NAMES, kind=str),
         "pid_kp": gain(PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad)", low=0.0),
         "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s))", low=0.0),
         "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad)", low=0.0),
@@ -198,6 +194,8 @@ def check(v: Values) -> None:
 
 def check_values(v: Values, batch: Batch) -> None:
     """Masses, inertia and centre of mass MuJoCo's compiler accepts, at each extreme."""
+    from smcsim.plants import mjcf  # loads MuJoCo
+
     fields = dict(
         zip(TRUE_KEYS, ("cart_mass", "pole_mass", "pole_inertia", "pole_com"), strict=True)
     )
@@ -209,7 +207,7 @@ def check_values(v: Values, batch: Batch) -> None:
         arr = arr[~np.isnan(arr)]
         for value in {float(arr.min()), float(arr.max())} if arr.size else ():
             try:
-                build_mjspec(params=CartPoleParams(**{**base, name: value})).compile()
+                mjcf.build_spec(params=CartPoleParams(**{**base, name: value})).compile()
             except ValueError as err:
                 raise ValueError(
                     f"MuJoCo rejects {key}={value:g}: {str(err).splitlines()[0]}"
@@ -242,11 +240,13 @@ def _model_limit(nominal: float, joints: JointMotor | None, name: str) -> float 
 
 def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     """The MuJoCo cart-pole of ``v`` for ``n`` runs (``true_*`` per run where given)."""
+    from smcsim.plants import mjcf, mujoco_cartpole  # MuJoCo loads with the first cart-pole
+
     nominal = CartPoleParams(v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
     mismatch = any(not math.isnan(v[k]) for k in TRUE_KEYS) or any(k in batch for k in TRUE_KEYS)
     force_limit, track_limit = _limit(v["force_limit"]), _limit(v["track_limit"])
     joints = _joints(v, batch, n)
-    model = build_model(
+    model = mjcf.build_model(
         track_limit=_model_limit(v["track_limit"], joints, "track_limit"),
         force_limit=_model_limit(v["force_limit"], joints, "force_limit"),
         physics_step=v["physics_step"],
@@ -260,7 +260,7 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
             true_value(v, batch, "true_pole_inertia", nominal.pole_inertia, n),
             true_value(v, batch, "true_pole_com", nominal.pole_com, n),
         )
-    plant = MujocoCartPole(
+    plant = mujoco_cartpole.MujocoCartPole(
         model,
         params=truth,
         joints=joints,
