@@ -14,6 +14,7 @@ The paper's ``1000 delta(10 t)`` equals ``100 delta(t)`` (``delta(a t) = delta(t
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -63,12 +64,30 @@ def columns(disturbance: Disturbance, k0: int, h: float, nsub: int, n: int) -> n
     """The means of :meth:`Disturbance.means` sub-step-major: ``(nsub, n)``, or
     ``(nsub, 1)`` where every run sees the same disturbance (no per-run copy is made).
     Always a new C-ordered, writable array."""
+    global _last_shared
     if isinstance(disturbance, _Stateless):
+        key = None
+        if dataclasses.is_dataclass(disturbance) and type(disturbance).__hash__ is not None:
+            try:
+                key = (disturbance, k0, h, nsub)
+                hash(key)
+            except TypeError:  # per-run (array) parameters
+                key = None
+        cached = _last_shared
+        if key is not None and cached is not None and cached[0] == key:
+            return cached[1].copy()
         mean = np.asarray(disturbance._mean(k0, h, nsub), dtype=np.float64)
         if mean.ndim == 1:
-            return mean.reshape(nsub, 1).copy()
+            table = mean.reshape(nsub, 1).copy()
+            if key is not None:
+                _last_shared = (key, table.copy())
+            return table
         return np.broadcast_to(mean, (n, nsub)).T.copy()
     return np.asarray(disturbance.means(k0, h, nsub, n), dtype=np.float64).T.copy()
+
+
+# the last shared table and its key: a tuning run's calls all draw the same one
+_last_shared: tuple[tuple, np.ndarray] | None = None
 
 
 def _edges(k0: int, h: float, nsub: int) -> tuple[np.ndarray, np.ndarray]:

@@ -120,10 +120,13 @@ def simulate(
         and fused.supported(plant, controller)
     )
     # the compiled loop writes each run's samples contiguously (run-major), the Python
-    # loop all runs of a period at once (time-major), transposed after
+    # loop all runs of a period at once (time-major), transposed after. The compiled loop
+    # writes no sample past a run's end, so its buffers start as NaN (one contiguous fill:
+    # cheaper than filling each ended run's rest afterwards, and a capped tuning call
+    # ends most of its runs early)
     if whole_loop:
-        state_t = np.empty((n, nt, nx))
-        signals_t = np.empty((len(SIGNALS), n, nt))
+        state_t = np.full((n, nt, nx), np.nan)
+        signals_t = np.full((len(SIGNALS), n, nt), np.nan)
     else:
         state_t = np.empty((nt, n, nx))
         signals_t = np.empty((len(SIGNALS), nt, n))
@@ -142,15 +145,12 @@ def simulate(
         (run_compiled if whole_loop else run_python)(loop)
 
     # runs that ended early keep their samples up to the end, NaN after
-    for i in np.flatnonzero(valid < nt):
-        end = valid[i]
-        if whole_loop:
-            state_t[i, end:] = np.nan
-            signals_t[:, i, end:] = np.nan
-        else:
+    if not whole_loop:  # (the compiled loop writes no mode: all zeros)
+        for i in np.flatnonzero(valid < nt):
+            end = valid[i]
             state_t[end:, i] = np.nan
             signals_t[:, end:, i] = np.nan
-        mode_t[end:, i] = 0
+            mode_t[end:, i] = 0
     if whole_loop:
         state, rec = state_t, {name: signals_t[j] for j, name in enumerate(SIGNALS)}
     else:

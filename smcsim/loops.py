@@ -87,14 +87,19 @@ class CostCap:
 
     def window(self, signals: Mapping[str, np.ndarray], alive: np.ndarray) -> np.ndarray:
         """The runs to stop after the window ``signals`` (see :data:`StopRule`); ``alive``:
-        the runs still going at its end (the others' samples are not counted)."""
-        with np.errstate(all="ignore"):  # an ended run's samples mean nothing; not counted
-            applied = signals["applied"]
-            self.sofar += quadratic_cost(
-                signals["error"], applied, self.dt, self.tv, self.effort, self.last
-            )
-            self.sofar[~alive] = 0.0
-            self.last = np.where(np.isnan(applied[:, -1]), 0.0, applied[:, -1])
+        the runs still going at its end (the others' samples mean nothing: not counted).
+
+        Only the live runs' rows are summed (bounded, finite values: a run whose state or
+        command ran away is no longer live)."""
+        live = np.flatnonzero(alive)
+        applied = signals["applied"][live]
+        last = None if self.last is None else self.last[live]
+        self.sofar[~alive] = 0.0
+        self.sofar[live] += quadratic_cost(
+            signals["error"][live], applied, self.dt, self.tv, self.effort, last
+        )
+        self.last = np.zeros(self.runs)
+        self.last[live] = applied[:, -1]
         over = self.sofar.reshape(-1, self.group).sum(axis=1) > self.room
         return np.repeat(over, self.group) & alive
 
@@ -182,7 +187,8 @@ def run_compiled(loop: Loop) -> None:
             try:
                 run(k0, k1, dist, going[0])
             finally:
-                wait(jobs)  # no block outlives the call
+                if jobs:
+                    wait(jobs)  # no block outlives the call
             for job in jobs:
                 job.result()
         if rule is not None:

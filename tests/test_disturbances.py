@@ -85,3 +85,19 @@ def test_columns_are_the_means_sub_step_major(disturbance):
     shared = isinstance(disturbance, NoDisturbance | SineDisturbance | StepDisturbance)
     if shared and np.ndim(getattr(disturbance, "amplitude", 0.0)) == 0:
         assert table.shape == (20, 1)  # one column for all runs, not n copies
+
+
+def test_a_repeated_shared_table_is_a_fresh_copy_of_the_same_values():
+    # successive calls of a tuning run draw the same table: kept, but never shared
+    sine = SineDisturbance(10.0, 1.3)
+    first = columns(sine, 0, 1e-3, 50, 4)
+    first[:] = 99.0  # the caller's copy is its own
+    again = columns(SineDisturbance(10.0, 1.3), 0, 1e-3, 50, 4)
+    np.testing.assert_array_equal(again, sine.means(0, 1e-3, 50, 1).T)
+    assert again.flags.writeable and not np.shares_memory(first, again)
+    again[:] = -1.0
+    np.testing.assert_array_equal(columns(sine, 0, 1e-3, 50, 4), sine.means(0, 1e-3, 50, 1).T)
+    # another disturbance, step or offset gets its own table
+    for other, k0, h in ((SineDisturbance(10.0, 1.4), 0, 1e-3), (sine, 3, 1e-3),
+                         (sine, 0, 2e-3), (StepDisturbance(10.0, 0.0), 0, 1e-3)):  # fmt: skip
+        np.testing.assert_array_equal(columns(other, k0, h, 50, 4), other.means(k0, h, 50, 1).T)

@@ -145,3 +145,14 @@ def test_paper_table_is_attached_to_cartpole_balance():
     table = sc.SCENARIOS["cartpole-balance"].paper_table
     assert table["pid-smc"]["rise_time_s"] == 0.02
     assert table["smc"]["settling_time_s"] == 0.55
+
+
+def test_a_scenarios_schema_is_a_new_dict_each_call():
+    # built once per scenario, but a caller's changes never reach the next caller
+    scenario = sc.SCENARIOS["vdp-track"]
+    first = scenario.schema()
+    first.pop("kp")
+    first["duration"] = None
+    again = scenario.schema()
+    assert "kp" in again and again["duration"].default == 20.0
+    assert sc.load("vdp-track")["duration"] == 20.0

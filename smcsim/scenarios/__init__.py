@@ -22,8 +22,8 @@ from smcsim.scenarios.core import (
     load,
     register,
     run,
-    scenario_metrics,
 )
+from smcsim.scenarios.outcome import scenario_metrics
 from smcsim.scenarios.params import Param
 
 __all__ = [
