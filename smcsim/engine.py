@@ -120,13 +120,10 @@ def simulate(
         and fused.supported(plant, controller)
     )
     # the compiled loop writes each run's samples contiguously (run-major), the Python
-    # loop all runs of a period at once (time-major), transposed after. The compiled loop
-    # writes no sample past a run's end, so its buffers start as NaN (one contiguous fill:
-    # cheaper than filling each ended run's rest afterwards, and a capped tuning call
-    # ends most of its runs early)
+    # loop all runs of a period at once (time-major), transposed after
     if whole_loop:
-        state_t = np.full((n, nt, nx), np.nan)
-        signals_t = np.full((len(SIGNALS), n, nt), np.nan)
+        state_t = np.empty((n, nt, nx))
+        signals_t = np.empty((len(SIGNALS), n, nt))
     else:
         state_t = np.empty((nt, n, nx))
         signals_t = np.empty((len(SIGNALS), nt, n))
@@ -144,10 +141,14 @@ def simulate(
     with mjlog.capture() as messages:
         (run_compiled if whole_loop else run_python)(loop)
 
-    # runs that ended early keep their samples up to the end, NaN after
-    if not whole_loop:  # (the compiled loop writes no mode: all zeros)
-        for i in np.flatnonzero(valid < nt):
-            end = valid[i]
+    # runs that ended early keep their samples up to the end, NaN after (starting the
+    # buffers as NaN instead cost a 1200 s tank batch 10 - 15 % more: its runs go on)
+    for i in np.flatnonzero(valid < nt):
+        end = valid[i]
+        if whole_loop:  # (it writes no mode: all zeros)
+            state_t[i, end:] = np.nan
+            signals_t[:, i, end:] = np.nan
+        else:
             state_t[end:, i] = np.nan
             signals_t[:, end:, i] = np.nan
             mode_t[end:, i] = 0

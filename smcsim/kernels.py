@@ -275,8 +275,8 @@ def _closed_loop(kind):
         nx)`` and ``signals (len(SIGNALS), n, nt)``, and columns of the disturbance per
         sub-step ``dist ((k_stop - k_start) nsub, n)`` (or one column for all runs) are the
         batch's. A run whose control or state runs away is marked in ``valid``/``alive``;
-        nothing of a run is written past the period it ended in (the caller starts the
-        trace as NaN). Each period computes the law run by run, then steps the live runs at
+        nothing of a run is written past the period it ended in (the caller fills that
+        with NaN). Each period computes the law run by run, then steps the live runs at
         once. With the GIL released, threads run disjoint blocks of one batch; no two write
         the same cache line. The law's nominal model is the plant's own (the caller checks
         that; a PID's rows never call it).
