@@ -133,8 +133,13 @@ def test_each_module_imports_only_its_layer_or_below():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module == "smcsim":
                 names = [f"smcsim.{a.name}" for a in node.names if not a.name.startswith("__")]
-            elif isinstance(node, ast.ImportFrom) and node.module in ("smcsim.plants",):
-                # modules of a package: each its own row
+            elif (
+                isinstance(node, ast.ImportFrom)
+                and node.module
+                and node.module.startswith("smcsim.")
+                and (ROOT / Path(*node.module.split("."))).is_dir()
+            ):
+                # modules of a subpackage: each in its own row
                 names = [f"{node.module}.{a.name}" for a in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module]
