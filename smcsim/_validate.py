@@ -106,3 +106,29 @@ def substeps(control_period: float, physics_step: float) -> int:
             f"physics_step ({physics_step} s)"
         )
     return nsub
+
+
+# Every size a command or API call takes, as the inclusive range it accepts: a value
+# outside is refused before any work starts. The upper ends keep a run within one
+# machine's memory and time (the engine's trace limit and a study's rows bound the rest).
+SIZES = {
+    "particles": (2, 100_000),
+    "iters": (1, 10_000),  # MPSO's C2 schedule (eq. 16) overflows past ~14,000
+    "subpops": (1, 100_000),
+    "samples": (1, 1_000_000),
+    "chunk": (1, 100_000),
+    "workers": (1, 256),
+    "dask_local": (1, 256),
+    "threads": (1, 1024),
+}
+
+
+def check_size(name: str, value: object) -> int:
+    """``value`` as a whole number in :data:`SIZES` ``[name]``, else ``ValueError`` naming
+    the option (``--name``) and its range."""
+    low, high = SIZES[name]
+    option = "--" + name.replace("_", "-")
+    whole = isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if not whole or not low <= value <= high:
+        raise ValueError(f"{option} must be a whole number in [{low}, {high}], got {value!r}")
+    return int(value)

@@ -78,6 +78,7 @@ def _run_one(
 
 
 def cmd_list(args: argparse.Namespace) -> int:
+    config = sc.load(args.params) if args.params else None  # an unknown name: only the error
     print("scenarios:")
     for name, scen in sc.SCENARIOS.items():
         print(f"  {name:20s} {scen.description}")
@@ -88,8 +89,7 @@ def cmd_list(args: argparse.Namespace) -> int:
         f"  {'swingup':20s} cart-pole only: energy swing-up, capture and balance by "
         "balance_law, cart kept on its track"
     )
-    if args.params:
-        config = sc.load(args.params)
+    if config is not None:
         print(f"parameters of {args.params} (--set key=value):")
         for key, param in sorted(config.scenario.schema().items()):
             print(f"  {key:18s} = {_fmt_param(config[key]):>10s}  {param.describe()}")
@@ -120,15 +120,17 @@ def _controller(config: sc.ScenarioConfig, name: str | None) -> str:
     return controller
 
 
-def _load(args: argparse.Namespace) -> sc.ScenarioConfig:
-    """The scenario with ``--gains FILE`` (a tune result) and then ``--set`` applied."""
-    config = sc.load(args.scenario, read_gains(getattr(args, "gains", None)))
+def _load(args: argparse.Namespace, controllers: Sequence[str]) -> sc.ScenarioConfig:
+    """The scenario with ``--gains FILE`` (a tune result of this scenario and one of
+    ``controllers``) and then ``--set`` applied."""
+    gains = read_gains(getattr(args, "gains", None), args.scenario, controllers)
+    config = sc.load(args.scenario, gains)
     return config.with_overrides(_parse_sets(args.set))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    config = _load(args)
-    controller = _controller(config, args.controller)
+    controller = _controller(sc.load(args.scenario), args.controller)
+    config = _load(args, [controller])
     _check_outputs(args)
     trace = Trace(args, config.scenario.plant)
     try:
@@ -181,7 +183,8 @@ def _table_keys(config: sc.ScenarioConfig) -> tuple[str, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    config = _load(args)
+    nominal = sc.load(args.scenario)
+    config = _load(args, [controller for _, _, controller in compare_runs(nominal)])
     paper = config.scenario.paper_table or {}
     keys = _table_keys(config)
     _check_outputs(args)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+from collections.abc import Sequence
 from typing import Any
 
 from smcsim import scenarios as sc
 from smcsim.cli_tune import flat, parse_pairs
 from smcsim.io import atomic_write_json, check_output_path
+from smcsim.network import CONNECT_TIMEOUT_S
 from smcsim.progress import bar
 from smcsim.report import format_value, unit_of
 
@@ -22,8 +25,13 @@ HELP = (
 )
 
 
-def read_gains(path: str | None) -> dict[str, Any]:
-    """The ``best_gains`` of a ``smcsim tune --json`` file (``{}`` without one)."""
+def read_gains(path: str | None, scenario: str, controllers: Sequence[str]) -> dict[str, Any]:
+    """The ``best_gains`` of a ``smcsim tune --json`` file (``{}`` without one).
+
+    The file must come from tuning ``scenario`` and one of ``controllers`` (a
+    ``swingup+LAW`` counts as ``swingup``): gains of another scenario or controller are
+    refused (``ValueError`` naming both), not applied where they mean something else.
+    """
     if not path:
         return {}
     try:
@@ -34,6 +42,17 @@ def read_gains(path: str | None) -> dict[str, Any]:
     gains = data.get("best_gains") if isinstance(data, dict) else None
     if not isinstance(gains, dict):
         raise ValueError(f"--gains {path}: no best_gains (write one with smcsim tune --json)")
+    tuned_on, tuned_for = data.get("scenario"), data.get("controller")
+    if tuned_on != scenario:
+        raise ValueError(
+            f"--gains {path}: tuned on scenario {tuned_on}, not {scenario}; give its values "
+            "with --set to use them here"
+        )
+    names = sorted({c.partition("+")[0] for c in controllers})
+    if tuned_for not in names:
+        raise ValueError(
+            f"--gains {path}: gains of controller {tuned_for}, not {' or '.join(names)}"
+        )
     return gains
 
 
@@ -59,6 +78,9 @@ def add_robust_parser(sub, trace_options) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     p.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N workers on 127.0.0.1")  # fmt: skip
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
+                   help="seconds to wait for --scheduler to answer "
+                   f"(default {CONNECT_TIMEOUT_S:g})")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
                    help="engine threads per worker (default: the CPUs shared out)")  # fmt: skip
     p.add_argument("--csv", metavar="PATH", help="per-sample rows, written as chunks finish")
@@ -129,19 +151,29 @@ def _print_cells(outcome, summary: dict[str, Any]) -> None:
         print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
 
 
+def _note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr)
+
+
 def cmd_robust(args: argparse.Namespace) -> int:
     from smcsim.cli_trace import Trace
     from smcsim.study import Study, controller_config, run_study, summarize
 
-    overrides = {**read_gains(args.gains), **parse_pairs(flat(args.set), "--set")}
+    nominal = sc.load(args.scenario)
+    controllers = tuple(flat(args.controller)) or (nominal.scenario.default_controller,)
+    gains = read_gains(args.gains, args.scenario, controllers)
+    overrides = {**gains, **parse_pairs(flat(args.set), "--set")}
     config = sc.load(args.scenario, overrides)
-    controllers = tuple(flat(args.controller)) or (config.scenario.default_controller,)
     study = Study(args.scenario, overrides, controllers, tuple(flat(args.vary)),
                   args.samples, args.seed, args.chunk)  # fmt: skip
     design = study.design()  # every name and value is checked before any output or run
     for option, value in (("--json", args.json), ("--csv", args.csv), ("--plot", args.plot)):
         if value:
             check_output_path(value, option)
+    if args.plot:
+        from smcsim.study.plot import check_plot
+
+        check_plot(design)
     if args.worst < 0:
         raise ValueError(f"--worst must be >= 0, got {args.worst}")
     trace = Trace(args, config.scenario.plant)
@@ -160,6 +192,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
                 study, workers=args.workers, scheduler=args.scheduler,
                 dask_local=args.dask_local, threads=args.threads, csv=args.csv,
                 resume=args.resume, on_task=on_task, design=design,
+                connect_timeout=args.connect_timeout, on_note=_note,
             )  # fmt: skip
             progress.update(total - progress.n)
         primary = primary_metric(config)

@@ -16,9 +16,9 @@ Several sinks may be combined (``rrd`` with ``serve``: the file holds the whole 
 from __future__ import annotations
 
 import contextlib
-import ctypes
+import errno
+import functools
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -30,6 +30,7 @@ import rerun as rr
 
 from smcsim.io import AtomicFile
 from smcsim.network import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_VIEWER, DEFAULT_WEB_PORT
+from smcsim.processes import die_with_parent
 
 __all__ = [
     "DEFAULT_BIND",
@@ -54,12 +55,19 @@ def rerun_executable() -> Path:
 
 
 def _port_free(bind: str, port: int) -> bool:
+    """Whether ``port`` on ``bind`` can be listened on; ``ValueError`` where ``bind`` is
+    not an address of this machine (that is not a port in use)."""
     family = socket.AF_INET6 if ":" in bind else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as sock:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             sock.bind((bind, port))
-        except OSError:
+        except OSError as err:
+            if err.errno == errno.EADDRNOTAVAIL:
+                raise ValueError(
+                    f"--bind {bind}: not an address of this machine (give one of its own "
+                    "interfaces, 127.0.0.1 for this machine only, or 0.0.0.0 for all)"
+                ) from None
             return False
     return True
 
@@ -71,15 +79,6 @@ def _connect_host(bind: str) -> str:
     if bind == "::":
         return "::1"
     return bind
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child
-    """Linux: the child gets SIGTERM when this process dies, however it dies."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
 
 class WebViewer:
@@ -120,7 +119,11 @@ class WebViewer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             env=env,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            preexec_fn=(
+                functools.partial(die_with_parent, os.getpid())
+                if sys.platform.startswith("linux")
+                else None  # no preexec_fn on Windows
+            ),
         )
         self._wait_listening(host)
 

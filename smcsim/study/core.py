@@ -22,10 +22,13 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim._validate import check_size
 from smcsim.engine import simulate
 from smcsim.study.vary import Design, design, parse_variation, plain
 
-__all__ = ["Study", "Task", "controller_config", "run_task", "sample_run"]
+__all__ = ["MAX_STUDY_ROWS", "Study", "Task", "controller_config", "run_task", "sample_run"]
+
+MAX_STUDY_ROWS = 1_000_000  # result rows (samples x controllers) a study holds in memory
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,7 @@ class Study:
         object.__setattr__(self, "overrides", dict(self.overrides))
         object.__setattr__(self, "controllers", tuple(self.controllers))
         object.__setattr__(self, "vary", tuple(self.vary))
-        if not isinstance(self.chunk, int) or not 1 <= self.chunk <= 100_000:
-            raise ValueError(f"--chunk must be a whole number in [1, 100000], got {self.chunk}")
+        check_size("chunk", self.chunk)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"--seed must be a whole number >= 0, got {self.seed}")
 
@@ -66,7 +68,15 @@ class Study:
         for name in self.controllers:
             controller_config(config, name)  # checks the name
         variations = tuple(parse_variation(text, config) for text in self.vary)
-        return design(variations, self.samples, self.seed)
+        plan = design(variations, self.samples, self.seed)
+        rows = plan.size * len(self.controllers)
+        if rows > MAX_STUDY_ROWS:
+            raise ValueError(
+                f"the study has {plan.size} samples x {len(self.controllers)} controllers = "
+                f"{rows} result rows, held in memory (about 3 kB each); at most "
+                f"{MAX_STUDY_ROWS:,}: split it into several studies"
+            )
+        return plan
 
     def tasks(self, size: int) -> list[Task]:
         chunks = -(-size // self.chunk)

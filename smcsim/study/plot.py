@@ -3,13 +3,14 @@ matplotlib (the optional extra ``smcsim[plots]``)."""
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Any
 
 import numpy as np
 
 from smcsim.io import AtomicFile
 
-__all__ = ["plot_study"]
+__all__ = ["check_plot", "plot_study"]
 
 
 def _pyplot():
@@ -19,8 +20,23 @@ def _pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise ValueError("--plot needs matplotlib: pip install 'smcsim[plots]'") from None
+        raise ValueError(MISSING) from None
     return plt
+
+
+MISSING = "--plot needs matplotlib: pip install 'smcsim[plots]'"
+
+
+def check_plot(design) -> None:
+    """Before a study runs: ``ValueError`` unless ``--plot`` can draw it (matplotlib is
+    installed, and the study has one or two grid or list axes)."""
+    if importlib.util.find_spec("matplotlib") is None:
+        raise ValueError(MISSING)
+    if len(design.axes) not in (1, 2):
+        raise ValueError(
+            f"--plot needs a study with one or two grid or list axes, this one has "
+            f"{len(design.axes)}"
+        )
 
 
 def plot_study(path: str, outcome, summary: dict[str, Any]) -> None:

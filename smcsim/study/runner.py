@@ -2,20 +2,29 @@
 
 Every backend runs the same tasks (:func:`smcsim.study.core.run_task`) and returns the
 same rows, sample by sample. Results reach the CSV as each task finishes (the whole file
-rewritten atomically), and ``resume`` skips the tasks whose rows are already there.
+rewritten atomically, its definition ``PATH.study.json`` beside it), and ``resume`` skips
+the tasks whose rows are already there. Nothing is written before the first task's rows
+exist: a study that fails before then (an unreachable scheduler, a bad option) leaves an
+existing CSV as it was.
+
 A Dask ``LocalCluster`` started here binds its scheduler and workers to 127.0.0.1 and
-starts no dashboard.
+starts no dashboard. Local worker processes end with this process, however it ends
+(Linux: the parent-death signal).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any
 
+from smcsim._validate import check_size
+from smcsim.network import CONNECT_TIMEOUT_S
+from smcsim.processes import die_with_parent
 from smcsim.study import store
 from smcsim.study.core import Study, Task, default_threads, run_task
 from smcsim.study.vary import Design
@@ -40,7 +49,12 @@ def _local(study: Study, tasks: list[Task], threads: int, design: Design) -> Ite
 
 def _processes(study: Study, tasks: list[Task], workers: int, threads: int) -> Iterator[tuple]:
     context = multiprocessing.get_context("spawn")  # no MuJoCo threads forked
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=context,
+        initializer=die_with_parent,
+        initargs=(os.getpid(),),
+    )
     try:
         futures = {pool.submit(run_task, study.to_json(), t, threads): t for t in tasks}
         for future in as_completed(futures):
@@ -50,25 +64,31 @@ def _processes(study: Study, tasks: list[Task], workers: int, threads: int) -> I
 
 
 def _dask(
-    study: Study, tasks: list[Task], scheduler: str | None, local: int | None, threads: int
+    study: Study,
+    tasks: list[Task],
+    scheduler: str | None,
+    local: int | None,
+    threads: int,
+    connect_timeout: float,
 ) -> Iterator[tuple]:
     try:
-        from distributed import Client, LocalCluster
+        from distributed import Client
         from distributed import as_completed as dask_completed
+
+        from smcsim.study.cluster import local_cluster
     except ImportError as err:  # pragma: no cover - a declared dependency
         raise ValueError(f"--scheduler/--dask-local need dask distributed ({err})") from None
-    cluster = None
-    if local is not None:
-        cluster = LocalCluster(
-            n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=40,
-        )  # fmt: skip
+    cluster = local_cluster(local) if local is not None else None
     try:
-        client = Client(cluster if cluster is not None else scheduler, timeout=30)
+        client = Client(cluster if cluster is not None else scheduler, timeout=connect_timeout)
     except OSError as err:
         if cluster is not None:
             cluster.close()
-        raise ValueError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+            raise ValueError(f"--dask-local: the local cluster did not start ({err})") from None
+        raise ValueError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within {connect_timeout:g} s "
+            "(--connect-timeout to wait longer)"
+        ) from None
     try:
         definition = study.to_json()
         futures = [client.submit(run_task, definition, t, threads, pure=False) for t in tasks]
@@ -92,49 +112,58 @@ def run_study(
     resume: bool = False,
     on_task: Callable[[Task, list[dict[str, Any]], int, int], None] | None = None,
     design: Design | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT_S,
+    on_note: Callable[[str], None] | None = None,
 ) -> Outcome:
     """Run every task of ``study`` not already in ``csv`` (with ``resume``).
 
     ``workers`` > 1 runs local worker processes; ``scheduler`` (``tcp://HOST:PORT``) an
     existing Dask cluster; ``dask_local`` a new loopback ``LocalCluster`` of that many
-    workers. ``on_task(task, rows, done, total)`` is called as each task finishes;
-    ``design``: ``study.design()`` where the caller has it already. Worker
-    processes are spawned: in a script, call this under ``if __name__ == "__main__":``.
+    workers, waiting at most ``connect_timeout`` seconds for a scheduler to answer.
+    ``on_task(task, rows, done, total)`` is called as each task finishes; ``on_note(text)``
+    with what a user should know before the run (a resume that starts fresh); ``design``:
+    ``study.design()`` where the caller has it already. With ``resume``, a ``csv`` that is
+    not this study's is refused (``ValueError``) and left as it is. Worker processes are
+    spawned: in a script, call this under ``if __name__ == "__main__":``.
     """
-    if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"--workers must be a whole number >= 1, got {workers}")
+    check_size("workers", workers)
+    if threads is not None:
+        check_size("threads", threads)
     if scheduler is not None and dask_local is not None:
         raise ValueError("give --scheduler or --dask-local, not both")
-    if dask_local is not None and not 1 <= dask_local <= 256:
-        raise ValueError(f"--dask-local must be 1..256 workers, got {dask_local}")
+    if dask_local is not None:
+        check_size("dask_local", dask_local)
     if resume and csv is None:
         raise ValueError("--resume needs --csv (the study's results so far)")
     design = design or study.design()  # every spec and name is checked before any run
-    parallel = dask_local or (workers if scheduler is None else 1)
-    threads = threads or default_threads(parallel)
     definition = study.to_json()
     tasks = study.tasks(design.size)
     done: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
+        raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
     if resume:
         by_task: dict[tuple[str, int], list[dict[str, Any]]] = {}
-        for row in store.read_rows(csv, definition):
+        earlier = store.read_rows(csv, definition)
+        if earlier is None and on_note is not None:
+            on_note(f"--resume: {csv} does not exist yet; starting the study afresh")
+        for row in earlier or ():
             by_task.setdefault((row["controller"], row["sample"] // study.chunk), []).append(row)
         for t in tasks:
             rows = by_task.get((t.controller, t.chunk), [])
             want = min(study.chunk, design.size - t.chunk * study.chunk)
             if len(rows) == want:  # a chunk is written whole or not at all
                 done[(t.controller, t.chunk)] = rows
-    if csv is not None:
-        store.write_definition(csv, definition)
-        if not resume:
-            store.write_rows(csv, [])  # an earlier study's rows go now, not at the first chunk
     todo = [t for t in tasks if (t.controller, t.chunk) not in done]
+    processes = max(1, min(workers, len(todo)))  # one process per task at the most
+    threads = threads or default_threads(dask_local or (processes if scheduler is None else 1))
     if scheduler is not None or dask_local is not None:
-        stream = _dask(study, todo, scheduler, dask_local, threads)
+        stream = _dask(study, todo, scheduler, dask_local, threads, connect_timeout)
         backend = f"dask {scheduler}" if scheduler else f"dask LocalCluster x{dask_local}"
     elif workers > 1:
-        stream = _processes(study, todo, workers, threads)
-        backend = f"{workers} local processes"
+        stream = _processes(study, todo, processes, threads)
+        backend = f"{processes} local process{'es' if processes > 1 else ''}"
+        if processes < workers:
+            backend += f" (--workers {workers}, but only {len(todo)} tasks)"
     else:
         stream = _local(study, todo, threads, design)
         backend = "this process"
@@ -150,7 +179,11 @@ def run_study(
         done[(task.controller, task.chunk)] = rows
         ran += 1
         if csv is not None:
+            # rows first: a kill between the two leaves rows that a resume refuses (the
+            # definition beside them is the earlier study's or none), never rows it misreads
             store.write_rows(csv, ordered())
+            if ran == 1:
+                store.write_definition(csv, definition)
         if on_task is not None:
             on_task(task, rows, len(done), len(tasks))
     return Outcome(study, design, ordered(), time.perf_counter() - start, backend, ran)

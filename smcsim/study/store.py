@@ -18,7 +18,7 @@ from typing import Any
 
 from smcsim.io import atomic_write_bytes, atomic_write_json
 
-__all__ = ["cell_text", "read_rows", "sidecar", "write_rows"]
+__all__ = ["cell_text", "read_rows", "sidecar", "write_definition", "write_rows"]
 
 LEADING = ("sample", "controller", "cell")
 
@@ -75,20 +75,44 @@ def write_definition(path: str | Path, definition: dict[str, Any]) -> None:
     atomic_write_json(sidecar(path), {"study": definition})
 
 
-def read_rows(path: str | Path, definition: dict[str, Any]) -> list[dict[str, Any]]:
-    """The rows of an earlier run of the same study (``ValueError`` if it was another)."""
+def read_rows(path: str | Path, definition: dict[str, Any]) -> list[dict[str, Any]] | None:
+    """The rows of an earlier run of the same study; ``None`` where ``path`` does not exist
+    yet (a resume that starts fresh).
+
+    ``ValueError`` naming the file, and nothing changed, where ``path`` exists but is not
+    this study's CSV: no ``PATH.study.json`` beside it, a definition of another study, or
+    a file that is not a study's CSV.
+    """
     meta = sidecar(path)
-    if not Path(path).exists() or not meta.exists():
-        return []
+    if not Path(path).exists():
+        return None
+    if not meta.exists():
+        raise ValueError(
+            f"--resume: {path} has no {meta.name} beside it, so it is not the CSV of a study "
+            "(nothing was changed); use another --csv or drop --resume"
+        )
     try:
         saved = json.loads(meta.read_text())["study"]
-    except (OSError, ValueError, KeyError) as err:
-        raise ValueError(f"--resume: cannot read {meta} ({err})") from None
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"--resume: cannot read {meta} ({err}); nothing was changed") from None
+    if not isinstance(saved, dict):
+        raise ValueError(f"--resume: {meta} holds no study definition; nothing was changed")
     if saved != json.loads(json.dumps(definition)):
         diff = sorted(k for k in set(saved) | set(definition) if saved.get(k) != definition.get(k))
         raise ValueError(
             f"--resume: {path} holds another study (differs in {', '.join(diff)}); "
             "use another --csv or drop --resume"
         )
-    with open(path, newline="") as fh:
-        return [{k: _value(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            if tuple(reader.fieldnames or ())[: len(LEADING)] != LEADING:
+                raise ValueError(f"its header is not {', '.join(LEADING)}, ...")
+            rows = [{k: _value(v) for k, v in row.items()} for row in reader]
+    except (OSError, UnicodeDecodeError, csv.Error, ValueError) as err:
+        raise ValueError(
+            f"--resume: {path} is not a study's CSV ({err}); nothing was changed"
+        ) from None
+    if any(not isinstance(r["sample"], int) or r["controller"] is None for r in rows):
+        raise ValueError(f"--resume: {path} has rows without a sample or controller")
+    return rows

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from smcsim._validate import SIZES, check_size
 from smcsim.scenarios import ScenarioConfig
 from smcsim.scenarios.params import Param
 
@@ -100,8 +101,10 @@ def parse_variation(text: str, config: ScenarioConfig) -> Variation:
         parts = spec.split(":")
         if len(parts) not in (2, 3):
             raise ValueError(f"{what}: expected lo:hi or lo:hi:n")
-        low, high = (_number(p, what) * scale for p in parts[:2])
-        low, high = min(low, high), max(low, high)
+        low, high = (_number(p, what) for p in parts[:2])
+        if low > high:
+            raise ValueError(f"{what}: lo must not exceed hi, got {parts[0]} > {parts[1]}")
+        low, high = sorted((low * scale, high * scale))  # a negative nominal flips them
         if len(parts) == 3:
             count = _number(parts[2], what)
             if count != int(count) or not 1 <= count <= 10_000:
@@ -171,12 +174,14 @@ def design(variations: tuple[Variation, ...], samples: int | None, seed: int) ->
         if uniform:
             raise ValueError("--samples is needed with a uniform variation (name=lo:hi)")
         samples = 1
-    if samples < 1:
-        raise ValueError(f"--samples must be >= 1, got {samples}")
+    check_size("samples", samples)
     cells = list(itertools.product(*(values for _, values in axes))) or [()]
     total = len(cells) * samples
-    if total > 10_000_000:
-        raise ValueError(f"the study has {total} samples; at most 10,000,000")
+    if total > SIZES["samples"][1]:
+        raise ValueError(
+            f"the study has {len(cells)} cells x {samples} samples = {total} samples; at most "
+            f"{SIZES['samples'][1]:,}"
+        )
     cell = np.repeat(np.arange(len(cells)), samples)
     values: dict[str, np.ndarray] = {}
     for k, (name, axis_values) in enumerate(axes):

@@ -1,0 +1,34 @@
+"""Child processes that end with their parent, however the parent ends (SIGKILL included).
+
+On Linux a child asks the kernel for a signal when its parent dies (``PR_SET_PDEATHSIG``);
+it checks once afterwards that the parent is still the one that started it, since a
+parent that died before the request would never send it. Elsewhere nothing is requested.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+
+__all__ = ["die_with_parent"]
+
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid: int | None = None) -> None:  # pragma: no cover - in a child
+    """Call in a child process: it gets SIGTERM when its parent dies.
+
+    ``parent_pid``: the parent's pid as the parent saw it; a child whose parent is already
+    gone exits at once.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        return
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)
