@@ -59,9 +59,10 @@ def run_all(path: str, scenarios, seeds, iters: int) -> dict:
                     "best_gains": report["best_gains"],
                 }
                 atomic_write_json(path, done)
-                print(f"{key}: best {report['best_cost']:.4g}, held-out "
-                      f"{report['validation']['best_mean']:.4g}, {report['wall_time_s']:.1f} s",
-                      flush=True)  # fmt: skip
+                held_out = report["validation"]["best_mean"]
+                print(f"{key}: best {report['best_cost']:.4g}, held-out mean of the completed "
+                      f"cases {held_out if held_out is None else f'{held_out:.4g}'}, "
+                      f"{report['wall_time_s']:.1f} s", flush=True)  # fmt: skip
     return done
 
 

@@ -113,6 +113,19 @@ def add_tune_parser(sub, trace_options) -> None:
     p.set_defaults(func=cmd_tune)
 
 
+def _cost(value: float, penalty: float) -> str:
+    return "failed (penalty)" if value >= penalty else f"{value:.5g}"
+
+
+def _held_out(validation: dict[str, Any], name: str, cases: int) -> str:
+    """``mean M over K of N cases (F failed)``: a failure is counted, never averaged."""
+    failed, mean = validation[f"{name}_failed"], validation[f"{name}_mean"]
+    if mean is None:
+        return f"all {cases} cases failed"
+    text = f"mean {mean:.5g} over {cases - failed} of {cases} cases"
+    return text + (f" ({failed} failed)" if failed else "")
+
+
 def _print_report(report: dict[str, Any]) -> None:
     print(
         f"scenario {report['scenario']}, controller {report['controller']}, optimizer "
@@ -126,10 +139,14 @@ def _print_report(report: dict[str, Any]) -> None:
         print(f"  {n:{width}s}  {report['best_gains'][n]:11.5g}  {report['paper_gains'][n]:11.5g}")
     val = report["validation"]
     best, paper = report["best_cost"], report["paper_cost"]
-    print(f"  cost (tuning cases)     tuned {best:.5g}  paper {paper:.5g}")
+    floor = report["penalty"]
+    print(f"  cost (tuning cases)     tuned {_cost(best, floor)}  paper {_cost(paper, floor)}")
     if val["cases"]:
-        tuned, paper = val["best_mean"], val["paper_mean"]
-        print(f"  cost (held-out, mean)   tuned {tuned:.5g}  paper {paper:.5g}")
+        cases = len(val["cases"])
+        print(
+            f"  cost (held-out)         tuned {_held_out(val, 'best', cases)}  "
+            f"paper {_held_out(val, 'paper', cases)}"
+        )
     print(f"  optimiser share of wall time {100 * report['optimizer_time_fraction']:.1f} %")
     capping = report["capping"]
     if capping["enabled"] and capping["periods_simulated_fraction"] is not None:
@@ -194,7 +211,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         trace.abort()
         raise
     trace.close()
-    if not np.isfinite(report["best_cost"]) or report["best_cost"] >= 1e17:
+    if not np.isfinite(report["best_cost"]) or report["best_cost"] >= report["penalty"]:
         print("warning: no feasible point was found", file=sys.stderr)
         return 1
     return 0

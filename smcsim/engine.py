@@ -25,10 +25,30 @@ from smcsim.loops import CostCap, Loop, StopRule, run_compiled, run_python
 from smcsim.result import SIGNALS, SimResult, Status
 from smcsim.spec import SimSpec
 
-__all__ = ["RUNAWAY", "Controller", "StopRule", "simulate", "substeps"]
+__all__ = [
+    "MAX_TRACE_BYTES",
+    "RUNAWAY",
+    "Controller",
+    "StopRule",
+    "check_trace_size",
+    "simulate",
+    "substeps",
+]
 
 RUNAWAY = kernels.RUNAWAY  # a state or control beyond this magnitude counts as diverged
 MAX_TRACE_BYTES = 4 * 2**30  # recorded trace of one call
+
+
+def check_trace_size(n: int, nt: int, nx: int) -> None:
+    """``ValueError`` where ``n`` runs of ``nt`` control periods with ``nx`` states would
+    record more than :data:`MAX_TRACE_BYTES` of trace in one :func:`simulate` call."""
+    trace_bytes = 8 * n * nt * (nx + len(SIGNALS) + 1)  # states, signals, mode
+    if trace_bytes > MAX_TRACE_BYTES:
+        raise ValueError(
+            f"{n} runs of {nt} control periods need {trace_bytes / 2**30:.1f} GiB of trace; "
+            f"shorten duration, lengthen control_period or split the batch "
+            f"(limit {MAX_TRACE_BYTES / 2**30:.0f} GiB)"
+        )
 
 
 class Controller(Protocol):
@@ -97,13 +117,7 @@ def simulate(
     n, nx = x0.shape
     if isinstance(stop, CostCap) and stop.runs != n:
         raise ValueError(f"the cost cap covers {stop.runs} runs; the simulation has {n}")
-    trace_bytes = 8 * n * nt * (nx + len(SIGNALS) + 1)  # states, signals, mode
-    if trace_bytes > MAX_TRACE_BYTES:
-        raise ValueError(
-            f"{n} runs of {nt} control periods need {trace_bytes / 2**30:.1f} GiB of trace; "
-            f"shorten duration, lengthen control_period or split the batch "
-            f"(limit {MAX_TRACE_BYTES / 2**30:.0f} GiB)"
-        )
+    check_trace_size(n, nt, nx)
     disturbance = spec.disturbance
     disturbance.reset(n)
     time = np.arange(nt) * control_period

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.engine import check_trace_size
 from smcsim.loops import CostCap, quadratic_cost
 from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
@@ -40,14 +41,16 @@ __all__ = [
     "DIVERGED",
     "INFEASIBLE",
     "PAPER_BOX",
+    "PENALTY",
     "Space",
     "TuningProblem",
     "default_params",
     "validation_cases",
 ]
 
-INFEASIBLE = 4e18
-DIVERGED = 1e18
+INFEASIBLE = 4e18  # a point that cannot run (a gain out of range, NaN, Kd <= 0)
+DIVERGED = 1e18  # at least this for a run that diverged or left its track
+PENALTY = 1e17  # every penalty is at least this, every completed run's cost far below
 # a point stops only once its running cost passes its bound by this relative margin, far
 # above the rounding of a sum of nt squares, so its final cost stays above its bound
 CAP_MARGIN = 1e-9
@@ -217,6 +220,18 @@ class TuningProblem:
                 groups[key] = (self.config.with_overrides(fixed), [])
             groups[key][1].append(per_run)
         return list(groups.values())
+
+    def check_population(self, points: int) -> None:
+        """``ValueError`` where evaluating ``points`` points at once would exceed the
+        engine's trace limit (:data:`smcsim.engine.MAX_TRACE_BYTES`) in any engine call."""
+        for config, runs in self._groups:
+            spec = sc.build(config, self.controller).spec
+            try:
+                check_trace_size(points * len(runs), spec.nt, spec.x0.shape[1])
+            except ValueError as err:
+                raise ValueError(
+                    f"--particles {points} x {len(runs)} cases: {err}; use fewer particles"
+                ) from None
 
     def feasible(self, values: np.ndarray) -> np.ndarray:
         """Rows whose every value lies in its scenario parameter's range."""

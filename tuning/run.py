@@ -14,15 +14,17 @@ from __future__ import annotations
 import io
 import json
 import time
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
-from smcsim.tuning.problem import Space, TuningProblem, validation_cases
+from smcsim.tuning.problem import PENALTY, Space, TuningProblem, validation_cases
 
 from smcsim import scenarios as sc
+from smcsim._validate import check_size
 from smcsim.io import atomic_write_bytes
 
 __all__ = ["Checkpoint", "tune"]
@@ -46,14 +48,23 @@ class Checkpoint:
                 self.loaded = len(self.xs)
 
     def _load(self) -> None:
+        """Read the log, or a one-line ``ValueError`` for any file that is not a whole
+        checkpoint (truncated, not an archive, arrays missing or of the wrong shape); the
+        file is only read."""
         try:
             with np.load(self.path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 count = int(data["count"])
-                self.xs = [data[f"x{k}"] for k in range(count)]
-                self.fs = [data[f"f{k}"] for k in range(count)]
-        except (OSError, KeyError, ValueError) as err:
-            raise ValueError(f"--checkpoint {self.path}: not a tuning checkpoint ({err})") from None
+                self.xs = [np.asarray(data[f"x{k}"], dtype=np.float64) for k in range(count)]
+                self.fs = [np.asarray(data[f"f{k}"], dtype=np.float64) for k in range(count)]
+            if not isinstance(meta, dict):
+                raise ValueError("its meta is not a mapping")
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as err:
+            why = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise ValueError(
+                f"--checkpoint {self.path}: not a readable tuning checkpoint ({why}); "
+                "it was left as it is"
+            ) from None
         diff = [k for k in self.meta if meta.get(k) != self.meta[k]]
         if diff:
             k = diff[0]
@@ -61,6 +72,13 @@ class Checkpoint:
                 f"--checkpoint {self.path} is from another run: its {k} is {meta.get(k)!r}, "
                 f"this run's is {self.meta[k]!r}"
             )
+        dims = len(self.meta.get("params", ()))
+        for k, (x, f) in enumerate(zip(self.xs, self.fs, strict=True)):
+            if x.ndim != 2 or x.shape[1] != dims or f.shape != (x.shape[0],):
+                raise ValueError(
+                    f"--checkpoint {self.path}: iteration {k} has points {x.shape} and costs "
+                    f"{f.shape}, expected (n, {dims}) and (n,); it was left as it is"
+                )
 
     @property
     def logged(self) -> int:
@@ -104,6 +122,17 @@ def _in_box(problem: TuningProblem, space: Space, gains: dict, row: np.ndarray) 
     return bool(problem.feasible(row)[0] and inside)
 
 
+def _held_out(name: str, costs: Sequence[float]) -> dict[str, Any]:
+    """Held-out costs as counts and a mean over the runs that completed: ``NAME_failed``
+    cases whose run could not run, diverged or left its track (a penalty), ``NAME_mean``
+    over the others (``None`` where none completed), never a mean of penalties."""
+    done = [c for c in costs if c < PENALTY]
+    return {
+        f"{name}_failed": len(costs) - len(done),
+        f"{name}_mean": float(np.mean(done)) if done else None,
+    }
+
+
 def tune(
     config: sc.ScenarioConfig,
     controller: str,
@@ -139,8 +168,13 @@ def tune(
             f"got {method} and {cost}"
         )
     cap = exact if cap is None else cap
+    check_size("particles", particles)
+    check_size("iters", iters)
+    if subpops is not None and check_size("subpops", subpops) > particles:
+        raise ValueError(f"--subpops must be at most --particles ({particles}), got {subpops}")
     space = Space.make(params, bounds, log, preset)
     problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
+    problem.check_population(particles)
     meta = {
         "scenario": config.name,
         "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
@@ -171,7 +205,7 @@ def tune(
 
     def reporting(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         f = logged(z, bound)
-        finite = f[f < 1e17]
+        finite = f[f < PENALTY]
         entry = {
             "iteration": len(history),
             "best": float(min(np.min(f), history[-1]["best"] if history else np.inf)),
@@ -200,6 +234,7 @@ def tune(
         **meta,
         "best_gains": best,
         "best_cost": float(res.fun),
+        "penalty": PENALTY,  # a cost at or above this is a run that failed, not a measure
         "paper_gains": paper,
         "paper_cost": float(problem.score(paper_row)[0]),
         "paper_in_box": _in_box(problem, space, paper, paper_row),
@@ -211,8 +246,8 @@ def tune(
             "cases": held_out,
             "best": per_case_best,
             "paper": per_case_paper,
-            "best_mean": float(np.mean(per_case_best)) if held_out else None,
-            "paper_mean": float(np.mean(per_case_paper)) if held_out else None,
+            **_held_out("best", per_case_best),
+            **_held_out("paper", per_case_paper),
         },
         "evaluations": res.nfev,
         "episodes": problem.evaluations,

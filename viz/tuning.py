@@ -23,7 +23,7 @@ def log_tuning(rec: rr.RecordingStream, report: dict[str, Any], result, space) -
     history = report["history"]
     for name, color in (("best", PALETTE[0]), ("mean", PALETTE[1])):
         values = np.array([h[name] for h in history], dtype=np.float64)
-        values = np.where(values < 1e17, values, np.nan)  # penalties would flatten the plot
+        values = np.where(values < report["penalty"], values, np.nan)  # penalties flatten it
         rec.log(f"tuning/cost/{name}", rr.SeriesLines(colors=color, names=name), static=True)
         finite = np.isfinite(values)
         if finite.any():
