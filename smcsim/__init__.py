@@ -6,23 +6,43 @@ top-level folders ``models/``, ``viz/`` and ``tuning/`` of a checkout are instal
 checkout you edit).
 """
 
-from smcsim.controllers import CONTROLLERS, build_controller
-from smcsim.engine import simulate
-from smcsim.metrics import METRIC_KEYS, compute_metrics
-from smcsim.result import SimResult, Status
-from smcsim.scenarios import SCENARIOS, build, load, run, scenario_metrics
-from smcsim.spec import SimSpec
+import importlib
 
 __version__ = "0.1.0"
 
+# Public names and the modules that define them, imported when first asked for: the
+# command line starts (and answers Ctrl-C) before numpy, numba or MuJoCo load, and the
+# policy adapter alone loads MuJoCo.
+_EXPORTS = {
+    "CONTROLLERS": "smcsim.controllers",
+    "build_controller": "smcsim.controllers",
+    "simulate": "smcsim.engine",
+    "METRIC_KEYS": "smcsim.metrics",
+    "compute_metrics": "smcsim.metrics",
+    "SimResult": "smcsim.result",
+    "Status": "smcsim.result",
+    "SCENARIOS": "smcsim.scenarios",
+    "build": "smcsim.scenarios",
+    "load": "smcsim.scenarios",
+    "run": "smcsim.scenarios",
+    "scenario_metrics": "smcsim.scenarios",
+    "SimSpec": "smcsim.spec",
+    "make_policy": "smcsim.policy",
+    "run_policy": "smcsim.policy",
+}
+
 
 def __getattr__(name: str):
-    # the MuJoCo policy adapter loads MuJoCo: imported when first asked for
-    if name in ("make_policy", "run_policy"):
-        from smcsim import policy
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'smcsim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        return getattr(policy, name)
-    raise AttributeError(f"module 'smcsim' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
 
 
 __all__ = [

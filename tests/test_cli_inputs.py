@@ -1,0 +1,77 @@
+"""The command line refuses what it would misapply, says what is wrong in one line, and
+answers Ctrl-C at any moment with one line and status 130."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from smcsim import cli
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    """A tune result of vdp-track's pid-smc."""
+    path = tmp_path_factory.mktemp("gains") / "tuned.json"
+    args = ["tune", "vdp-track", "--set", "duration=2", "--particles", "4", "--iters", "2"]
+    assert cli.main([*args, "--json", str(path)]) == 0
+    return path
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "cartpole-balance"], "tuned on scenario vdp-track, not cartpole-balance"),
+        (["compare", "tank-leak"], "tuned on scenario vdp-track, not tank-leak"),
+        (["run", "vdp-track", "--controller", "smc"], "gains of controller pid-smc, not smc"),
+        (
+            ["robust", "vdp-track", "--controller", "pid", "smc"],
+            "gains of controller pid-smc, not pid or smc",
+        ),
+    ],
+)
+def test_gains_of_another_scenario_or_controller_are_refused(tuned, argv, message, capsys):
+    assert cli.main([*argv, "--gains", str(tuned)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_gains_of_the_same_scenario_and_controller_apply(tuned, tmp_path, capsys):
+    out = tmp_path / "run.json"
+    args = ["run", "vdp-track", "--set", "duration=2", "--gains", str(tuned), "--json", str(out)]
+    assert cli.main(args) == 0
+    best = json.loads(tuned.read_text())["best_gains"]
+    used = json.loads(out.read_text())["parameters"]
+    assert all(used[k] == pytest.approx(v) for k, v in best.items())
+
+
+def test_a_bind_address_not_of_this_machine_is_not_called_a_port_in_use(capsys):
+    # 192.0.2.0/24 is reserved for documentation: never an address of this machine
+    code = cli.main(["run", "vdp-track", "--set", "duration=1", "--serve", "--bind", "192.0.2.7"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--bind 192.0.2.7: not an address of this machine" in err, err
+    assert "in use" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_list_params_of_an_unknown_scenario_prints_only_the_error(capsys):
+    assert cli.main(["list", "--params", "nosuch"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert "unknown scenario 'nosuch'" in captured.err
+
+
+@pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 1.0, 2.0])
+def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay):
+    """From start-up (numpy, numba and MuJoCo still importing) to the simulation."""
+    argv = [sys.executable, "-m", "smcsim", "run", "cartpole-balance", "--set", "duration=1000"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err == "smcsim: interrupted\n", err
