@@ -128,6 +128,12 @@ def _load(args: argparse.Namespace, controllers: Sequence[str]) -> sc.ScenarioCo
     return config.with_overrides(_parse_sets(args.set))
 
 
+def _print_success_note(config: sc.ScenarioConfig) -> None:
+    note = sc.success_note(config)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     controller = _controller(sc.load(args.scenario), args.controller)
     config = _load(args, [controller])
@@ -141,6 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"scenario {config.name}, controller {controller}: status {status}")
         print(f"(output in {out_units}, control in {ctrl_units})")
         _print_metrics(config, result, metrics)
+        _print_success_note(config)
         if args.json:
             atomic_write_json(args.json, {
                 "scenario": config.name,
@@ -150,6 +157,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 "warnings": list(result.warnings),
                 "units": {"output": result.output_units, "control": result.control_units},
                 "metrics": metrics,
+                "success_note": sc.success_note(config),
             })  # fmt: skip
             print(f"wrote {args.json}")
         trace.log(setup, result, controller)
@@ -220,6 +228,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"scenario {config.name}")
         for r in lines:
             print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+        _print_success_note(config)
         if args.json:
             atomic_write_json(
                 args.json,

@@ -20,7 +20,7 @@ from smcsim import cli
 from smcsim.study import Study, run_study
 from smcsim.study import runner as study_runner
 
-VDP = ["robust", "vdp-track", "--set", "duration=2", "--vary", "true_damping=*0.5:2"]
+VDP = ["robust", "vdp-track", "--set", "duration=3", "--vary", "true_damping=*0.5:2"]
 
 
 def _robust(*args: str) -> list[str]:
@@ -68,7 +68,7 @@ def test_an_unreachable_scheduler_fails_fast_and_leaves_the_csv_as_it_was(tmp_pa
 
 def test_connect_timeout_is_checked_and_named():
     with pytest.raises(ValueError, match=r"--connect-timeout must lie in \(0, 3600\]"):
-        run_study(Study("vdp-track", {"duration": 2.0}, ("pid-smc",)), connect_timeout=0)
+        run_study(Study("vdp-track", {"duration": 3.0}, ("pid-smc",)), connect_timeout=0)
 
 
 def test_a_study_that_fails_before_its_first_chunk_leaves_the_csv(tmp_path, finished, monkeypatch):
@@ -80,7 +80,7 @@ def test_a_study_that_fails_before_its_first_chunk_leaves_the_csv(tmp_path, fini
     monkeypatch.setattr(study_runner, "run_task", fail)
     with pytest.raises(RuntimeError, match="first task"):
         run_study(
-            Study("vdp-track", {"duration": 2.0}, ("pid",), ("true_damping=*0.5:2",), 4),
+            Study("vdp-track", {"duration": 3.0}, ("pid",), ("true_damping=*0.5:2",), 4),
             csv=str(path),
         )
     assert _unchanged(path, finished)

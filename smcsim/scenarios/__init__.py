@@ -23,7 +23,7 @@ from smcsim.scenarios.core import (
     register,
     run,
 )
-from smcsim.scenarios.outcome import scenario_metrics
+from smcsim.scenarios.outcome import check_judged, scenario_metrics, success_note
 from smcsim.scenarios.params import Param
 
 __all__ = [
@@ -35,9 +35,11 @@ __all__ = [
     "ScenarioConfig",
     "Setup",
     "build",
+    "check_judged",
     "disturbance_of",
     "load",
     "register",
     "run",
     "scenario_metrics",
+    "success_note",
 ]

@@ -11,7 +11,47 @@ from smcsim.metrics import compute_metrics, swingup_metrics
 from smcsim.result import SimResult
 from smcsim.scenarios.core import ScenarioConfig
 
-__all__ = ["scenario_metrics"]
+__all__ = ["check_judged", "final_window", "scenario_metrics", "success_note"]
+
+
+def final_window(config: ScenarioConfig) -> tuple[float, float] | None:
+    """The run's final success window ``(start, end)`` in s: the last ``success_window``
+    s, clipped to the part after ``transient``; ``None`` where nothing is left after it.
+
+    A swing-up's criteria judge the last ``success_window`` s as they are: the swing-up
+    is its own transient, timed by ``swingup_time_s``, and a window that still holds it
+    rightly fails."""
+    end = float(config["duration"])
+    start = max(end - float(config["success_window"]), 0.0)
+    if not config.scenario.swingup_criteria:
+        start = max(start, float(config["transient"]))
+    return (start, end) if start < end else None
+
+
+def success_note(config: ScenarioConfig) -> str | None:
+    """How success is judged where that differs from the scenario's ``success_window``:
+    clipped to the part after the transient, or not judged at all (``None``: as set)."""
+    window = final_window(config)
+    duration, transient = config["duration"], config["transient"]
+    if window is None:
+        return (
+            f"success is not judged: the run (duration {duration:g} s) ends within the "
+            f"transient ({transient:g} s); lengthen duration or shorten transient"
+        )
+    if window[1] - window[0] < config["success_window"] - 1e-9:
+        return (
+            f"success judged over t in [{window[0]:g}, {window[1]:g}) s: success_window "
+            f"{config['success_window']:g} s clipped to the part after the transient "
+            f"({transient:g} s)"
+        )
+    return None
+
+
+def check_judged(config: ScenarioConfig, what: str) -> None:
+    """``ValueError`` for a study or tuning run (``what``) whose runs success cannot
+    judge: the final window does not fit after the transient."""
+    if final_window(config) is None:
+        raise ValueError(f"{what}: {success_note(config)}")
 
 
 def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> dict[str, Any]:
@@ -40,13 +80,19 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
 
 def _settled(config: ScenarioConfig, result: SimResult, i: int) -> dict[str, Any]:
     """``success``: the run is ``ok`` to the end and ``|e| <= success_tol`` over the last
-    ``success_window`` s before each set-point change and before the end."""
+    ``success_window`` s before each set-point change and before the end, each window
+    clipped to the part of the run after ``transient`` (a set point that ends within it
+    is not judged); ``None`` where the run's final window does not fit
+    (:func:`success_note`)."""
+    if final_window(config) is None:
+        return {"final_max_abs_error": None, "success": None}
     nv = int(result.valid_samples[i])
     ends = [*result.meta.get("segment_ends", ()), result.time[-1] + result.control_period]
     t, err = result.time, np.abs(result.error[i])
     worst = 0.0
     for end in ends:
-        window = (t >= end - config["success_window"] - 1e-9) & (t < end - 1e-9)
+        start = max(end - config["success_window"], config["transient"])
+        window = (t >= start - 1e-9) & (t < end - 1e-9)
         worst = max(worst, float(np.max(err[window], initial=0.0)))
     ok = result.status[i].value == "ok" and nv == t.size and np.isfinite(worst)
     return {

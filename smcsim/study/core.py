@@ -65,6 +65,7 @@ class Study:
         config = self.config()
         if not self.controllers:
             raise ValueError("a study needs at least one --controller")
+        sc.check_judged(config, "a study measures success")
         for name in self.controllers:
             controller_config(config, name)  # checks the name
         variations = tuple(parse_variation(text, config) for text in self.vary)
