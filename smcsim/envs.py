@@ -18,8 +18,25 @@ limits): ``upright * centered * small_control * small_velocity`` with
 ``dm_control.utils.rewards.tolerance`` with bounds 0). An episode ends early (discount 0)
 when the cart reaches the end of a finite track.
 
-The scenario's disturbance enters as in the batched engine, held over each control step;
-``true_*`` parameters set the simulated cart-pole (a controller still reads the model).
+Every scenario parameter ``overrides`` sets reaches the environment or is refused:
+
+- the simulated cart-pole is the scenario's true plant, the same model the batched
+  engine steps: masses, inertia and centre of mass (``true_*``, else the model's
+  ``cart_mass`` ...), joint damping and Coulomb friction, the motor's gain, its force
+  limit (``true_force_limit``; the action spec stays at ``force_limit``, the limit the
+  agent is told, and actions are clipped to it) and the track (``true_track_limit`` is
+  where the slider stops and the episode ends);
+- the loop: ``delay_periods`` and ``delay_steps`` hold each action back that many
+  physics steps (the motor gets 0 before the first one arrives), and the sensor noise
+  ``noise_x``, ``noise_theta``, ``noise_x_dot``, ``noise_theta_dot`` is added to the
+  observation (drawn from the task's random state), never to the physics;
+- the scenario's disturbance enters as in the batched engine, held over each control
+  step; ``transient``, ``success_tol`` and ``success_window`` stay on
+  ``env.task.config`` for :func:`smcsim.scenario_metrics` of a :func:`rollout`;
+- a controller's gains and options (``kp`` ... ``pid_kd``, ``reaching_law``,
+  ``switching``, ``anti_windup``, ``balance_law``, ``swing_*``) are refused: the agent is
+  the controller (:func:`smcsim.make_policy` builds one of ours for the environment).
+
 Rendering is not needed: unless ``MUJOCO_GL`` is set or a display is present, it is set
 to ``disable`` before dm_control is imported, so nothing opens a window.
 """
@@ -35,28 +52,68 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 import numpy as np
 from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper as dm_wrapper
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import rewards
 
 from smcsim import scenarios as sc
 from smcsim._validate import select_rows, substeps
+from smcsim.controllers import CHOICE_KEYS, GAIN_KEYS
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
-from smcsim.plants.mjcf import build_spec, tip_length
+from smcsim.plants.mjcf import tip_length
 from smcsim.result import SimResult, Status
 
-__all__ = ["ENVIRONMENTS", "CartPoleTask", "load", "rollout"]
+__all__ = ["ENVIRONMENTS", "CartPoleTask", "LoopPhysics", "controller_keys", "load", "rollout"]
 
 ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
 DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
 _PARAM_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping")
+_CONTROLLER_OPTIONS = ("anti_windup", "balance_law")
+SENSOR_NOISE_KEYS = ("noise_x", "noise_theta", "noise_x_dot", "noise_theta_dot")
+
+
+def controller_keys(config: sc.ScenarioConfig) -> list[str]:
+    """The scenario parameters only a controller reads (refused by :func:`load`)."""
+    names = {*GAIN_KEYS, *CHOICE_KEYS, *_CONTROLLER_OPTIONS}
+    return sorted(k for k in config.scenario.schema() if k in names or k.startswith("swing_"))
+
+
+class LoopPhysics(dm_mujoco.Physics):
+    """The cart-pole's physics with the loop's delay: an action given at physics step
+    ``j`` drives the motor from step ``j + delay`` on (``delay`` whole physics steps)."""
+
+    delay = 0
+
+    def reset_commands(self) -> None:
+        self._queue: collections.deque = collections.deque()
+        self._steps = 0
+        self.data.ctrl[:] = 0.0
+
+    def command(self, action: np.ndarray) -> None:
+        """Send ``action`` to the motor; it arrives after ``delay`` physics steps."""
+        self._queue.append((self._steps + self.delay, np.array(action, dtype=np.float64)))
+
+    def step(self, nstep: int = 1) -> None:
+        for _ in range(nstep):
+            while self._queue and self._queue[0][0] <= self._steps:
+                self.data.ctrl[:] = self._queue.popleft()[1]
+            super().step(1)
+            self._steps += 1
 
 
 class CartPoleTask(base.Task):
     """A scenario's initial state, disturbance, reward and termination."""
 
-    def __init__(self, config: sc.ScenarioConfig, *, plant: CartPoleParams, init_noise: float,
-                 random=None):  # fmt: skip
+    def __init__(
+        self,
+        config: sc.ScenarioConfig,
+        *,
+        plant: CartPoleParams,
+        init_noise: float,
+        end_of_track: float | None = None,
+        random=None,
+    ) -> None:
         super().__init__(random=random)
         self.config = config
         self.plant = plant  # the simulated cart-pole's parameters (pole-channel torque)
@@ -64,9 +121,20 @@ class CartPoleTask(base.Task):
         self._disturbance = sc.disturbance_of(config.values)
         self._step = 0
         v = config.values
+        self._force_limit = v["force_limit"]  # finite: load() gives one where there is none
         self._force_margin = v["force_limit"] if math.isfinite(v["force_limit"]) else 10.0
         self._track = v["track_limit"] if math.isfinite(v["track_limit"]) else None
+        self._end_of_track = end_of_track  # where the true slider stops (m)
         self._nsub = substeps(v["control_period"], v["physics_step"])
+        # sensor noise std per observed state (x, theta, x', theta')
+        self.sensor_noise = np.array([v[k] for k in SENSOR_NOISE_KEYS], dtype=np.float64)
+
+    def action_spec(self, physics):
+        """The motor's force (N), bounded by ``force_limit``: the limit the agent is told,
+        whatever the true motor's (``true_force_limit``)."""
+        spec = dm_mujoco.action_spec(physics)
+        limit = np.full(spec.shape, self._force_limit)
+        return spec.replace(minimum=-limit, maximum=limit)
 
     def initialize_episode(self, physics) -> None:
         v = self.config.values
@@ -75,12 +143,14 @@ class CartPoleTask(base.Task):
         physics.named.data.qpos["hinge"] = v["theta0"] + noise[1]
         physics.named.data.qvel["slider"] = v["x_dot0"] + noise[2]
         physics.named.data.qvel["hinge"] = v["theta_dot0"] + noise[3]
+        physics.reset_commands()
         self._disturbance.reset(1)
         self._step = 0
         super().initialize_episode(physics)
 
     def before_step(self, action, physics) -> None:
-        super().before_step(action, physics)
+        action = np.asarray(action, dtype=np.float64).reshape(physics.data.ctrl.shape)
+        physics.command(np.clip(action, -self._force_limit, self._force_limit))
         d = float(
             self._disturbance.means(
                 self._step * self._nsub, physics.timestep(), self._nsub, 1
@@ -96,10 +166,18 @@ class CartPoleTask(base.Task):
         physics.named.data.qfrc_applied["hinge"] = d * hinge
 
     def get_observation(self, physics) -> collections.OrderedDict:
+        """What the agent measures: the state with the sensor noise added."""
+        x = physics.named.data.qpos["slider"][0]
         theta = physics.named.data.qpos["hinge"][0]
+        rates = np.array(
+            [physics.named.data.qvel["slider"][0], physics.named.data.qvel["hinge"][0]]
+        )
+        if self.sensor_noise.any():
+            noise = self.sensor_noise * self.random.randn(4)
+            x, theta, rates = x + noise[0], theta + noise[1], rates + noise[2:]
         return collections.OrderedDict(
-            position=np.array([physics.named.data.qpos["slider"][0], np.cos(theta), np.sin(theta)]),
-            velocity=physics.data.qvel.copy(),
+            position=np.array([x, np.cos(theta), np.sin(theta)]),
+            velocity=rates,
         )
 
     def get_reward(self, physics) -> float:
@@ -118,10 +196,8 @@ class CartPoleTask(base.Task):
         return float(upright * centered * small_control * small_velocity)
 
     def get_termination(self, physics):
-        if (
-            self._track is not None
-            and abs(physics.named.data.qpos["slider"][0]) >= self._track - TRACK_MARGIN_M
-        ):
+        end = self._end_of_track
+        if end is not None and abs(physics.named.data.qpos["slider"][0]) >= end - TRACK_MARGIN_M:
             return 0.0
         return None
 
@@ -143,23 +219,26 @@ def load(
         raise ValueError(f"unknown environment {name!r}; environments: {', '.join(ENVIRONMENTS)}")
     if not init_noise >= 0:
         raise ValueError(f"init_noise must be >= 0, got {init_noise}")
-    config = sc.load(name, overrides or {})
+    overrides = dict(overrides or {})
+    config = sc.load(name, overrides)
+    refused = [k for k in controller_keys(config) if k in overrides]
+    if refused:
+        raise ValueError(
+            f"{', '.join(refused)}: a controller's parameters, and an environment has no "
+            "controller (the agent is one; smcsim.make_policy builds ours for it)"
+        )
     if math.isinf(config["force_limit"]):
         config = config.with_overrides({"force_limit": DEFAULT_FORCE_LIMIT})
     v = config.values
-    sim = sc.build(config, "pid").spec  # the scenario's one builder: truth, limits, periods
+    sim = sc.build(config, "pid").spec  # the scenario's one builder: truth, limits, loop
     truth = select_rows(sim.plant.effective_params(), np.array([0]))
     truth = CartPoleParams(*(float(np.ravel(getattr(truth, f))[0]) for f in _PARAM_FIELDS))
-    spec = build_spec(
-        track_limit=sim.track_limit,
-        force_limit=None if sim.control_limits is None else sim.control_limits[1],
-        physics_step=sim.physics_step,
-        integrator=v["integrator"],
-        params=truth,
-    )
-    spec.compile()
-    physics = dm_mujoco.Physics.from_xml_string(spec.to_xml())
-    task = CartPoleTask(config, plant=truth, init_noise=init_noise, random=seed)
+    # the engine's own per-run writes (masses, joints, motor, limits) into a batch of one
+    model = sim.plant.start(sim.x0[:1], sim.physics_step).batch.get_model(0)
+    physics = LoopPhysics.from_model(dm_wrapper.MjModel(model))
+    physics.delay = 0 if sim.delay is None else int(sim.delay[0])
+    end = sim.track_limit if sim.true_track_limit is None else float(sim.true_track_limit[0])
+    task = CartPoleTask(config, plant=truth, init_noise=init_noise, end_of_track=end, random=seed)
     return control.Environment(
         physics, task, time_limit=v["duration"], control_timestep=v["control_period"]
     )

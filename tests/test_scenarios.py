@@ -156,3 +156,16 @@ def test_a_scenarios_schema_is_a_new_dict_each_call():
     again = scenario.schema()
     assert "kp" in again and again["duration"].default == 20.0
     assert sc.load("vdp-track")["duration"] == 20.0
+
+
+def test_an_unset_true_parameter_is_the_controller_models_value():
+    """``cart_mass=2`` alone: the true cart is 2 kg too (not the MJCF's 1 kg), the same run
+    as with ``true_cart_mass=2`` said outright."""
+    alone = sc.build(sc.load("cartpole-balance", {"cart_mass": 2.0, "duration": 1.0}), "pid-smc")
+    assert float(np.ravel(alone.spec.plant.effective_params().cart_mass)[0]) == 2.0
+    said = sc.load("cartpole-balance", {"cart_mass": 2.0, "true_cart_mass": 2.0, "duration": 1.0})
+    a = sc.run(sc.load("cartpole-balance", {"cart_mass": 2.0, "duration": 1.0}), "pid-smc")
+    b = sc.run(said, "pid-smc")
+    np.testing.assert_array_equal(a.state, b.state)
+    nominal = sc.run(sc.load("cartpole-balance", {"duration": 1.0}), "pid-smc")
+    assert not np.array_equal(a.state, nominal.state)

@@ -71,6 +71,7 @@ def _plain_settings() -> dict[str, Any]:
 # the earlier swing-up (model energy, the balance law capturing alone) as `--set` values
 PLAIN_SWINGUP_SETTINGS = MappingProxyType(_plain_settings())
 TRUE_KEYS = ("true_cart_mass", "true_pole_mass", "true_pole_inertia", "true_pole_com")
+MASS_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com")  # of CartPoleParams
 # sensor noise per measured state, in the plant's state order
 NOISE_KEYS = {
     "x": "cart position (m)",
@@ -196,9 +197,7 @@ def check_values(v: Values, batch: Batch) -> None:
     """Masses, inertia and centre of mass MuJoCo's compiler accepts, at each extreme."""
     from smcsim.plants import mjcf  # loads MuJoCo
 
-    fields = dict(
-        zip(TRUE_KEYS, ("cart_mass", "pole_mass", "pole_inertia", "pole_com"), strict=True)
-    )
+    fields = dict(zip(TRUE_KEYS, MASS_FIELDS, strict=True))
     base = {f: v[f] for f in fields.values()}
     for key, name in fields.items():
         if key not in batch:
@@ -243,7 +242,6 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     from smcsim.plants import mjcf, mujoco_cartpole  # MuJoCo loads with the first cart-pole
 
     nominal = CartPoleParams(v["cart_mass"], v["pole_mass"], v["pole_inertia"], v["pole_com"])
-    mismatch = any(not math.isnan(v[k]) for k in TRUE_KEYS) or any(k in batch for k in TRUE_KEYS)
     force_limit, track_limit = _limit(v["force_limit"]), _limit(v["track_limit"])
     joints = _joints(v, batch, n)
     model = mjcf.build_model(
@@ -251,6 +249,13 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         force_limit=_model_limit(v["force_limit"], joints, "force_limit"),
         physics_step=v["physics_step"],
         integrator=v["integrator"],
+    )
+    # a true_* left unset is the controller model's value, which need not be the MJCF's
+    own = mjcf.read_cartpole(model).params
+    mismatch = (
+        any(not math.isnan(v[k]) for k in TRUE_KEYS)
+        or any(k in batch for k in TRUE_KEYS)
+        or any(getattr(nominal, f) != getattr(own, f) for f in MASS_FIELDS)
     )
     truth = None
     if mismatch:
