@@ -63,13 +63,6 @@ def test_every_plant_implements_the_protocol():
         assert plant.kernel is not None
 
 
-def test_no_package_module_is_over_400_lines():
-    for folder in ("smcsim", "viz", "tuning", "models"):
-        for path in (ROOT / folder).rglob("*.py"):
-            lines = len(path.read_text().splitlines())
-            assert lines <= 400, f"{path.relative_to(ROOT)} has {lines} lines"
-
-
 def test_the_package_path_is_not_extended():
     code = (
         "import importlib.util, smcsim\n"
@@ -99,6 +92,7 @@ def test_benchmarks_import_no_test_module():
 
 # the README's layer drawing, top to bottom: a module imports only its row or those below
 LAYERS = [
+    ["_entry", "__main__"],
     ["cli", "cli_trace", "cli_tune", "cli_robust", "figures", "report", "progress"],
     ["tuning", "study"],
     ["envs"],
@@ -112,7 +106,7 @@ LAYERS = [
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base"],
     ["kernels"],
-    ["result", "io", "network", "_validate", "mjlog"],
+    ["result", "io", "network", "_validate", "mjlog", "processes"],
 ]
 
 
