@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import read_until
+from helpers import free_port, read_until
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
@@ -73,13 +73,17 @@ def test_python_block_runs_as_written(index, tmp_path):
 
 
 def _serve(cmd: str, cwd: Path) -> None:
-    """A ``--serve`` command runs until Ctrl-C: wait for its address, then interrupt it."""
-    argv = [sys.executable, "-m", "smcsim.cli", *shlex.split(cmd)[1:]]
+    """A ``--serve`` command runs until Ctrl-C: wait for its address, then interrupt it.
+
+    It runs on free ports (the suite holds the default ones: ``conftest.py``)."""
+    grpc, web = free_port(), free_port()
+    ports = ["--port", str(grpc), "--web-port", str(web)]
+    argv = [sys.executable, "-m", "smcsim.cli", *shlex.split(cmd)[1:], *ports]
     proc = subprocess.Popen(
         argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        read_until(proc, "serving the Rerun web viewer at http://127.0.0.1:")
+        read_until(proc, f"serving the Rerun web viewer at http://127.0.0.1:{web}/")
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0
     finally:
