@@ -8,6 +8,7 @@ checked before any simulation starts. Traces go to Rerun only when asked (``--rr
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -23,7 +24,7 @@ from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
 from smcsim.io import atomic_write_json, check_output_path
 from smcsim.progress import fraction_callback
-from smcsim.report import format_value, metric_lines, unit_of
+from smcsim.report import applicable, format_value, metric_lines, unit_of
 
 __all__ = ["main"]
 
@@ -31,13 +32,21 @@ DESCRIPTION = (
     "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
     "Commands: list, run, compare, tune, robust, figures."
 )
-TABLE_KEYS = ("rise_time_s", "settling_time_s", "ise", "control_tv", "max_abs_u")
-TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv", "max_abs_u")
+TABLE_KEYS = (
+    "rise_time_s",
+    "settling_time_s",
+    "ise",
+    "control_tv",
+    "control_tv_steady",
+    "max_abs_u",
+    "max_abs_cart_position_m",
+)
+TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv_steady", "max_abs_u")
 SWINGUP_TABLE_KEYS = (
     "swingup_time_s",
     "max_abs_cart_position_m",
     "success",
-    "control_tv",
+    "control_tv_steady",
     "max_abs_u",
 )
 
@@ -210,6 +219,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             }
             trace.log(setup, result, label)
             last = result
+        # a column only where it applies to the plant (no cart position on the tank)
+        keys = [k for k in keys if k in applicable(keys, last, step_response=True)]
         header = ["controller", "status"]
         header += [f"{k} ({unit_of(k, last)})" if unit_of(k, last) else k for k in keys]
         if paper:
@@ -310,6 +321,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args))
+    except BrokenPipeError:  # the reader went away (smcsim list | head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports it
     except (CliError, ValueError, OSError) as err:
         print(f"smcsim: error: {err}", file=sys.stderr)
         return 2

@@ -7,13 +7,17 @@ rectangle rule over the control samples (the signals are held between samples).
 =============================  =======================================================
 key                            meaning (units)
 =============================  =======================================================
-rise_time_s                    10 % to 90 % of the way from the initial error to 0 (s)
+rise_time_s                    10 % to 90 % of the way from the initial error to 0 (s),
+                               for a run whose error comes to rest near 0 (within 10 %
+                               of ``|e(0)|`` over the last 10 % of the run), else None
 settling_time_s                first time after which ``|e| <= 2 %`` of ``|e(0)|`` (s)
 overshoot_pct                  largest excursion past 0, in % of ``|e(0)|``
 steady_state_error             mean ``e`` over the last 10 % of the run (output units)
 ise, iae, itae                 ``int e^2 dt`` (eq. 17), ``int |e| dt``, ``int t |e| dt``
 rmse, max_abs_error            RMS and max ``|e|`` after ``transient_s`` (output units)
 control_tv                     total variation ``sum |u[k+1] - u[k]|`` (control units)
+control_tv_steady              the same after ``transient_s``: the steady chattering,
+                               without the sampled transient (control units)
 max_abs_u                      largest applied ``|u|`` (control units)
 saturated_fraction             share of samples with ``u`` at an actuator limit
 reaching_time_s                first time with ``|s| <= phi`` (s)
@@ -44,6 +48,7 @@ METRIC_KEYS = (
     "rmse",
     "max_abs_error",
     "control_tv",
+    "control_tv_steady",
     "max_abs_u",
     "saturated_fraction",
     "reaching_time_s",
@@ -65,7 +70,11 @@ def _first_at_or_below(t: np.ndarray, a: np.ndarray, level: float) -> float | No
 
 
 def step_metrics(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
-    """Rise time, settling time and overshoot of an error signal driven to 0."""
+    """Rise time, settling time and overshoot of an error signal driven to 0.
+
+    The rise time is that of a run whose error comes to rest near 0: within 10 % of
+    ``|e(0)|`` over the last 10 % of the run (a run that passes through 0 on its way
+    elsewhere has none)."""
     out: dict[str, float | None] = dict.fromkeys(
         ("rise_time_s", "settling_time_s", "overshoot_pct")
     )
@@ -76,7 +85,8 @@ def step_metrics(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
     signed = e / e0  # 1 at start, 0 at target, negative past it
     t10 = _first_at_or_below(t, a, 0.9)
     t90 = _first_at_or_below(t, a, 0.1)
-    if t10 is not None and t90 is not None:
+    at_rest = bool(np.all(a[-max(1, a.size // 10) :] <= 0.1))
+    if t10 is not None and t90 is not None and at_rest:
         out["rise_time_s"] = t90 - t10
     outside = np.flatnonzero(a > 0.02)
     if outside.size == 0:
@@ -119,6 +129,9 @@ def compute_metrics(
         m["rmse"] = _num(np.sqrt(np.mean(e[late] ** 2)))
         m["max_abs_error"] = _num(np.max(np.abs(e[late])))
     m["control_tv"] = _num(np.sum(np.abs(np.diff(u)))) if nv > 1 else 0.0
+    steady = u[late]
+    if steady.size > 1:
+        m["control_tv_steady"] = _num(np.sum(np.abs(np.diff(steady))))
     m["max_abs_u"] = _num(np.max(np.abs(u)))
     if result.control_limits is not None and np.all(np.isfinite(result.control_limits)):
         lo, hi = result.control_limits

@@ -31,6 +31,7 @@ METRIC_UNITS: dict[str, str] = {
     "rmse": "{y}",
     "max_abs_error": "{y}",
     "control_tv": "{u}",
+    "control_tv_steady": "{u}",
     "max_abs_u": "{u}",
     "saturated_fraction": "",
     "reaching_time_s": "s",
