@@ -6,7 +6,8 @@ held-out validation cost, and the wall time, beside the paper's gains. A held-ou
 that diverges costs a penalty of order 1e18, so the table gives the median case and
 counts the failed ones. Results are kept
 in ``--json`` (atomically, after every run), so an interrupted table resumes where it
-stopped. Scenarios may be split across processes with ``--scenarios``.
+stopped. Scenarios may be split across processes with ``--scenarios``, and methods re-run
+alone with ``--methods`` (the others' rows are kept from the JSON).
 
 Usage: ``python benchmarks/tuning_table.py --json tuning_table.json``
 """
@@ -32,7 +33,7 @@ PARAMS = {
 }
 
 
-def run_all(path: str, scenarios, seeds, iters: int) -> dict:
+def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
     done = {}
     if os.path.exists(path):
         with open(path) as fh:
@@ -40,7 +41,7 @@ def run_all(path: str, scenarios, seeds, iters: int) -> dict:
     for name in scenarios:
         # the paper's law: no anti-windup (it acts on the tank, whose pump saturates)
         config = smcsim.load(name, {"anti_windup": "off"})
-        for method in METHODS:
+        for method in methods:
             for seed in seeds:
                 key = f"{name}|{method}|{seed}"
                 if key in done:
@@ -105,9 +106,14 @@ def main() -> None:
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--iters", type=int, default=90)
+    parser.add_argument("--methods", default=",".join(METHODS), help="methods to run")
     args = parser.parse_args()
     scenarios = [s for s in args.scenarios.split(",") if s]
-    done = run_all(args.json, scenarios, range(args.seeds), args.iters)
+    methods = [m for m in args.methods.split(",") if m]
+    unknown = sorted(set(methods) - set(METHODS))
+    if unknown:
+        parser.error(f"unknown methods {', '.join(unknown)}; methods: {', '.join(METHODS)}")
+    done = run_all(args.json, scenarios, range(args.seeds), args.iters, methods)
     print(table(done))
 
 

@@ -75,7 +75,8 @@ def add_tune_parser(sub, trace_options) -> None:
         "--subpops",
         type=int,
         default=None,
-        help="MPSO subpopulations (default 5, at most --particles)",
+        help="MPSO subpopulations (mpso: default 5, at most --particles; mpso-literal: "
+        "default 1, eq. 14's global best)",
     )
     p.add_argument("--params", default=None, help="comma-separated gains to tune")
     p.add_argument("--bounds", nargs="+", action="append", default=[], metavar="NAME=LO:HI")

@@ -69,10 +69,13 @@ def test_same_seed_same_result_and_no_global_random_state(method):
     assert a.history[-1]["best"] == a.fun and a.nfev <= 20 * 15
 
 
-def test_the_swarm_uses_the_paper_schedules_per_iteration():
+@pytest.mark.parametrize("iters", [12, 90])
+def test_the_swarm_uses_the_paper_schedules_per_iteration(iters):
     """Two particles in their own subpopulations, a cost that never improves after the
     first evaluation: pbest = gbest = x0 and eq. 14 as printed is the recurrence
-    v_{k+1} = w_k v_k + (C1_k + C2_k) (x0 - x_k), with eq. 16's schedules at iteration k."""
+    v_{k+1} = w_k v_k + (C1_k + C2_k) (x0 - x_k), with eq. 16's schedules at iteration k.
+    A run of ``iters`` iterations is the initial population and ``iters - 1`` updates, at
+    schedule indices 0 .. iters - 2 (a 90-iteration run ends at w_88, C1_88, C2_88)."""
     seen = []
 
     def worse_and_worse(x):
@@ -80,14 +83,16 @@ def test_the_swarm_uses_the_paper_schedules_per_iteration():
         return np.full(x.shape[0], float(len(seen)))
 
     minimize(worse_and_worse, [[-1, 1]], method="mpso-literal", seed=0, particles=2,
-             subpops=2, regroup=0, iters=12)  # fmt: skip
+             subpops=2, regroup=0, iters=iters)  # fmt: skip
+    assert len(seen) == iters
     xs = np.array(seen)[:, :, 0]  # (iterations, particles)
     x0, v = xs[0], xs[1] - xs[0]  # the first move is v0 (x = pbest there)
     x = xs[1]
     for k in range(1, len(xs) - 1):
-        v = inertia_schedule(k, 12) * v + (c1_schedule(k) + c2_schedule(k)) * (x0 - x)
+        v = inertia_schedule(k, iters) * v + (c1_schedule(k) + c2_schedule(k)) * (x0 - x)
         x = x + v
-        np.testing.assert_allclose(xs[k + 1], x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(xs[k + 1], x, rtol=1e-12, atol=1e-12 * np.abs(x).max())
+    assert k == iters - 2
 
 
 def test_the_printed_mpso_diverges_on_a_stagnation_test():
@@ -98,13 +103,48 @@ def test_the_printed_mpso_diverges_on_a_stagnation_test():
         return 1.0 + np.sum(np.abs(x), axis=1)
 
     lit = minimize(stuck_at_zero, [[-1, 1]] * 2, method="mpso-literal", seed=0, iters=90)
-    ours = minimize(stuck_at_zero, [[-1, 1]] * 2, method="mpso", seed=0, iters=90)
     spread = [h["position_spread"] for h in lit.history]
     assert spread[-1] > 1e6 * spread[0]  # the swarm oscillates with growing amplitude
-    assert ours.history[-1]["position_spread"] <= 2.0  # clamped and boxed: stays bounded
     w = inertia_schedule(np.arange(90), 90)
     unstable = c1_schedule(np.arange(90)) + c2_schedule(np.arange(90)) > 2 * (1 + w)
     assert unstable[29:].all() and not unstable[:29].any()  # from iteration 29 on
+
+
+def _spreads(**options) -> np.ndarray:
+    def stuck_at_zero(x):
+        return 1.0 + np.sum(np.abs(x), axis=1)
+
+    res = minimize(stuck_at_zero, [[-1, 1]] * 2, method="mpso", seed=0, iters=90, **options)
+    return np.array([h["position_spread"] for h in res.history])
+
+
+def test_mpso_is_bounded_by_its_velocity_clamp_not_by_the_random_factors():
+    """On the stagnation test our mpso, random factors and all, diverges like the printed
+    one once the clamp and the box are off; the clamp alone keeps it bounded, inside a box
+    it does not enforce; the box alone only by holding particles at its walls."""
+    bare = _spreads(vmax=None, box="none")
+    assert bare[-1] > 1e20 * bare[0]
+    clamped = _spreads(box="none")
+    assert clamped.max() < 1.0  # the box is [-1, 1], off here
+    boxed = _spreads(vmax=None)
+    assert boxed.max() <= 1.0 + 1e-12  # at most the box's half-width: bounded by its walls
+
+
+def test_the_literal_mpso_follows_the_global_best_unless_subpopulations_are_asked():
+    seen = {}
+
+    def record(name):
+        def cost(x):
+            seen.setdefault(name, []).append(x.copy())
+            return np.sum(x**2, axis=1)
+
+        return cost
+
+    minimize(record("default"), [[-1, 1]] * 2, method="mpso-literal", seed=3, iters=4)
+    minimize(record("one"), [[-1, 1]] * 2, method="mpso-literal", seed=3, iters=4, subpops=1)
+    minimize(record("five"), [[-1, 1]] * 2, method="mpso-literal", seed=3, iters=4, subpops=5)
+    np.testing.assert_array_equal(np.array(seen["default"]), np.array(seen["one"]))
+    assert not np.array_equal(np.array(seen["default"]), np.array(seen["five"]))
 
 
 def test_infeasible_and_diverged_points_are_penalised_not_fatal():

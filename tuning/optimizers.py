@@ -10,10 +10,18 @@ works on the box ``bounds`` (``(d, 2)``: low, high) and stops at ``budget`` eval
 - ``mpso``: the paper's modified PSO (eqs. 14-16, iteration index): the inertia and
   acceleration schedules of :mod:`smcsim.tuning.schedules`, ``subpops`` subpopulations
   that each follow their own best (the social term) and are reshuffled every
-  ``regroup`` iterations, with ``r1, r2``, velocity clamping and box clipping.
-- ``mpso-literal``: eq. 14 exactly as printed: the same schedules, no random factors,
-  no velocity clamping, no box (positions leave it freely; the cost decides what they
-  are worth). It exists to show what the printed schedule does.
+  ``regroup`` iterations, with ``r1, r2``, velocity clamping and box clipping. The paper
+  names "5 subpopulations" without saying how they are formed or mixed: their
+  round-robin membership, their own bests as the social term and the reshuffle every 10
+  iterations are our reading, as are the random factors, the clamping and the box,
+  which keep the swarm bounded where eq. 14's schedule diverges (``docs/paper.md``).
+- ``mpso-literal``: eq. 14 exactly as printed: the same schedules, the swarm's global
+  best ``G`` as the social term (subpopulations only where ``subpops`` is given), no
+  random factors, no velocity clamping, no box (positions leave it freely; the cost
+  decides what they are worth). It exists to show what the printed schedule does.
+
+A run of ``iters`` iterations evaluates the initial population and then makes
+``iters - 1`` velocity updates, at schedule indices ``0 .. iters - 2``.
 - ``de``: :func:`scipy.optimize.differential_evolution` on the same batched cost
   (``vectorized=True``), population and iterations chosen to spend the same budget.
 - ``cmaes``: CMA-ES of the ``cma`` package, whole population per ask/tell.
@@ -226,7 +234,8 @@ def minimize(
     ``budget`` is the number of evaluations (default ``particles * iters``, the paper's
     50 x 90; the initial population is the first iteration). ``seed`` is an int or a
     ``Generator``. Swarm options: ``w``, ``c1``, ``c2`` (standard PSO's inertia and
-    accelerations), ``subpops`` (MPSO; default 5, at most ``particles``) and
+    accelerations), ``subpops`` (MPSO; default 5, at most ``particles``; 1 for
+    ``mpso-literal``) and
     ``regroup``, ``vmax`` (velocity clamp as a fraction of the box width, ``None`` for
     none), ``box`` (``clip``: a particle leaving
     the box is put back on its wall and loses that velocity component; ``none``). CMA-ES:
@@ -248,7 +257,8 @@ def minimize(
     budget = particles * iters if budget is None else budget
     if not isinstance(budget, int | np.integer) or budget < particles:
         raise ValueError(f"budget must be an integer >= particles ({particles}), got {budget!r}")
-    subpops = min(5, particles) if subpops is None else subpops
+    if subpops is None:  # eq. 14 has one swarm and its best G; MPSO's 5 are our reading
+        subpops = 1 if method == "mpso-literal" else min(5, particles)
     if not isinstance(subpops, int | np.integer) or not 1 <= subpops <= particles:
         raise ValueError(f"subpops must be an integer in [1, particles], got {subpops!r}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)

@@ -35,7 +35,8 @@ def c1_schedule(t: np.ndarray | int) -> np.ndarray:
 def c2_schedule(t: np.ndarray | int) -> np.ndarray:
     """Social coefficient ``C2 = exp(0.05 t) / (1 + 0.05 exp(0.05 t))`` (eq. 16).
 
-    Rises from 0.952 to 16.4 at ``t = 90`` (towards 20 as ``t`` grows).
+    Rises from 0.952 to 16.4 at ``t = 90`` (towards 20 as ``t`` grows); a 90-iteration run
+    updates at ``t = 0 .. 88`` and so reaches 16.06.
     """
     g = np.exp(0.05 * _iterations(t))
     return g / (1.0 + 0.05 * g)
