@@ -196,7 +196,8 @@ class PIDController:
         return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
 
 
-# the paper's gains (cart-pole; the tank and Van der Pol change Ki), and the baselines' own
+# the paper's gains kp ki kd k ksc (cart-pole; the tank and Van der Pol change Ki), and our
+# own values where the paper gives none: alpha, phi, the 1-SMC's lam and the PID's gains
 PAPER_GAINS: dict[str, float] = {
     "kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5, "alpha": 0.5, "phi": 0.5,
     "lam": 10.0, "pid_kp": 40.0, "pid_ki": 10.0, "pid_kd": 4.0,
@@ -205,7 +206,9 @@ PAPER_GAINS: dict[str, float] = {
 CONTROLLERS: dict[str, str] = {
     "pid": "plain PID on the error (model-free baseline)",
     "smc": "1-SMC: first-order surface s = lambda e + e', constant switching ksc sign(s)",
-    "pid-smc-eq": "PID surface, equivalent control (eq. 20) + constant switching (eqs. 24-25)",
+    "pid-smc-eq": "PID surface, equivalent control (eq. 20) + constant switching inside "
+    "(Kd g)^-1: s' = -ksc sign(s) - Kd d (eq. 25; eq. 24 as printed, without Kd, is this law "
+    "with ksc times Kd)",
     "pid-smc": "the paper's law: PID surface, power-rate exponential reaching law, sat(s/phi)"
     " (eq. 29, sign corrected)",
 }

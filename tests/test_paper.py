@@ -58,17 +58,67 @@ def test_point1_equivalent_control_sign_eq20(printed):
         assert dev < 0.01 * abs(s[0]) + 2 * ksc * 1e-3
 
 
-@pytest.mark.parametrize("printed", [False, True])
-def test_point1_tank_sign_eq60(printed):
-    """The tank's law (relative degree one) should realise s' = -k s - ksc |s|^a sat(s/phi)
-    while the pump is not saturated; the printed eq. 60 sign makes |s| grow instead."""
-    overrides = {"duration": 5.0, "level0": 29.99, "ref_levels": "30,30", "ref_times": "0,100",
-                 "k": 1.0, "ksc": 0.0, "leak_k": 0.0, "control_period": 0.01}  # fmt: skip
-    t, s = _sliding("tank-leak", "pid-smc", overrides, printed)
-    if printed:
-        assert abs(s[-1]) > abs(s[0])  # driven away
-    else:
-        np.testing.assert_allclose(s, s[0] * np.exp(-t), rtol=0.03, atol=0.01 * abs(s[0]))
+class TankLaw:
+    """The tank's law as the paper prints it, in its own error ``eps = h - h_d`` and
+    surface ``s = Kp eps + Ki int eps``:
+
+    - eq. 60: ``u = -(Kp g)^-1 (Ki eps + Kp f + k s + ksc |s|^a sat(s/phi))``;
+    - eq. 59: ``u = -(Kp g)^-1 (Ki eps + Kp f - ksc sgn(s))``.
+    """
+
+    mode_names = ("control",)
+    needs_plant_state = False
+
+    def __init__(self, spec, values, equation: int) -> None:
+        self.model, self.v, self.equation = spec.nominal, values, equation
+        self.control_period = spec.control_period
+        self.boundary_layer = values["phi"]
+
+    def init(self, n):
+        return np.zeros(n)
+
+    def step(self, z, t, y, y_dot, ref):
+        v = self.v
+        eps = y - ref[0]
+        s = v["kp"] * eps + v["ki"] * z
+        f, g = self.model.affine(t, y, y_dot)
+        if self.equation == 60:
+            reach = v["k"] * s + v["ksc"] * np.abs(s) ** v["alpha"] * np.clip(s / v["phi"], -1, 1)
+        else:
+            reach = -v["ksc"] * np.sign(s)
+        u = -(v["ki"] * eps + v["kp"] * f + reach) / (v["kp"] * g)
+        # our s is on e = h_d - h: the same surface with the opposite sign
+        return ControlOutput(u, u, np.zeros_like(u), -s), z + eps * self.control_period
+
+
+TANK_STEPS = {
+    "anti_windup": "off", "duration": 60.0, "ref_levels": "20,30", "ref_times": "0,30",
+    "leak_time": 45.0,
+}  # fmt: skip
+
+
+def test_point1_eq60_as_printed_is_our_tank_law():
+    """Eq. 60 read in its own error h - h_d is our law: the same levels, to rounding, over a
+    set-point step with the pump saturated half the time and a leak."""
+    config = sc.load("tank-leak", TANK_STEPS)
+    setup = sc.build(config, "pid-smc")
+    ours = simulate(setup.spec, setup.controller)
+    printed = simulate(setup.spec, TankLaw(setup.spec, config.values, 60))
+    assert np.mean(ours.applied[0] >= 400.0 - 1e-9) > 0.3  # the pump saturates
+    np.testing.assert_allclose(printed.output, ours.output, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(printed.sliding, ours.sliding, rtol=1e-9, atol=1e-9)
+
+
+def test_eq59_switching_sign_drives_s_away_where_eq60_holds_it():
+    """Eq. 59 (the constant-rate law) flips eq. 60's switching sign: s' = +ksc sgn(s)."""
+    overrides = {**TANK_STEPS, "level0": 29.0, "ref_levels": "30", "ref_times": "0",
+                 "duration": 20.0, "ksc": 20.0, "k": 0.0, "alpha": 0.0}  # fmt: skip
+    config = sc.load("tank-leak", overrides)
+    setup = sc.build(config, "pid-smc")
+    s59 = simulate(setup.spec, TankLaw(setup.spec, config.values, 59)).sliding[0]
+    s60 = simulate(setup.spec, TankLaw(setup.spec, config.values, 60)).sliding[0]
+    assert abs(s60[-1]) < 0.05 * abs(s60[0])  # held at the surface
+    assert abs(s59[-1]) > abs(s59[0])  # driven away
 
 
 def _eq48(theta, w, force, *, restored):
@@ -147,22 +197,85 @@ def test_point4_the_impulse_is_a_jump_of_100_rad_per_s():
     assert _theta_rate_jump("impulse") == pytest.approx(100.0, abs=1e-6)
 
 
-def _held(kd, ksc, d=5.0):
-    """max |s| over the last 2 s of Van der Pol under a step d with s' = -ksc sign(s) - Kd d."""
+class Eq24:
+    """Eq. 24 as printed, sign corrected: ``u_sw = ksc sgn(s) / g`` (no ``Kd``), so that
+    ``s' = -Kd (ksc sgn s + d)``. Ours puts ``ksc`` inside ``(Kd g)^-1`` as eq. 29 does
+    (``u_sw = ksc sgn(s) / (Kd g)``): eq. 24's ``u_sw`` is ours times ``Kd``."""
+
+    mode_names = ("control",)
+    needs_plant_state = False
+
+    def __init__(self, inner, kd: float) -> None:
+        self.inner, self.kd = inner, kd
+        self.control_period = inner.control_period
+        self.boundary_layer = inner.boundary_layer
+
+    def init(self, n):
+        return self.inner.init(n)
+
+    def step(self, state, t, y, y_dot, ref):
+        out, new = self.inner.step(state, t, y, y_dot, ref)
+        u_sw = self.kd * out.u_sw
+        return ControlOutput(out.u_eq + u_sw, out.u_eq, u_sw, out.s), new
+
+
+def _sliding_late(kd, ksc, law="eq25", d=5.0, **overrides):
+    """|s| over the last 2 s of Van der Pol under a step d, started on the surface."""
     config = sc.load("vdp-track", {
         "dist": "step", "dist_amp": d, "dist_time": 0.0, "duration": 4.0, "kd": kd,
-        "ksc": ksc, "control_period": 1e-3, "x10": 0.0, "x20": 0.1,  # on the surface at 0
+        "ksc": ksc, "control_period": 1e-3, "x10": 0.0, "x20": 0.1, **overrides,
     })  # fmt: skip
-    result = sc.run(config, "pid-smc-eq")
-    return np.nanmax(np.abs(result.sliding[0][result.time > 2.0]))
+    setup = sc.build(config, "pid-smc" if law == "eq29" else "pid-smc-eq")
+    ctrl = Eq24(setup.controller, kd) if law == "eq24" else setup.controller
+    result = simulate(setup.spec, ctrl)
+    return np.abs(result.sliding[0][result.time > 2.0])
 
 
-def test_point5_the_disturbance_bound_is_ksc_above_kd_dmax():
-    # Kd = 2, d = 5: ksc = 7 meets the paper's ksc > d_max yet cannot hold s near 0
-    assert _held(kd=2.0, ksc=7.0) > 2.0
-    assert _held(kd=2.0, ksc=12.0) < 0.1  # ksc > Kd d_max = 10 holds it
-    # Kd = 0.8: ksc = 4.5 fails the paper's condition (< 5) yet holds s (> Kd d_max = 4)
-    assert _held(kd=0.8, ksc=4.5) < 0.1
+def test_point5_each_scaling_of_ksc_has_its_own_disturbance_bound():
+    """Kd = 2, d = 5. Eq. 24 (s' = -Kd (ksc sgn s + d)): ksc > d_max = 5, eq. 35's bound.
+    Ours, eq. 25 with the Kd of the switching term (s' = -ksc sgn s - Kd d): ksc > Kd d_max
+    = 10. Each is shown on both sides of its own bound."""
+    assert _sliding_late(2.0, 4.0, "eq24").max() > 2.0  # below 5: s runs away
+    assert _sliding_late(2.0, 6.0, "eq24").max() < 0.05  # above 5: held
+    assert _sliding_late(2.0, 7.0).max() > 2.0  # above eq. 35's 5, below 10: runs away
+    assert _sliding_late(2.0, 12.0).max() < 0.05  # above 10: held
+    # the two are one law: eq. 24 with ksc is ours with Kd ksc
+    np.testing.assert_allclose(_sliding_late(2.0, 6.0, "eq24"), _sliding_late(2.0, 12.0),
+                               rtol=1e-9, atol=1e-12)  # fmt: skip
+
+
+def test_point5_the_proposed_law_holds_s_where_ksc_s_to_the_alpha_meets_kd_dmax():
+    """Eq. 29 (k = 0, a boundary layer thinner than the band): s' = -ksc |s|^a - Kd d
+    comes to rest where ksc |s|^a = Kd d_max, |s| = (Kd d / ksc)^(1/a)."""
+    for ksc in (20.0, 40.0):
+        late = _sliding_late(2.0, ksc, "eq29", k=0.0, phi=0.01, alpha=0.5)
+        np.testing.assert_allclose(late[-1], (2.0 * 5.0 / ksc) ** 2, rtol=1e-3)
+        assert late.max() == pytest.approx(late[-1], rel=1e-3)  # at rest there
+
+
+def test_point7_the_papers_law_balances_from_hanging_only_without_limits():
+    """With no force or track limit pid-smc settles from theta = pi in 0.14 s, at up to
+    4e4 N and with the cart travelling about 1.9 km; under the swing-up's 10 N and
+    +-1.5 m it leaves the track, and under 10 N alone it never settles."""
+    free = sc.load("cartpole-balance", {"theta0": 3.14159})
+    result = sc.run(free, "pid-smc")
+    m = sc.scenario_metrics(free, result)
+    assert m["success"] and m["settling_time_s"] < 0.2
+    assert m["max_abs_u"] > 3e4 and m["max_abs_cart_position_m"] > 1000.0
+    limited = sc.load("cartpole-balance", {"theta0": 3.14159, "force_limit": 10.0,
+                                           "track_limit": 1.5})  # fmt: skip
+    assert sc.run(limited, "pid-smc").status[0].value == "left_track"
+    untracked = sc.load("cartpole-balance", {"theta0": 3.14159, "force_limit": 10.0})
+    assert not sc.scenario_metrics(untracked, sc.run(untracked, "pid-smc"))["success"]
+
+
+@pytest.mark.parametrize("theta0", [0.0, 0.2])
+def test_point7_k_35_balances_under_10_newtons_on_a_free_track(theta0):
+    """k = 35 fails inside the swing-up (tests/test_swingup.py), not under the 10 N limit
+    as such: from 0 and 0.2 rad on a free track it balances."""
+    config = sc.load("cartpole-balance", {"theta0": theta0, "force_limit": 10.0})
+    assert config["k"] == 35.0
+    assert sc.scenario_metrics(config, sc.run(config, "pid-smc"))["success"]
 
 
 def _reaching_times(alpha, epsilons, ksc=10.0, dt=1e-5, duration=1.0):
@@ -204,3 +317,21 @@ def test_figures_are_written_as_png(tmp_path, capsys):
     assert main(["figures", "--out", str(tmp_path / "a-file")]) == 2
     assert main(["figures", "--out", str(tmp_path / "new" / "dir"), "--only", "4"]) == 0
     assert (tmp_path / "new" / "dir" / "fig4.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("name", "metric", "rel"),
+    [("cartpole-balance", "ise", 0.01), ("vdp-track", "rmse", 0.15), ("tank-leak", "ise", 0.001)],
+)
+def test_phi_is_ours_and_barely_matters_with_the_papers_gains(name, metric, rel):
+    """phi = 0.5 on every plant, although s starts near 21 (cart-pole), 5 (Van der Pol) and
+    1000 (a tank step): near the surface k s (k = 35) outweighs ksc = 1.5, so a boundary
+    layer 10x thinner or 20x wider moves the scenario's figure by at most ``rel``."""
+    figures = {}
+    for phi in (0.05, 0.5, 10.0):
+        config = sc.load(name, {"phi": phi})
+        metrics = sc.scenario_metrics(config, sc.run(config, "pid-smc"))
+        assert metrics["success"], (name, phi)
+        figures[phi] = metrics[metric]
+    for phi in (0.05, 10.0):
+        assert figures[phi] == pytest.approx(figures[0.5], rel=rel), figures

@@ -109,9 +109,11 @@ def params() -> dict[str, Param]:
             kind=str,
         ),
         "integrator": Param("Euler", "MuJoCo integrator", choices=INTEGRATOR_NAMES, kind=str),
-        "pid_kp": gain(PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad)", low=0.0),
-        "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s))", low=0.0),
-        "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad)", low=0.0),
+        "pid_kp": gain(
+            PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad; ours, the paper gives none)", low=0.0
+        ),
+        "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s); ours)", low=0.0),
+        "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad; ours)", low=0.0),
         **{
             f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=low, high=high)
             for name, (doc, low, high) in SWING_GAINS.items()
@@ -345,10 +347,11 @@ register(
     Scenario(
         "cartpole-balance",
         CARTPOLE,
-        "Pole from 0.2 rad, d = 10 sin t in the pole channel, paper gains, no force or track "
-        "limit (the cart drifts freely, as in the paper), 10 s. The paper's text starts "
-        "hanging, where its law cannot act (g = 0 at +-pi/2): Table 2 can only come from "
-        "near upright. Success: the run stays on the track and |theta| <= 0.05 rad over "
+        "Pole from 0.2 rad and 10 s (ours), d = 10 sin t in the pole channel, paper gains, "
+        "no force or track limit (the cart drifts freely, as in the paper). The paper's "
+        "text starts hanging, which its law manages only with no limits (up to 4e4 N, the "
+        "cart travelling about 1.9 km: g = 0 at +-pi/2); Table 2 is reproduced from near "
+        "upright. Success (ours): the run stays on the track and |theta| <= 0.05 rad over "
         "the last 2 s.",
         {"dist": "sine", "dist_amp": 10.0, "dist_omega": 1.0},
         (10.0, 0.01, 0.001),
@@ -378,7 +381,8 @@ register(
         CARTPOLE,
         "Pole upright at rest, the paper's 1000 delta(10 t) = impulse of area 100 rad/s in the "
         "pole channel at t = 0, as in the paper, applied literally (one physics step); "
-        "dist=pulse with dist_width gives the finite version. Paper gains, no limits, 5 s.",
+        "dist=pulse with dist_width gives the finite version. Paper gains, no limits, 5 s "
+        "(ours).",
         {"theta0": 0.0, "dist": "impulse", "dist_amp": 100.0, "dist_time": 0.0},
         (5.0, 0.01, 0.001),
     )
@@ -387,10 +391,11 @@ register(
     Scenario(
         "cartpole-swingup",
         CARTPOLE,
-        "Pole hanging at rest (theta = pi), force limit 10 N, track +-1.5 m as a hard slider "
-        "limit, no disturbance, 10 s; swing-up controller with the PID-SMC (paper surface, "
-        "k = 5) after capture. Success: force within the limit, slider limit never hit, "
-        "|theta| < 0.05 rad and |x| < 0.1 m over the last 2 s.",
+        "Ours (the paper has no swing-up): pole hanging at rest (theta = pi), force limit "
+        "10 N, track +-1.5 m as a hard slider limit, no disturbance, 10 s; swing-up "
+        "controller with the PID-SMC (paper surface, k = 5) after capture. Success: force "
+        "within the limit, slider limit never hit, |theta| < 0.05 rad and |x| < 0.1 m over "
+        "the last 2 s.",
         {
             "theta0": math.pi,
             "force_limit": 10.0,

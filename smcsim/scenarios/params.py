@@ -138,15 +138,15 @@ def common_params(duration: float, control_period: float, physics_step: float) -
         "k": gain(g["k"], "reaching-law linear gain k (1/s)", low=0.0),
         "ksc": gain(g["ksc"], "switching gain ksc", low=0.0),
         "alpha": gain(
-            g["alpha"], "power-rate exponent alpha (not given in the paper)", low=0.0, high=2.0
+            g["alpha"], "power-rate exponent alpha (ours: the paper gives none)", low=0.0, high=2.0
         ),
         "phi": gain(
             g["phi"],
-            "boundary-layer width phi (units of s; not given in the paper)",
+            "boundary-layer width phi (units of s; ours: the paper gives none)",
             low=0.0,
             low_open=True,
         ),
-        "lam": gain(g["lam"], "1-SMC surface slope lambda (1/s)", low=0.0, low_open=True),
+        "lam": gain(g["lam"], "1-SMC surface slope lambda (1/s; ours)", low=0.0, low_open=True),
         "reaching_law": Param(
             "power-exponential", "reaching law of pid-smc", choices=REACHING_LAWS, kind=str
         ),

@@ -49,9 +49,9 @@ def params() -> dict[str, Param]:
         ),
         "true_height": true_param("height (cm)", TankParams().height_cm, low=0.0, low_open=True),
         "noise_level": noise("level (cm)"),
-        "pid_kp": gain(20.0, "PID baseline Kp ((L/h)/cm)", low=0.0),
-        "pid_ki": gain(0.5, "PID baseline Ki ((L/h)/(cm s))", low=0.0),
-        "pid_kd": gain(0.0, "PID baseline Kd ((L/h) s/cm)", low=0.0),
+        "pid_kp": gain(20.0, "PID baseline Kp ((L/h)/cm; ours, the paper gives none)", low=0.0),
+        "pid_ki": gain(0.5, "PID baseline Ki ((L/h)/(cm s); ours)", low=0.0),
+        "pid_kd": gain(0.0, "PID baseline Kd ((L/h) s/cm; ours)", low=0.0),
     }
 
 
@@ -105,8 +105,9 @@ register(
         "tank-leak",
         TANK,
         "Level from 20 cm: set point 30 cm, 35 cm from 400 s, a leak 5 sqrt(h) L/h opens at "
-        "800 s; inflow limited to [0, 400] L/h; paper gains (Ki 4.2), the paper's 0.01 s "
-        "sampling, 1200 s. Success: |e| <= 1 cm over the last 100 s of each set point (300-400 s, "
+        "800 s, 1200 s (set points, leak and duration are ours: the paper gives none); "
+        "inflow limited to [0, 400] L/h; paper gains (Ki 4.2), the paper's 0.01 s sampling. "
+        "Success (ours): |e| <= 1 cm over the last 100 s of each set point (300-400 s, "
         "1100-1200 s).",
         {"ki": 4.2, "transient": 100.0, "success_tol": 1.0, "success_window": 100.0},
         (1200.0, 0.01, 0.01),

@@ -40,9 +40,9 @@ def params() -> dict[str, Param]:
         "true_input_gain": true_param("input gain b in b u", 1.0, low=0.0, low_open=True),
         "noise_x1": noise("x1"),
         "noise_x2": noise("x2"),
-        "pid_kp": gain(100.0, "PID baseline Kp", low=0.0),
-        "pid_ki": gain(50.0, "PID baseline Ki", low=0.0),
-        "pid_kd": gain(20.0, "PID baseline Kd", low=0.0),
+        "pid_kp": gain(100.0, "PID baseline Kp (ours, the paper gives none)", low=0.0),
+        "pid_ki": gain(50.0, "PID baseline Ki (ours)", low=0.0),
+        "pid_kd": gain(20.0, "PID baseline Kd (ours)", low=0.0),
     }
 
 
@@ -75,8 +75,8 @@ register(
         "vdp-track",
         VDP,
         "Van der Pol from [pi/60, 0], y_d = 0.1 sin t, d = 10 sin t, paper gains (Ki 8), "
-        "0.01 s control period, 20 s; rmse/max error after 2 s. Success: |e| <= 0.01 (a "
-        "tenth of the amplitude) over the last 5 s.",
+        "0.01 s control period (all the paper's); 20 s, rmse/max error after 2 s (ours). "
+        "Success (ours): |e| <= 0.01 (a tenth of the amplitude) over the last 5 s.",
         {
             "ki": 8.0,
             "dist": "sine",
