@@ -16,14 +16,15 @@ from smcsim.plants.cartpole import CartPoleNominal
 from smcsim.plants.mjcf import build_model
 
 
-class PrintedSign:
-    """A library law with the leading minus sign the paper prints (eqs. 20, 29, 60)."""
+class Rewritten:
+    """A library law whose command is rewritten as the paper prints it: ``rewrite`` maps
+    our :class:`ControlOutput` to the printed law's."""
 
     mode_names = ("control",)
     needs_plant_state = False
 
-    def __init__(self, inner) -> None:
-        self.inner = inner
+    def __init__(self, inner, rewrite) -> None:
+        self.inner, self.rewrite = inner, rewrite
         self.control_period = inner.control_period
         self.boundary_layer = inner.boundary_layer
 
@@ -32,12 +33,17 @@ class PrintedSign:
 
     def step(self, state, t, y, y_dot, ref):
         out, new = self.inner.step(state, t, y, y_dot, ref)
-        return ControlOutput(-out.u, -out.u_eq, -out.u_sw, out.s), new
+        return self.rewrite(out), new
+
+
+def printed_sign(inner) -> Rewritten:
+    """The leading minus sign the paper prints (eqs. 20, 29)."""
+    return Rewritten(inner, lambda out: ControlOutput(-out.u, -out.u_eq, -out.u_sw, out.s))
 
 
 def _sliding(name, controller, overrides, printed):
     setup = sc.build(sc.load(name, overrides), controller)
-    ctrl = PrintedSign(setup.controller) if printed else setup.controller
+    ctrl = printed_sign(setup.controller) if printed else setup.controller
     result = simulate(setup.spec, ctrl)
     return result.time, result.sliding[0]
 
@@ -197,26 +203,15 @@ def test_point4_the_impulse_is_a_jump_of_100_rad_per_s():
     assert _theta_rate_jump("impulse") == pytest.approx(100.0, abs=1e-6)
 
 
-class Eq24:
+def eq24(inner, kd: float) -> Rewritten:
     """Eq. 24 as printed, sign corrected: ``u_sw = ksc sgn(s) / g`` (no ``Kd``), so that
     ``s' = -Kd (ksc sgn s + d)``. Ours puts ``ksc`` inside ``(Kd g)^-1`` as eq. 29 does
     (``u_sw = ksc sgn(s) / (Kd g)``): eq. 24's ``u_sw`` is ours times ``Kd``."""
 
-    mode_names = ("control",)
-    needs_plant_state = False
+    def rewrite(out: ControlOutput) -> ControlOutput:
+        return ControlOutput(out.u_eq + kd * out.u_sw, out.u_eq, kd * out.u_sw, out.s)
 
-    def __init__(self, inner, kd: float) -> None:
-        self.inner, self.kd = inner, kd
-        self.control_period = inner.control_period
-        self.boundary_layer = inner.boundary_layer
-
-    def init(self, n):
-        return self.inner.init(n)
-
-    def step(self, state, t, y, y_dot, ref):
-        out, new = self.inner.step(state, t, y, y_dot, ref)
-        u_sw = self.kd * out.u_sw
-        return ControlOutput(out.u_eq + u_sw, out.u_eq, u_sw, out.s), new
+    return Rewritten(inner, rewrite)
 
 
 def _sliding_late(kd, ksc, law="eq25", d=5.0, **overrides):
@@ -226,7 +221,7 @@ def _sliding_late(kd, ksc, law="eq25", d=5.0, **overrides):
         "ksc": ksc, "control_period": 1e-3, "x10": 0.0, "x20": 0.1, **overrides,
     })  # fmt: skip
     setup = sc.build(config, "pid-smc" if law == "eq29" else "pid-smc-eq")
-    ctrl = Eq24(setup.controller, kd) if law == "eq24" else setup.controller
+    ctrl = eq24(setup.controller, kd) if law == "eq24" else setup.controller
     result = simulate(setup.spec, ctrl)
     return np.abs(result.sliding[0][result.time > 2.0])
 
