@@ -7,9 +7,9 @@ the tasks whose rows are already there. Nothing is written before the first task
 exist: a study that fails before then (an unreachable scheduler, a bad option) leaves an
 existing CSV as it was.
 
-A Dask ``LocalCluster`` started here binds its scheduler and workers to 127.0.0.1 and
-starts no dashboard. Local worker processes end with this process, however it ends
-(Linux: the parent-death signal).
+The Dask cluster ``dask_local`` starts (:mod:`smcsim.study.cluster`) binds its scheduler
+and workers to 127.0.0.1 and serves no HTTP endpoint. Local worker processes end with
+this process, however it ends (Linux: the parent-death signal).
 """
 
 from __future__ import annotations
@@ -118,10 +118,10 @@ def run_study(
     """Run every task of ``study`` not already in ``csv`` (with ``resume``).
 
     ``workers`` > 1 runs local worker processes; ``scheduler`` (``tcp://HOST:PORT``) an
-    existing Dask cluster; ``dask_local`` a new loopback ``LocalCluster`` of that many
-    workers, waiting at most ``connect_timeout`` seconds for a scheduler to answer.
-    ``on_task(task, rows, done, total)`` is called as each task finishes; ``on_note(text)``
-    with what a user should know before the run (a resume that starts fresh); ``design``:
+    existing Dask cluster, waiting at most ``connect_timeout`` seconds for it to answer;
+    ``dask_local`` a new loopback cluster of that many workers. ``on_task(task, rows,
+    done, total)`` is called as each task finishes; ``on_note(text)`` with what a user
+    should know before the run (a resume that starts fresh); ``design``:
     ``study.design()`` where the caller has it already. With ``resume``, a ``csv`` that is
     not this study's is refused (``ValueError``) and left as it is. Worker processes are
     spawned: in a script, call this under ``if __name__ == "__main__":``.
@@ -133,14 +133,14 @@ def run_study(
         raise ValueError("give --scheduler or --dask-local, not both")
     if dask_local is not None:
         check_size("dask_local", dask_local)
+    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
+        raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
     if resume and csv is None:
         raise ValueError("--resume needs --csv (the study's results so far)")
     design = design or study.design()  # every spec and name is checked before any run
     definition = study.to_json()
     tasks = study.tasks(design.size)
     done: dict[tuple[str, int], list[dict[str, Any]]] = {}
-    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
-        raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
     if resume:
         by_task: dict[tuple[str, int], list[dict[str, Any]]] = {}
         earlier = store.read_rows(csv, definition)
