@@ -1,9 +1,11 @@
-"""The README runs as written: every Python block, every smcsim command, in a fresh folder.
+"""The docs run as written: every Python block and every smcsim command of the README,
+CONTRIBUTING.md and each ``docs/*.md`` page, in a fresh folder.
 
 Commands are taken from ``bash`` blocks (one per line, ``&&`` chains split) and from
 inline code spans; templates with placeholders (``SCENARIO``, ``PATH``, ``...``) are
 checked against ``--help`` instead. ``pip``/``pytest``/``ruff`` lines are what
-``.ci/run`` executes; the benchmark scripts run in the slow suite.
+``.ci/run`` executes; the benchmark scripts run in the slow suite. A page's commands run
+in its order, in one folder (a later one may read an earlier one's file).
 """
 
 from __future__ import annotations
@@ -19,13 +21,16 @@ import pytest
 from helpers import free_port, read_until
 
 ROOT = Path(__file__).resolve().parent.parent
-README = (ROOT / "README.md").read_text()
+PAGES = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
+TEXT = {page.relative_to(ROOT).as_posix(): page.read_text() for page in PAGES}
+DOCS = "\n".join(TEXT.values())  # every page, in order
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
 PLACEHOLDER = re.compile(r"\b[A-Z]{2,}\b|\.\.\.|\[")
+CLI_PAGE = TEXT["docs/cli.md"]  # the synopsis
 
 
-def blocks(lang: str) -> list[str]:
-    return [body for kind, body in FENCE.findall(README) if kind == lang]
+def blocks(lang: str, text: str = DOCS) -> list[str]:
+    return [body for kind, body in FENCE.findall(text) if kind == lang]
 
 
 def shell_commands() -> list[str]:
@@ -40,7 +45,7 @@ def shell_commands() -> list[str]:
 
 
 def inline_commands() -> list[str]:
-    prose = FENCE.sub("", README)
+    prose = FENCE.sub("", DOCS)
     return [c for c in re.findall(r"`(smcsim [^`]+)`", prose)]
 
 
@@ -94,7 +99,7 @@ def _serve(cmd: str, cwd: Path) -> None:
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    """One folder for the README's commands, run in order: a later one may read an earlier
+    """One folder for the docs' commands, run in order: a later one may read an earlier
     one's file (``--gains tuned.json``)."""
     return tmp_path_factory.mktemp("readme")
 
@@ -121,8 +126,15 @@ def test_smcsim_command_runs_as_written(cmd, workdir):
     assert not list(tmp_path.glob(".*.tmp")) and not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
+def test_the_readme_is_a_front_page():
+    readme = TEXT["README.md"]
+    assert len(readme.splitlines()) <= 200
+    for page in PAGES[1:]:
+        assert page.relative_to(ROOT).as_posix() in readme, f"the README does not map {page}"
+
+
 def test_every_option_of_the_synopsis_exists():
-    synopsis = "\n".join(blocks("text"))
+    synopsis = "\n".join(blocks("text", CLI_PAGE))
     for command in ("list", "run", "compare", "tune", "robust"):
         helptext = run_cli(f"smcsim {command} --help", ROOT).stdout
         lines = [ln for ln in synopsis.splitlines() if ln.startswith(f"smcsim {command}")]
@@ -139,7 +151,7 @@ def test_install_and_test_lines_are_what_ci_runs():
     others = [c for c in shell_commands() if not c.startswith(("smcsim ", "python benchmarks/"))]
     for cmd in others:
         word = cmd.split()[0]
-        assert word in ("pip", "pytest", "ruff"), f"unchecked README command: {cmd}"
+        assert word in ("pip", "pytest", "ruff"), f"unchecked command in the docs: {cmd}"
     assert "pip install --quiet -e '.[test]'" in ci and "\npytest" in ci
     assert "ruff check ." in ci and "ruff format --check ." in ci
 

@@ -90,7 +90,8 @@ def test_benchmarks_import_no_test_module():
                 assert not any(n and n.split(".")[0] in ("tests", "cartpoles") for n in names)
 
 
-# the README's layer drawing, top to bottom: a module imports only its row or those below
+# the layer drawing of docs/architecture.md, top to bottom: a module imports only its row
+# or those below
 LAYERS = [
     ["_entry", "__main__"],
     ["cli", "cli_trace", "cli_tune", "cli_robust", "figures", "report", "progress"],
@@ -114,7 +115,7 @@ def _layer(module: str) -> int:
     for depth, row in enumerate(LAYERS):
         if any(module == name or module.startswith(name + ".") for name in row):
             return depth
-    raise AssertionError(f"smcsim.{module} is not in the README's layer drawing")
+    raise AssertionError(f"smcsim.{module} is not in the layer drawing (docs/architecture.md)")
 
 
 def test_each_module_imports_only_its_layer_or_below():
