@@ -23,10 +23,10 @@ import tempfile
 import time
 
 import numpy as np
-from smcsim.tuning import tune
 
 import smcsim
 from smcsim.engine import simulate
+from smcsim.tuning import tune
 
 PARAMS = ["kp", "ki", "kd", "k", "ksc"]
 

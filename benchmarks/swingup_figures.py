@@ -10,6 +10,9 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim.metrics import swingup_metrics
 from smcsim.models.foreign import (
     NAMES,
     foreign_models,
@@ -17,9 +20,6 @@ from smcsim.models.foreign import (
     perturbed_hanging,
     swingup_outcome,
 )
-
-from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
 from smcsim.plants.mjcf import read_cartpole
 from smcsim.policy import make_policy, run_policy
 

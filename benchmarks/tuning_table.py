@@ -19,10 +19,10 @@ import json
 import os
 
 import numpy as np
-from smcsim.tuning import METHODS, tune
 
 import smcsim
 from smcsim.io import atomic_write_json
+from smcsim.tuning import METHODS, tune
 
 SCENARIOS = ("vdp-track", "cartpole-balance", "tank-leak")
 FAILED = 1e17  # a held-out run that diverged or left its track costs at least this

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from smcsim.tuning import tune
-from smcsim.tuning.optimizers import minimize
-from smcsim.tuning.problem import Space, TuningProblem
 
 import smcsim
 from smcsim.engine import simulate
 from smcsim.loops import CostCap, quadratic_cost
 from smcsim.result import Status
+from smcsim.tuning import tune
+from smcsim.tuning.optimizers import minimize
+from smcsim.tuning.problem import Space, TuningProblem
 
 STOP = (1, 3)
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from smcsim.models import model_path
 
+from smcsim.models import model_path
 from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, pole_torque_for_theta_accel
 from smcsim.plants.mjcf import build_model
 

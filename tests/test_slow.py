@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+
+from smcsim import scenarios as sc
+from smcsim.metrics import swingup_metrics
 from smcsim.models.foreign import (
     NAMES,
     foreign_cartpole,
@@ -9,9 +12,6 @@ from smcsim.models.foreign import (
     perturbed_hanging,
     swingup_outcome,
 )
-
-from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
 from smcsim.plants.mjcf import read_cartpole
 from smcsim.policy import make_policy, run_policy
 

@@ -95,7 +95,7 @@ def test_benchmarks_import_no_test_module():
 LAYERS = [
     ["_entry", "__main__"],
     ["cli", "cli_trace", "cli_tune", "cli_robust", "figures", "report", "progress"],
-    ["tuning", "study"],
+    ["tuning", "study", "viz"],
     ["envs"],
     ["scenarios"],
     ["policy"],
@@ -118,12 +118,37 @@ def _layer(module: str) -> int:
     raise AssertionError(f"smcsim.{module} is not in the layer drawing (docs/architecture.md)")
 
 
+# where each package of smcsim lives in the checkout (pyproject's package-dir)
+FOLDERS = {
+    "": ROOT / "smcsim",
+    "tuning": ROOT / "tuning",
+    "viz": ROOT / "viz",
+    "models": ROOT / "models",
+}
+
+
+def _modules():
+    """``(module name below smcsim, path)`` of every module of the installed package."""
+    for prefix, folder in FOLDERS.items():
+        for path in sorted(folder.rglob("*.py")):
+            rel = path.relative_to(folder).with_suffix("")
+            parts = [prefix, *(p for p in rel.parts if p != "__init__")]
+            yield ".".join(p for p in parts if p), path
+
+
+def _is_package(dotted: str) -> bool:
+    """Whether ``smcsim.X.Y`` names a package (a folder) rather than a module."""
+    parts = dotted.removeprefix("smcsim.").split(".")
+    folder = FOLDERS[parts[0]] if parts[0] in FOLDERS else FOLDERS[""] / parts[0]
+    return folder.joinpath(*parts[1:]).is_dir()
+
+
 def test_each_module_imports_only_its_layer_or_below():
-    for path in sorted((ROOT / "smcsim").rglob("*.py")):
-        rel = path.relative_to(ROOT / "smcsim").with_suffix("")
-        module = ".".join(p for p in rel.parts if p != "__init__")
-        if module in ("", "plants"):  # the package roots
-            continue
+    checked = set()
+    for module, path in _modules():
+        if module in ("", "plants", "scenarios", "study", "tuning", "viz", "models"):
+            continue  # the package roots re-export their modules
+        checked.add(module.split(".")[0])
         here = _layer(module)
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module == "smcsim":
@@ -132,7 +157,7 @@ def test_each_module_imports_only_its_layer_or_below():
                 isinstance(node, ast.ImportFrom)
                 and node.module
                 and node.module.startswith("smcsim.")
-                and (ROOT / Path(*node.module.split("."))).is_dir()
+                and _is_package(node.module)
             ):
                 # modules of a subpackage: each in its own row
                 names = [f"{node.module}.{a.name}" for a in node.names]
@@ -143,6 +168,7 @@ def test_each_module_imports_only_its_layer_or_below():
             else:
                 continue
             for name in names:
-                if name.startswith("smcsim.") and not name.startswith("smcsim.viz"):
+                if name.startswith("smcsim."):
                     target = name.removeprefix("smcsim.")
                     assert _layer(target) >= here, f"smcsim.{module} imports {name} (above it)"
+    assert {"tuning", "viz", "models", "cli", "engine"} <= checked

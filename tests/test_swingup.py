@@ -3,6 +3,9 @@
 import mujoco
 import numpy as np
 import pytest
+
+from smcsim import scenarios as sc
+from smcsim.metrics import swingup_metrics
 from smcsim.models.foreign import (
     NAMES,
     foreign_cartpole,
@@ -10,9 +13,6 @@ from smcsim.models.foreign import (
     hanging_state,
     perturbed_hanging,
 )
-
-from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
 from smcsim.plants.cartpole import wrap_angle
 from smcsim.plants.mjcf import build_model, read_cartpole
 from smcsim.policy import make_policy, run_policy

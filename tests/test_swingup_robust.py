@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
+
+from smcsim import scenarios as sc
 from smcsim.models.foreign import (
     NAMES,
     foreign_models,
@@ -14,8 +16,6 @@ from smcsim.models.foreign import (
     perturbed_hanging,
     swingup_outcome,
 )
-
-from smcsim import scenarios as sc
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mjcf import read_cartpole
 from smcsim.policy import make_policy, run_policy

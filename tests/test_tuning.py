@@ -10,6 +10,9 @@ import time
 
 import numpy as np
 import pytest
+
+import smcsim
+from smcsim.cli import main
 from smcsim.tuning import (
     METHODS,
     Space,
@@ -21,9 +24,6 @@ from smcsim.tuning import (
     tune,
 )
 from smcsim.tuning.problem import DIVERGED, INFEASIBLE
-
-import smcsim
-from smcsim.cli import main
 
 
 def sphere(x):

@@ -10,12 +10,12 @@ import re
 
 import numpy as np
 import pytest
-from smcsim.tuning import run as tuning_run
-from smcsim.tuning import tune
-from smcsim.tuning.problem import PENALTY
 
 from smcsim import cli
 from smcsim import scenarios as sc
+from smcsim.tuning import run as tuning_run
+from smcsim.tuning import tune
+from smcsim.tuning.problem import PENALTY
 
 SHORT = ["tune", "vdp-track", "--set", "duration=2", "--particles", "4", "--iters", "2"]
 

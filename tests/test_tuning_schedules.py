@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from smcsim.tuning import c1_schedule, c2_schedule, inertia_schedule, stability_bound
 
 

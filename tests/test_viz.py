@@ -5,12 +5,12 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
-from smcsim.viz.rerun_log import lyapunov
 
 from smcsim import scenarios as sc
 from smcsim import viz
 from smcsim.cli import main
 from smcsim.engine import simulate
+from smcsim.viz.rerun_log import lyapunov
 
 
 @pytest.fixture(autouse=True)

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from smcsim.tuning.schedules import c1_schedule, c2_schedule, inertia_schedule
 
 __all__ = ["METHODS", "SWARMS", "OptimizeResult", "minimize"]

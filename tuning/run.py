@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
-from smcsim.tuning.problem import PENALTY, Space, TuningProblem, validation_cases
 
 from smcsim import scenarios as sc
 from smcsim._validate import check_size
 from smcsim.io import atomic_write_bytes
+from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
+from smcsim.tuning.problem import PENALTY, Space, TuningProblem, validation_cases
 
 __all__ = ["Checkpoint", "tune"]
 

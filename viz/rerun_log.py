@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import mujoco
 import rerun as rr
+
+from smcsim.result import SimResult
 from smcsim.viz.blueprint import blueprint
 from smcsim.viz.scenes import log_scene
 from smcsim.viz.series import (
@@ -17,8 +19,6 @@ from smcsim.viz.series import (
     lyapunov,
 )
 from smcsim.viz.style import ENTITY_ROOTS, PALETTE, TIMELINE
-
-from smcsim.result import SimResult
 
 __all__ = [
     "ENTITY_ROOTS",

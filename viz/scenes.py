@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import rerun as rr
 from mujoco.batch import Batch
-from smcsim.viz.style import GREY, PALETTE, shade, times
 
 from smcsim.result import SimResult
+from smcsim.viz.style import GREY, PALETTE, shade, times
 
 __all__ = ["log_scene"]
 

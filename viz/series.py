@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
-from smcsim.viz.style import GREY, PALETTE, TIMELINE, constant, series, shade, times
 
 from smcsim.result import SimResult
+from smcsim.viz.style import GREY, PALETTE, TIMELINE, constant, series, shade, times
 
 __all__ = [
     "CONTROL_SERIES",

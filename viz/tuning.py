@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
+
 from smcsim.viz.style import PALETTE
 
 __all__ = ["ITERATION", "log_tuning"]
