@@ -23,9 +23,9 @@ import numpy as np
 import smcsim
 from smcsim.io import atomic_write_json
 from smcsim.tuning import METHODS, tune
+from smcsim.tuning.problem import PENALTY  # a failed held-out run costs at least this
 
 SCENARIOS = ("vdp-track", "cartpole-balance", "tank-leak")
-FAILED = 1e17  # a held-out run that diverged or left its track costs at least this
 PARAMS = {
     "vdp-track": ["kp", "ki", "kd", "k", "ksc"],
     "cartpole-balance": ["kp", "ki", "kd", "k", "ksc"],
@@ -61,9 +61,12 @@ def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
                 }
                 atomic_write_json(path, done)
                 held_out = report["validation"]["best_mean"]
-                print(f"{key}: best {report['best_cost']:.4g}, held-out mean of the completed "
-                      f"cases {held_out if held_out is None else f'{held_out:.4g}'}, "
-                      f"{report['wall_time_s']:.1f} s", flush=True)  # fmt: skip
+                print(
+                    f"{key}: best {report['best_cost']:.4g}, held-out mean of the completed "
+                    f"cases {held_out if held_out is None else f'{held_out:.4g}'}, "
+                    f"{report['wall_time_s']:.1f} s",
+                    flush=True,
+                )
     return done
 
 
@@ -81,7 +84,7 @@ def table(done: dict) -> str:
         paper = np.array(first["paper_validation_cases"])
         lines.append(
             f"| `{name}` | paper's gains | {first['paper_cost']:.4g} | "
-            f"{np.median(paper):.4g} | {int(np.sum(paper >= FAILED))} of {paper.size} | – |"
+            f"{np.median(paper):.4g} | {int(np.sum(paper >= PENALTY))} of {paper.size} | – |"
         )
         for method in METHODS:
             runs = [v for k, v in rows.items() if k.split("|")[1] == method]
@@ -90,7 +93,7 @@ def table(done: dict) -> str:
             best = np.array([r["best_cost"] for r in runs])
             cases = np.array([r["validation_cases"] for r in runs])  # (seeds, cases)
             median = np.median(cases, axis=1)
-            failed = int(np.sum(cases >= FAILED))
+            failed = int(np.sum(cases >= PENALTY))
             wall = np.mean([r["wall_time_s"] for r in runs])
             lines.append(
                 f"| | {method} ({len(runs)} seeds) | {best.mean():.4g} ± {best.std():.2g} | "

@@ -51,10 +51,6 @@ SWINGUP_TABLE_KEYS = (
 )
 
 
-class CliError(Exception):
-    """A user error, reported as one line."""
-
-
 def _parse_sets(groups: Sequence[Sequence[str]] | Sequence[str]) -> dict[str, str]:
     """``--set a=1 b=2 --set c=3`` (each group a list of pairs) as a dict."""
     return parse_pairs(flat(groups), "--set")
@@ -119,16 +115,6 @@ def _print_metrics(config: sc.ScenarioConfig, result, metrics: dict[str, Any]) -
         print(f"  {key:{width}s}  {value:>{vwidth}s} {unit}".rstrip())
 
 
-def _controller(config: sc.ScenarioConfig, name: str | None) -> str:
-    controller = name or config.scenario.default_controller
-    if controller not in config.scenario.controllers:
-        raise CliError(
-            f"unknown controller {controller!r} for {config.name}; controllers: "
-            f"{', '.join(config.scenario.controllers)}"
-        )
-    return controller
-
-
 def _load(args: argparse.Namespace, controllers: Sequence[str]) -> sc.ScenarioConfig:
     """The scenario with ``--gains FILE`` (a tune result of this scenario and one of
     ``controllers``) and then ``--set`` applied."""
@@ -144,8 +130,8 @@ def _print_success_note(config: sc.ScenarioConfig) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    controller = _controller(sc.load(args.scenario), args.controller)
-    config = _load(args, [controller])
+    _, controller = sc.resolve_controller(sc.load(args.scenario), args.controller)
+    config, controller = sc.resolve_controller(_load(args, [controller]), args.controller)
     _check_outputs(args)
     trace = Trace(args, config.scenario.plant)
     try:
@@ -158,16 +144,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         _print_metrics(config, result, metrics)
         _print_success_note(config)
         if args.json:
-            atomic_write_json(args.json, {
-                "scenario": config.name,
-                "controller": controller,
-                "parameters": dict(config.values),
-                "status": status,
-                "warnings": list(result.warnings),
-                "units": {"output": result.output_units, "control": result.control_units},
-                "metrics": metrics,
-                "success_note": sc.success_note(config),
-            })  # fmt: skip
+            atomic_write_json(
+                args.json,
+                {
+                    "scenario": config.name,
+                    "controller": controller,
+                    "parameters": dict(config.values),
+                    "status": status,
+                    "warnings": list(result.warnings),
+                    "units": {"output": result.output_units, "control": result.control_units},
+                    "metrics": metrics,
+                    "success_note": sc.success_note(config),
+                },
+            )
             print(f"wrote {args.json}")
         trace.log(setup, result, controller)
     except BaseException:
@@ -324,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (smcsim list | head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as a shell reports it
-    except (CliError, ValueError, OSError) as err:
+    except (ValueError, OSError) as err:
         print(f"smcsim: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -80,8 +80,12 @@ def add_tune_parser(sub, trace_options) -> None:
     )
     p.add_argument("--params", default=None, help="comma-separated gains to tune")
     p.add_argument("--bounds", nargs="+", action="append", default=[], metavar="NAME=LO:HI")
-    p.add_argument("--bounds-preset", choices=("paper",), default=None,
-                   help="paper: [-5, 5] for every parameter, linear (Section III)")  # fmt: skip
+    p.add_argument(
+        "--bounds-preset",
+        choices=("paper",),
+        default=None,
+        help="paper: [-5, 5] for every parameter, linear (Section III)",
+    )
     p.add_argument("--log", default=None, help="comma-separated parameters searched in log10")
     p.add_argument(
         "--cost",
@@ -90,26 +94,40 @@ def add_tune_parser(sub, trace_options) -> None:
         help="ise (eq. 17; default) or swingup (default for cartpole-swingup)",
     )
     p.add_argument(
-        "--weights", nargs="+", action="append", default=[], metavar="TERM=W",
+        "--weights",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="TERM=W",
         help="extra cost terms: reach, tv, effort",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--case", nargs="+", action="append", default=[], metavar="KEY=VALUE",
+        "--case",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="a tuning case (repeatable); the costs of all cases are averaged",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--cap", action=argparse.BooleanOptionalAction, default=None,
+        "--cap",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="stop a point's runs once it cannot beat its particle's best: the same result "
         "from fewer simulated periods (default: on for a swarm on cost ise, where it is exact)",
-    )  # fmt: skip
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
     p.add_argument(
-        "--set", nargs="+", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override scenario parameters",
-    )  # fmt: skip
+    )
     trace_options(p)
     p.set_defaults(func=cmd_tune)
 
@@ -164,12 +182,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from smcsim.tuning.problem import default_params
 
     config = sc.load(args.scenario, parse_pairs(flat(args.set), "--set"))
-    controller = args.controller or config.scenario.default_controller
-    if controller not in config.scenario.controllers:
-        raise ValueError(
-            f"unknown controller {controller!r} for {config.name}; controllers: "
-            f"{', '.join(config.scenario.controllers)}"
-        )
+    config, controller = sc.resolve_controller(config, args.controller)
     params = args.params.split(",") if args.params else list(default_params(controller))
     log = args.log.split(",") if args.log else None
     cost = args.cost or ("swingup" if config.scenario.swingup_criteria else "ise")
@@ -188,14 +201,25 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 progress.set_postfix(best=f"{entry['best']:.4g}", mean=f"{entry['mean']:.4g}")
 
             report, result, problem = tune(
-                config, controller, params=params, method=args.optimizer,
-                particles=args.particles, iters=args.iters, subpops=args.subpops,
-                seed=args.seed, bounds=_bounds(flat(args.bounds)), log=log,
-                preset=args.bounds_preset, cases=cases, cost=cost,
+                config,
+                controller,
+                params=params,
+                method=args.optimizer,
+                particles=args.particles,
+                iters=args.iters,
+                subpops=args.subpops,
+                seed=args.seed,
+                bounds=_bounds(flat(args.bounds)),
+                log=log,
+                preset=args.bounds_preset,
+                cases=cases,
+                cost=cost,
                 weights=_floats(flat(args.weights), "--weights"),
-                checkpoint=args.checkpoint, resume=args.resume, on_iteration=on_iteration,
+                checkpoint=args.checkpoint,
+                resume=args.resume,
+                on_iteration=on_iteration,
                 cap=args.cap,
-            )  # fmt: skip
+            )
         _print_report(report)
         if args.json:
             atomic_write_json(args.json, report)

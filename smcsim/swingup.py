@@ -62,6 +62,54 @@ SWING, CAPTURE, BALANCE = 0, 1, 2
 
 
 @dataclass(frozen=True)
+class GainRange:
+    """What a swing-up gain means and the values it may take: ``[low, high]`` (``low``
+    excluded with ``low_open``; ``high`` ``None``: unbounded)."""
+
+    doc: str
+    low: float
+    high: float | None = None
+    low_open: bool = False
+
+
+# the swing-up's per-run gains, described once: SwingUpGains checks them, and the
+# scenarios' ``swing_*`` parameters are made from them
+GAIN_RANGES: dict[str, GainRange] = {
+    "energy_gain": GainRange("swing-up energy gain k_E ((m/s^2)/J)", 0.0),
+    "accel_fraction": GainRange(
+        "swing-up acceleration limit, a fraction of force_limit / (M + m)", 0.01, 1.0
+    ),
+    "cart_kx": GainRange("swing-up cart recentring spring (1/s^2)", 0.0),
+    "cart_kv": GainRange("swing-up cart recentring damper (1/s)", 0.0),
+    "track_margin": GainRange("track kept free at each end during the swing-up (m)", 0.0),
+    "energy_margin": GainRange(
+        "swing-up energy target above upright, a fraction of m g l", -0.5, 0.5
+    ),
+    "rate_deadband": GainRange(
+        "swing-up: dead band of theta' before its sign flips (rad/s)", 0.0, 10.0
+    ),
+    "capture_brake": GainRange(
+        "give up a capture whose cart would stop this close to an end under full braking "
+        "(m; 0: never)",
+        0.0,
+    ),
+    "lean_kx": GainRange("balance outer loop: lean per cart offset (rad/m)", 0.0),
+    "lean_kv": GainRange("balance outer loop: lean per cart velocity (rad/(m/s))", 0.0),
+    "lean_ki": GainRange("balance outer loop: lean per integral of cart offset (rad/(m s))", 0.0),
+    "lean_max": GainRange("balance outer loop: lean limit (rad)", 0.0, 0.5),
+    "lean_zone": GainRange(
+        "balance outer loop: integrate the cart offset only this close to the centre (m)", 0.0
+    ),
+    "brake_lean": GainRange(
+        "balance outer loop: lean limit while the cart would overrun (rad)", 0.0, 0.5
+    ),
+    "capture_lean": GainRange(
+        "fraction of the lean loop (no integral) active in capture", 0.0, 1.0
+    ),
+}
+
+
+@dataclass(frozen=True)
 class SwingUpGains:
     """Gains of the swing-up and the mode logic (SI units). The defaults were chosen by
     searches over the mismatch envelope of ``benchmarks/robust_swingup.py`` (seeds 0 - 4) and
@@ -93,10 +141,10 @@ class SwingUpGains:
     lqr_effort: float = 0.1  # weight of F^2 against the state weights (SI units)
 
     def __post_init__(self) -> None:
-        for name in ("energy_gain", "cart_kx", "cart_kv", "lean_kx", "lean_kv", "lean_ki",
-                     "rate_deadband", "capture_brake", "track_margin", "lean_zone"):  # fmt: skip
-            check_range(getattr(self, name), name, low=0.0)
-        check_range(self.accel_fraction, "accel_fraction", low=0.0, low_open=True, high=1.0)
+        for name, gain in GAIN_RANGES.items():
+            check_range(
+                getattr(self, name), name, low=gain.low, high=gain.high, low_open=gain.low_open
+            )
         check_range(self.capture_angle, "capture_angle", low=0.0, low_open=True, high=np.pi / 2)
         if not np.all((self.capture_angle < self.release_angle) & (self.release_angle <= np.pi)):
             raise ValueError(
@@ -107,13 +155,10 @@ class SwingUpGains:
             self.balance_angle, "balance_angle", low=0.0, low_open=True, high=self.capture_angle
         )
         check_range(self.balance_rate, "balance_rate", low=0.0, low_open=True)
-        check_range(self.lean_max, "lean_max", low=0.0, high=0.5)
-        check_range(self.energy_margin, "energy_margin", low=-0.5, high=0.5)
-        check_range(self.capture_lean, "capture_lean", low=0.0, high=1.0)
-        check_range(self.brake_lean, "brake_lean", low=0.0, high=0.5)
         if len(self.lqr_weights) != 4:
-            raise ValueError(f"lqr_weights must be 4 weights (x, theta, x', theta'), "
-                             f"got {self.lqr_weights}")  # fmt: skip
+            raise ValueError(
+                f"lqr_weights must be 4 weights (x, theta, x', theta'), got {self.lqr_weights}"
+            )
         for w in self.lqr_weights:
             check_range(w, "lqr_weights", low=0.0)
         check_range(self.lqr_effort, "lqr_effort", low=0.0, low_open=True)
@@ -122,12 +167,25 @@ class SwingUpGains:
 # the swing-up before the envelope study: the model's energy, the balance law capturing
 # alone, a slow lean loop (``benchmarks/robust_swingup.py``'s "before")
 PLAIN_SWINGUP = {
-    "energy_gain": 50.0, "accel_fraction": 0.9, "cart_kx": 6.0, "cart_kv": 3.0,
-    "capture_angle": 0.35, "lean_kx": 0.1, "lean_kv": 0.2, "lean_ki": 0.0, "lean_max": 0.15,
-    "lean_zone": 1e3, "track_margin": 0.25, "energy_margin": 0.0, "energy_observer": False,
-    "rate_deadband": 0.0, "capture_lean": 0.0, "brake_lean": 0.0, "capture_brake": 0.0,
+    "energy_gain": 50.0,
+    "accel_fraction": 0.9,
+    "cart_kx": 6.0,
+    "cart_kv": 3.0,
+    "capture_angle": 0.35,
+    "lean_kx": 0.1,
+    "lean_kv": 0.2,
+    "lean_ki": 0.0,
+    "lean_max": 0.15,
+    "lean_zone": 1e3,
+    "track_margin": 0.25,
+    "energy_margin": 0.0,
+    "energy_observer": False,
+    "rate_deadband": 0.0,
+    "capture_lean": 0.0,
+    "brake_lean": 0.0,
+    "capture_brake": 0.0,
     "capture_lqr": False,
-}  # fmt: skip
+}
 
 
 class SwingUpState(NamedTuple):
@@ -177,10 +235,16 @@ class SwingUpController:
 
     def init(self, n: int) -> SwingUpState:
         return SwingUpState(
-            integral=np.zeros(n), mode=np.zeros(n, dtype=np.int8), energy=np.full(n, np.nan),
-            rate_sign=np.zeros(n), loss=np.zeros(n), swept=np.zeros(n), cart_integral=np.zeros(n),
-            cart_rate=np.zeros(n), weight=np.zeros(n),
-        )  # fmt: skip
+            integral=np.zeros(n),
+            mode=np.zeros(n, dtype=np.int8),
+            energy=np.full(n, np.nan),
+            rate_sign=np.zeros(n),
+            loss=np.zeros(n),
+            swept=np.zeros(n),
+            cart_integral=np.zeros(n),
+            cart_rate=np.zeros(n),
+            weight=np.zeros(n),
+        )
 
     def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
         """Pendulum energy about the hinge relative to upright at rest (J)."""
@@ -211,9 +275,11 @@ class SwingUpController:
 
         p, g = self.params, self.gains
         columns = np.broadcast_arrays(
-            *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (
-                p.cart_mass, p.pole_mass, p.pole_com, p.hinge_inertia, p.gravity))
-        )  # fmt: skip
+            *(
+                np.atleast_1d(np.asarray(v, dtype=float))
+                for v in (p.cart_mass, p.pole_mass, p.pole_com, p.hinge_inertia, p.gravity)
+            )
+        )
         q, r = np.diag(g.lqr_weights), np.array([[g.lqr_effort]])
         gains = []
         for big_m, m, com, big_j, grav in zip(*columns, strict=True):

@@ -192,3 +192,21 @@ def test_why_the_swingup_balances_with_k_5_not_the_papers_35():
         result = sc.run(config)
         outcome[k] = swingup_metrics(result, force_limit=10.0, track_limit=1.5)["success"]
     assert outcome == {35.0: False, 5.0: True}
+
+
+def test_the_swingup_gains_are_described_once():
+    """The swing_* scenario parameters are made from swingup.GAIN_RANGES, and
+    SwingUpGains refuses what the parameters refuse (accel_fraction from 0.01)."""
+    from smcsim.swingup import GAIN_RANGES, SwingUpGains
+
+    schema = sc.load("cartpole-swingup").scenario.schema()
+    for name, spec in GAIN_RANGES.items():
+        param = schema[f"swing_{name}"]
+        assert param.doc.startswith(spec.doc) and param.low == spec.low
+        assert param.low_open == spec.low_open
+        with pytest.raises(ValueError, match=name):
+            SwingUpGains(**{name: spec.low - 1.0})
+    with pytest.raises(ValueError, match=r"accel_fraction must lie in \[0.01, 1\]"):
+        SwingUpGains(accel_fraction=0.005)
+    with pytest.raises(ValueError, match=r"swing_accel_fraction must lie in \[0.01, 1\]"):
+        sc.load("cartpole-swingup", {"swing_accel_fraction": 0.005})

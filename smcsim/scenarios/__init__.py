@@ -21,6 +21,7 @@ from smcsim.scenarios.core import (
     disturbance_of,
     load,
     register,
+    resolve_controller,
     run,
 )
 from smcsim.scenarios.outcome import check_judged, scenario_metrics, success_note
@@ -39,6 +40,7 @@ __all__ = [
     "disturbance_of",
     "load",
     "register",
+    "resolve_controller",
     "run",
     "scenario_metrics",
     "success_note",

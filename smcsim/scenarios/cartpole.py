@@ -30,37 +30,21 @@ from smcsim.scenarios.core import (
 )
 from smcsim.scenarios.params import GAIN_MAX, Param, gain, noise, state, true_param
 from smcsim.spec import SimSpec
-from smcsim.swingup import PLAIN_SWINGUP, SWINGUP_K, SwingUpController, SwingUpGains
+from smcsim.swingup import (
+    GAIN_RANGES,
+    PLAIN_SWINGUP,
+    SWINGUP_K,
+    SwingUpController,
+    SwingUpGains,
+)
 
 __all__ = ["CARTPOLE", "PLAIN_SWINGUP_SETTINGS", "params"]
-
-# the swing-up's per-run gains: name -> (doc, low, high)
-SWING_GAINS = {
-    "energy_gain": ("swing-up energy gain k_E ((m/s^2)/J)", 0.0, GAIN_MAX),
-    "accel_fraction": ("swing-up acceleration limit, a fraction of force_limit / (M + m)",
-                       0.01, 1.0),
-    "cart_kx": ("swing-up cart recentring spring (1/s^2)", 0.0, GAIN_MAX),
-    "cart_kv": ("swing-up cart recentring damper (1/s)", 0.0, GAIN_MAX),
-    "track_margin": ("track kept free at each end during the swing-up (m)", 0.0, GAIN_MAX),
-    "energy_margin": ("swing-up energy target above upright, a fraction of m g l", -0.5, 0.5),
-    "rate_deadband": ("swing-up: dead band of theta' before its sign flips (rad/s)", 0.0, 10.0),
-    "capture_brake": ("give up a capture whose cart would stop this close to an end under "
-                      "full braking (m; 0: never)", 0.0, GAIN_MAX),
-    "lean_kx": ("balance outer loop: lean per cart offset (rad/m)", 0.0, GAIN_MAX),
-    "lean_kv": ("balance outer loop: lean per cart velocity (rad/(m/s))", 0.0, GAIN_MAX),
-    "lean_ki": ("balance outer loop: lean per integral of cart offset (rad/(m s))", 0.0, GAIN_MAX),
-    "lean_max": ("balance outer loop: lean limit (rad)", 0.0, 0.5),
-    "lean_zone": ("balance outer loop: integrate the cart offset only this close to the "
-                  "centre (m)", 0.0, GAIN_MAX),
-    "brake_lean": ("balance outer loop: lean limit while the cart would overrun (rad)", 0.0, 0.5),
-    "capture_lean": ("fraction of the lean loop (no integral) active in capture", 0.0, 1.0),
-}  # fmt: skip
 
 
 def _plain_settings() -> dict[str, Any]:
     """:data:`smcsim.swingup.PLAIN_SWINGUP` as scenario settings."""
     plain = dict(PLAIN_SWINGUP)
-    out: dict[str, Any] = {f"swing_{k}": plain.pop(k) for k in list(plain) if k in SWING_GAINS}
+    out: dict[str, Any] = {f"swing_{k}": plain.pop(k) for k in list(plain) if k in GAIN_RANGES}
     out["swing_capture_angle"] = plain.pop("capture_angle")
     out["swing_observer"] = "on" if plain.pop("energy_observer") else "off"
     out["swing_capture"] = "lqr" if plain.pop("capture_lqr") else "law"
@@ -115,8 +99,14 @@ def params() -> dict[str, Param]:
         "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s); ours)", low=0.0),
         "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad; ours)", low=0.0),
         **{
-            f"swing_{name}": gain(getattr(SwingUpGains(), name), doc, low=low, high=high)
-            for name, (doc, low, high) in SWING_GAINS.items()
+            f"swing_{name}": gain(
+                getattr(SwingUpGains(), name),
+                spec.doc,
+                low=spec.low,
+                low_open=spec.low_open,
+                high=GAIN_MAX if spec.high is None else spec.high,
+            )
+            for name, spec in GAIN_RANGES.items()
         },
         "swing_capture_angle": Param(
             SwingUpGains().capture_angle,
@@ -315,13 +305,18 @@ def build_swingup(
         balance=balance,
         force_limit=spec.control_limits[1],
         track_limit=spec.track_limit,
-        gains=SwingUpGains(**{
-            name: per_run(v, batch, f"swing_{name}", n) if f"swing_{name}" in batch
-            else v[f"swing_{name}"]
-            for name in SWING_GAINS
-        }, capture_angle=v["swing_capture_angle"], energy_observer=v["swing_observer"] == "on",
-           capture_lqr=v["swing_capture"] == "lqr"),
-    )  # fmt: skip
+        gains=SwingUpGains(
+            **{
+                name: per_run(v, batch, f"swing_{name}", n)
+                if f"swing_{name}" in batch
+                else v[f"swing_{name}"]
+                for name in GAIN_RANGES
+            },
+            capture_angle=v["swing_capture_angle"],
+            energy_observer=v["swing_observer"] == "on",
+            capture_lqr=v["swing_capture"] == "lqr",
+        ),
+    )
 
 
 # the paper's Table 2: rise and 2 % settling time of theta (s)

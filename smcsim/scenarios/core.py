@@ -50,6 +50,7 @@ __all__ = [
     "disturbance_of",
     "load",
     "register",
+    "resolve_controller",
     "run",
     "sensor_noise_of",
 ]
@@ -273,6 +274,33 @@ def _check_batch(config: ScenarioConfig, batch: Batch, n: int) -> None:
     config.scenario.family.check_values(config.values, batch)
 
 
+def _unknown_controller(config: ScenarioConfig, name: str) -> str:
+    names = list(config.scenario.controllers)
+    if "swingup" in names:
+        names.append("swingup+LAW")
+    return f"unknown controller {name!r} for {config.name}; controllers: {', '.join(names)}"
+
+
+def resolve_controller(
+    config: ScenarioConfig, name: str | None = None
+) -> tuple[ScenarioConfig, str]:
+    """A controller name as every command takes it: ``(config, controller)`` to build.
+
+    ``None`` is the scenario's own; any of its controllers; ``swingup+LAW`` the swing-up
+    with balance law ``LAW`` (``balance_law`` set in the returned config). ``ValueError``
+    naming the valid names otherwise.
+    """
+    name = config.scenario.default_controller if name is None else name
+    base, plus, law = name.partition("+")
+    if plus:
+        if base != "swingup" or "swingup" not in config.scenario.controllers:
+            raise ValueError(f"--controller {name}: only swingup+LAW takes a balance law")
+        return config.with_overrides({"balance_law": law}), "swingup"
+    if name not in config.scenario.controllers:
+        raise ValueError(_unknown_controller(config, name))
+    return config, name
+
+
 def build(
     config: ScenarioConfig,
     controller: str,
@@ -291,10 +319,7 @@ def build(
     _check_batch(config, batch, n)
     scenario = config.scenario
     if controller not in scenario.controllers:
-        raise ValueError(
-            f"unknown controller {controller!r} for {config.name}; controllers: "
-            f"{', '.join(scenario.controllers)}"
-        )
+        raise ValueError(_unknown_controller(config, controller))
     v = config.values
     spec = _with_loop(
         scenario.family, v, batch, n, scenario.family.build_spec(v, batch, n, controller)

@@ -84,28 +84,18 @@ class Study:
         return [Task(c, k) for c in self.controllers for k in range(chunks)]
 
     def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self) | {"controllers": list(self.controllers),
-                                           "vary": list(self.vary)}  # fmt: skip
+        return dataclasses.asdict(self) | {
+            "controllers": list(self.controllers),
+            "vary": list(self.vary),
+        }
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> Study:
         return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
 
 
-def controller_config(config: sc.ScenarioConfig, name: str) -> tuple[sc.ScenarioConfig, str]:
-    """A controller name as the study takes it: any of the scenario's, or
-    ``swingup+LAW`` for the swing-up with balance law ``LAW``."""
-    base, plus, law = name.partition("+")
-    if plus:
-        if base != "swingup" or "swingup" not in config.scenario.controllers:
-            raise ValueError(f"--controller {name}: only swingup+LAW takes a balance law")
-        return config.with_overrides({"balance_law": law}), "swingup"
-    if name not in config.scenario.controllers:
-        raise ValueError(
-            f"unknown controller {name!r} for {config.name}; controllers: "
-            f"{', '.join(config.scenario.controllers)}, swingup+LAW"
-        )
-    return config, name
+# a controller name as the study takes it (swingup+LAW included): one resolver for all
+controller_config = sc.resolve_controller
 
 
 def _groups(config: sc.ScenarioConfig, design: Design, ids: np.ndarray):
