@@ -38,10 +38,15 @@ from smcsim.plants.mjcf import build_spec
 from smcsim.study import Study, run_study
 
 VARY = (
-    "true_cart_mass=*0.7:1.3", "true_pole_mass=*0.7:1.3", "true_pole_inertia=*0.7:1.3",
-    "true_pole_com=*0.85:1.15", "true_hinge_damping=0:0.01", "true_slider_damping=0:0.1",
-    "true_slider_friction=0:0.5", "true_hinge_friction=0:0.005",
-)  # fmt: skip
+    "true_cart_mass=*0.7:1.3",
+    "true_pole_mass=*0.7:1.3",
+    "true_pole_inertia=*0.7:1.3",
+    "true_pole_com=*0.85:1.15",
+    "true_hinge_damping=0:0.01",
+    "true_slider_damping=0:0.1",
+    "true_slider_friction=0:0.5",
+    "true_hinge_friction=0:0.005",
+)
 
 
 def _timed(fn):
@@ -53,8 +58,9 @@ def _timed(fn):
 def single_model(n: int, threads: int, overrides: dict) -> float:
     config = sc.load("cartpole-balance")
     setup = sc.build(config, "pid-smc", n=n, batch={k: np.full(n, v) for k, v in overrides.items()})
-    spec = dataclasses.replace(setup.spec, plant=dataclasses.replace(setup.spec.plant,
-                                                                     nthread=threads))  # fmt: skip
+    spec = dataclasses.replace(
+        setup.spec, plant=dataclasses.replace(setup.spec.plant, nthread=threads)
+    )
     wall, _ = _timed(lambda: simulate(spec, setup.controller))
     return wall
 
@@ -67,9 +73,13 @@ def set_models(study: Study, ids: np.ndarray, threads: int) -> float:
     models = []
     for i in ids:
         s = design.sample(int(i))
-        params = CartPoleParams(s["true_cart_mass"], s["true_pole_mass"],
-                                s["true_pole_inertia"], s["true_pole_com"],
-                                hinge_damping=s["true_hinge_damping"])  # fmt: skip
+        params = CartPoleParams(
+            s["true_cart_mass"],
+            s["true_pole_mass"],
+            s["true_pole_inertia"],
+            s["true_pole_com"],
+            hinge_damping=s["true_hinge_damping"],
+        )
         spec = build_spec(params=params)
         spec.joint("slider").damping = [s["true_slider_damping"], 0.0, 0.0]
         spec.joint("slider").frictionloss = s["true_slider_friction"]
@@ -102,8 +112,12 @@ def main() -> None:
     study = Study("cartpole-balance", {}, ("pid-smc",), VARY, samples=n, seed=0, chunk=n)
     study.design()
     single_model(8, threads, {})  # warm the compiled law
-    mean = {"true_hinge_damping": 0.005, "true_slider_damping": 0.05,
-            "true_slider_friction": 0.25, "true_hinge_friction": 0.0025}  # fmt: skip
+    mean = {
+        "true_hinge_damping": 0.005,
+        "true_slider_damping": 0.05,
+        "true_slider_friction": 0.25,
+        "true_hinge_friction": 0.0025,
+    }
     light = Study("cartpole-balance", {}, ("pid-smc",), VARY[:6], samples=n, seed=0, chunk=n)
     walls: dict[str, list[float]] = {}
     for _ in range(2):  # alternate, keep the faster of two: the machine's speed drifts
@@ -112,8 +126,9 @@ def main() -> None:
         wall, out = _timed(lambda: run_study(study, threads=threads))
         walls.setdefault("study", []).append(wall)
         walls.setdefault("light", []).append(_timed(lambda: run_study(light, threads=threads))[0])
-    base, same_physics, wall, no_friction = (min(walls[k]) for k in ("base", "same", "study",
-                                                                      "light"))  # fmt: skip
+    base, same_physics, wall, no_friction = (
+        min(walls[k]) for k in ("base", "same", "study", "light")
+    )
     wins = sum(r["success"] for r in out.rows)
     print(f"  engine, one nominal model          {base:7.2f} s  {n / base:7.1f} runs/s")
     print(

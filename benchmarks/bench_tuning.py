@@ -37,8 +37,17 @@ def vdp_command(iters: int) -> tuple[float, float, dict]:
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "t.json")
         env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(tmp, "numba")}
-        cmd = [sys.executable, "-m", "smcsim.cli", "tune", "vdp-track", "--iters", str(iters),
-               "--json", out]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "smcsim.cli",
+            "tune",
+            "vdp-track",
+            "--iters",
+            str(iters),
+            "--json",
+            out,
+        ]
         for _ in range(2):
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
@@ -80,24 +89,34 @@ def main() -> None:
     print(
         f"  the tuning loop itself                                 {report['wall_time_s']:6.2f} s"
     )
-    print(f"  optimiser share of the tuning loop                     "
-          f"{100 * report['optimizer_time_fraction']:5.2f} %")  # fmt: skip
+    print(
+        f"  optimiser share of the tuning loop                     "
+        f"{100 * report['optimizer_time_fraction']:5.2f} %"
+    )
     (wall, full), engine, (report, full_report) = cartpole(iters)
     print(
         f"cartpole-balance, tuning run (capped, the default)       {wall:6.2f} s  (target < 40 s)"
     )
     share = 100 * report["capping"]["periods_simulated_fraction"]
     stopped = report["capping"]["points_stopped_early"]
-    print(f"  control periods simulated                              {share:5.1f} %  "
-          f"({stopped} points stopped at their bound)")  # fmt: skip
-    print(f"  the same run, every point in full (--no-cap)           {full:6.2f} s  "
-          "(same gains found)")  # fmt: skip
+    print(
+        f"  control periods simulated                              {share:5.1f} %  "
+        f"({stopped} points stopped at their bound)"
+    )
+    print(
+        f"  the same run, every point in full (--no-cap)           {full:6.2f} s  "
+        "(same gains found)"
+    )
     print(f"  the engine alone, {iters} calls of 50 runs, paper gains    {engine:6.2f} s")
-    print(f"  engine time / full tuning time                         {engine / full:6.2f}"
-          "  (> 1: runs that diverge stop early)")  # fmt: skip
-    print(f"  optimiser share of the wall time (capped, full)        "
-          f"{100 * report['optimizer_time_fraction']:5.2f} %, "
-          f"{100 * full_report['optimizer_time_fraction']:.2f} %  (target < 5 %)")  # fmt: skip
+    print(
+        f"  engine time / full tuning time                         {engine / full:6.2f}"
+        "  (> 1: runs that diverge stop early)"
+    )
+    print(
+        f"  optimiser share of the wall time (capped, full)        "
+        f"{100 * report['optimizer_time_fraction']:5.2f} %, "
+        f"{100 * full_report['optimizer_time_fraction']:.2f} %  (target < 5 %)"
+    )
 
 
 if __name__ == "__main__":

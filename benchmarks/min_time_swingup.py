@@ -39,8 +39,13 @@ BAND, HOLD = 0.1, 1.0  # rad, s
 
 # a second first guess: the plain swing-up with the fast gains an earlier tuning run found
 # (they swing up fast on the nominal model but fail held-out cases)
-FAST = {**PLAIN_SWINGUP_SETTINGS, "swing_energy_gain": 220.67, "swing_cart_kx": 24.274,
-        "swing_cart_kv": 0.1, "k": 9.045}  # fmt: skip
+FAST = {
+    **PLAIN_SWINGUP_SETTINGS,
+    "swing_energy_gain": 220.67,
+    "swing_cart_kx": 24.274,
+    "swing_cart_kv": 0.1,
+    "k": 9.045,
+}
 
 
 class Problem:
@@ -71,9 +76,16 @@ class Problem:
         room = TRACK - TRACK_MARGIN_M - 0.01
         over = np.clip(np.abs(x) - room, 0.0, None)
         out = np.clip(np.abs(theta[:, self.entry :]) - (BAND - 0.002), 0.0, None)
-        return np.stack([theta[:, -1], 0.2 * theta_dot, 0.2 * x_dot,
-                         10.0 * np.sqrt((over**2).sum(axis=1)),
-                         10.0 * np.sqrt((out**2).sum(axis=1))], axis=1)  # fmt: skip
+        return np.stack(
+            [
+                theta[:, -1],
+                0.2 * theta_dot,
+                0.2 * x_dot,
+                10.0 * np.sqrt((over**2).sum(axis=1)),
+                10.0 * np.sqrt((out**2).sum(axis=1)),
+            ],
+            axis=1,
+        )
 
     def fun(self, u: np.ndarray) -> np.ndarray:
         return self.residuals(self.simulate(u[None, :]))[0]
@@ -90,11 +102,18 @@ def solve(entry: int, guess: np.ndarray, guess_entry: int) -> tuple[np.ndarray, 
     whose entry was ``guess_entry``: its swing-up part is stretched to fit)."""
     hold = round(HOLD / PERIOD)
     p = Problem(entry + hold, entry)
-    swing = np.interp(np.linspace(0, 1, entry), np.linspace(0, 1, guess_entry),
-                      guess[:guess_entry])  # fmt: skip
+    swing = np.interp(np.linspace(0, 1, entry), np.linspace(0, 1, guess_entry), guess[:guess_entry])
     u0 = np.clip(np.concatenate([swing, guess[guess_entry : guess_entry + hold]]), -FORCE, FORCE)
-    sol = least_squares(p.fun, u0, jac=p.jac, bounds=(-FORCE, FORCE), method="trf",
-                        max_nfev=40, xtol=1e-10, ftol=1e-10)  # fmt: skip
+    sol = least_squares(
+        p.fun,
+        u0,
+        jac=p.jac,
+        bounds=(-FORCE, FORCE),
+        method="trf",
+        max_nfev=40,
+        xtol=1e-10,
+        ftol=1e-10,
+    )
     return sol.x, p.fun(sol.x)
 
 
@@ -109,9 +128,12 @@ def _bisect(guess: np.ndarray, entry: int, low: int) -> float:
         mid = (lo + hi) // 2
         u, r = solve(mid, guess, entry)
         ok = reached(r)
-        print(f"  T = {mid * PERIOD:.2f} s: end theta {r[0]:+.4f} rad, theta' {r[1] / 0.2:+.4f} "
-              f"rad/s, x' {r[2] / 0.2:+.4f} m/s, track {r[3]:.1e}, band {r[4]:.1e} -> "
-              f"{'found' if ok else 'not found'}", flush=True)  # fmt: skip
+        print(
+            f"  T = {mid * PERIOD:.2f} s: end theta {r[0]:+.4f} rad, theta' {r[1] / 0.2:+.4f} "
+            f"rad/s, x' {r[2] / 0.2:+.4f} m/s, track {r[3]:.1e}, band {r[4]:.1e} -> "
+            f"{'found' if ok else 'not found'}",
+            flush=True,
+        )
         if ok:
             hi, best, guess, entry = mid, mid * PERIOD, u, mid
         else:
@@ -124,8 +146,10 @@ def main() -> None:
     ap.add_argument("--low", type=float, default=1.0, help="shortest time tried (s)")
     args = ap.parse_args()
     config = sc.load("cartpole-swingup")
-    guesses = {"our swing-up": config,
-               "the plain swing-up with fast tuned gains": config.with_overrides(FAST)}  # fmt: skip
+    guesses = {
+        "our swing-up": config,
+        "the plain swing-up with fast tuned gains": config.with_overrides(FAST),
+    }
     start = time.perf_counter()
     best, ours = np.inf, None
     for label, guess_config in guesses.items():

@@ -64,8 +64,10 @@ def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> Non
     summary = summarize(out.rows, out.design, names, primary(scenario))
     axis = vary.split("=")[0]
     setting = ", ".join(f"{k}={v}" for k, v in overrides.items()) or "defaults"
-    print(f"\n{scenario} ({setting}): success % against {axis} "
-          f"({out.design.size} samples, {out.wall_s:.0f} s)")  # fmt: skip
+    print(
+        f"\n{scenario} ({setting}): success % against {axis} "
+        f"({out.design.size} samples, {out.wall_s:.0f} s)"
+    )
     print("| " + axis + " | " + " | ".join(n.removeprefix("swingup+") for n in names) + " |")
     print("|---" * (len(names) + 1) + "|")
     for k, cell in enumerate(summary[names[0]]["cells"]):
@@ -74,8 +76,9 @@ def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> Non
             c = summary[n]["cells"][k]
             mine = [r for r in out.rows if r["controller"] == n and r["cell"] == k]
             kinds = sorted({r["status"] for r in mine if not r["success"]} - {"ok"})
-            rates.append(f"{100 * c['success_rate']:.0f}" + (f" ({', '.join(kinds)})" if kinds
-                                                              else ""))  # fmt: skip
+            rates.append(
+                f"{100 * c['success_rate']:.0f}" + (f" ({', '.join(kinds)})" if kinds else "")
+            )
         print(f"| {cell[axis]:g} | " + " | ".join(rates) + " |")
 
 

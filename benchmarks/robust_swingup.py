@@ -49,8 +49,14 @@ def main() -> None:
     print("|---|---|---|---|")
     for label, overrides in SETTINGS.items():
         names = tuple(f"swingup+{law}" for law in LAWS)
-        study = Study("cartpole-swingup", {**NOISE, **overrides}, names, ENVELOPE,
-                      args.samples, seed=args.seed)  # fmt: skip
+        study = Study(
+            "cartpole-swingup",
+            {**NOISE, **overrides},
+            names,
+            ENVELOPE,
+            args.samples,
+            seed=args.seed,
+        )
         out = run_study(study)
         summary = summarize(out.rows, out.design, names, "final_max_abs_theta_rad")
         for name in names:
@@ -62,8 +68,14 @@ def main() -> None:
                 f"[{100 * lo:.1f}, {100 * hi:.1f}] | {_fmt(t['median'])} / {_fmt(t['p95'])} |"
             )
     for label, overrides in (("before", {"anti_windup": "off"}), ("default", {})):
-        study = Study("cartpole-balance", {**NOISE, "force_limit": 10.0, **overrides},
-                      ("pid-smc",), ENVELOPE, args.samples, seed=args.seed)  # fmt: skip
+        study = Study(
+            "cartpole-balance",
+            {**NOISE, "force_limit": 10.0, **overrides},
+            ("pid-smc",),
+            ENVELOPE,
+            args.samples,
+            seed=args.seed,
+        )
         out = run_study(study)
         s = summarize(out.rows, out.design, ("pid-smc",), "final_max_abs_error")["pid-smc"]
         lo, hi = s["success_rate_95ci"]

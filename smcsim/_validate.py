@@ -11,9 +11,13 @@ P = TypeVar("P")
 
 
 def interval(
-    low: float | None, high: float | None, *, low_open: bool = False, high_open: bool = False,
+    low: float | None,
+    high: float | None,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
     allow_inf: bool = False,
-) -> str:  # fmt: skip
+) -> str:
     """The allowed interval as printed in error messages, e.g. ``(0, 1e+06]``."""
     lo = "-inf" if low is None else f"{low:g}"
     hi = "inf" if high is None else f"{high:g}"

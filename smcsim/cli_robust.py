@@ -57,40 +57,82 @@ def read_gains(path: str | None, scenario: str, controllers: Sequence[str]) -> d
 
 
 def add_robust_parser(sub, trace_options) -> None:
-    p = sub.add_parser("robust", help="robustness study against a mismatched plant",
-                       description=HELP)  # fmt: skip
+    p = sub.add_parser(
+        "robust", help="robustness study against a mismatched plant", description=HELP
+    )
     p.add_argument("scenario", help=f"one of: {', '.join(sc.SCENARIOS)}")
     p.add_argument(
-        "--controller", nargs="+", action="append", default=[], metavar="NAME",
+        "--controller",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="NAME",
         help="controllers (repeatable; swingup+LAW for the swing-up with balance law LAW); "
         "default: the scenario's",
-    )  # fmt: skip
+    )
     p.add_argument("--gains", metavar="PATH", help="best_gains of a 'smcsim tune --json' file")
-    p.add_argument("--vary", nargs="+", action="append", default=[], metavar="NAME=SPEC",
-                   help="a varied parameter (repeatable)")  # fmt: skip
-    p.add_argument("--samples", type=int, default=None,
-                   help="Monte Carlo draws per grid cell (needed with name=lo:hi)")  # fmt: skip
+    p.add_argument(
+        "--vary",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="NAME=SPEC",
+        help="a varied parameter (repeatable)",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        help="Monte Carlo draws per grid cell (needed with name=lo:hi)",
+    )
     p.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
-    p.add_argument("--chunk", type=int, default=200,
-                   help="samples per engine call and per CSV write (default 200)")  # fmt: skip
-    p.add_argument("--workers", type=int, default=1,
-                   help="local worker processes (default 1: this process)")  # fmt: skip
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=200,
+        help="samples per engine call and per CSV write (default 200)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=1, help="local worker processes (default 1: this process)"
+    )
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
-    p.add_argument("--dask-local", type=int, metavar="N",
-                   help="start a Dask LocalCluster of N workers on 127.0.0.1")  # fmt: skip
-    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
-                   help="seconds to wait for --scheduler to answer "
-                   f"(default {CONNECT_TIMEOUT_S:g})")  # fmt: skip
-    p.add_argument("--threads", type=int, default=None,
-                   help="engine threads per worker (default: the CPUs shared out)")  # fmt: skip
+    p.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a Dask LocalCluster of N workers on 127.0.0.1",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=CONNECT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for --scheduler to answer (default {CONNECT_TIMEOUT_S:g})",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="engine threads per worker (default: the CPUs shared out)",
+    )
     p.add_argument("--csv", metavar="PATH", help="per-sample rows, written as chunks finish")
     p.add_argument("--resume", action="store_true", help="continue the study in --csv")
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON (atomically)")
     p.add_argument("--plot", metavar="PNG", help="draw the success map or curve (matplotlib)")
-    p.add_argument("--worst", type=int, default=3,
-                   help="worst samples per controller traced with --rrd (default 3)")  # fmt: skip
-    p.add_argument("--set", nargs="+", action="append", default=[], metavar="KEY=VALUE",
-                   help="override scenario parameters (the nominal study)")  # fmt: skip
+    p.add_argument(
+        "--worst",
+        type=int,
+        default=3,
+        help="worst samples per controller traced with --rrd (default 3)",
+    )
+    p.add_argument(
+        "--set",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override scenario parameters (the nominal study)",
+    )
     trace_options(p)
     p.set_defaults(func=cmd_robust)
 
@@ -143,8 +185,9 @@ def _print_cells(outcome, summary: dict[str, Any]) -> None:
     lines = [header]
     tables = [summary[n]["cells"] for n in names]
     for k, cell in enumerate(tables[0]):
-        lines.append([format_value(a, cell[a]) for a in axes]
-                     + [_pct(t[k]["success_rate"]) for t in tables])  # fmt: skip
+        lines.append(
+            [format_value(a, cell[a]) for a in axes] + [_pct(t[k]["success_rate"]) for t in tables]
+        )
     widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
     print("  success by cell:")
     for r in lines:
@@ -164,8 +207,15 @@ def cmd_robust(args: argparse.Namespace) -> int:
     gains = read_gains(args.gains, args.scenario, controllers)
     overrides = {**gains, **parse_pairs(flat(args.set), "--set")}
     config = sc.load(args.scenario, overrides)
-    study = Study(args.scenario, overrides, controllers, tuple(flat(args.vary)),
-                  args.samples, args.seed, args.chunk)  # fmt: skip
+    study = Study(
+        args.scenario,
+        overrides,
+        controllers,
+        tuple(flat(args.vary)),
+        args.samples,
+        args.seed,
+        args.chunk,
+    )
     design = study.design()  # every name and value is checked before any output or run
     for option, value in (("--json", args.json), ("--csv", args.csv), ("--plot", args.plot)):
         if value:
@@ -189,11 +239,18 @@ def cmd_robust(args: argparse.Namespace) -> int:
                 progress.set_postfix(success=f"{100 * wins['ok'] / max(wins['n'], 1):.1f}%")
 
             outcome = run_study(
-                study, workers=args.workers, scheduler=args.scheduler,
-                dask_local=args.dask_local, threads=args.threads, csv=args.csv,
-                resume=args.resume, on_task=on_task, design=design,
-                connect_timeout=args.connect_timeout, on_note=_note,
-            )  # fmt: skip
+                study,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                dask_local=args.dask_local,
+                threads=args.threads,
+                csv=args.csv,
+                resume=args.resume,
+                on_task=on_task,
+                design=design,
+                connect_timeout=args.connect_timeout,
+                on_note=_note,
+            )
             progress.update(total - progress.n)
         primary = primary_metric(config)
         summary = summarize(outcome.rows, outcome.design, controllers, primary)
@@ -202,11 +259,17 @@ def cmd_robust(args: argparse.Namespace) -> int:
         if args.csv:
             print(f"wrote {args.csv}")
         if args.json:
-            atomic_write_json(args.json, {
-                "study": study.to_json(), "backend": outcome.backend,
-                "wall_time_s": outcome.wall_s, "samples": outcome.design.size,
-                "primary_metric": primary, "summary": summary,
-            })  # fmt: skip
+            atomic_write_json(
+                args.json,
+                {
+                    "study": study.to_json(),
+                    "backend": outcome.backend,
+                    "wall_time_s": outcome.wall_s,
+                    "samples": outcome.design.size,
+                    "primary_metric": primary,
+                    "summary": summary,
+                },
+            )
             print(f"wrote {args.json}")
         if args.plot:
             from smcsim.study.plot import plot_study

@@ -191,17 +191,27 @@ class PIDController:
         e, e_dot = _error(y, y_dot, ref)
         u = self.input_sign * (self.kp * e + self.ki * state.integral + self.kd * e_dot)
         u = np.broadcast_to(u, y.shape).astype(np.float64)
-        z = integrate(state.integral, e, self.control_period, u, self.input_sign,
-                      self.windup_limits)  # fmt: skip
+        z = integrate(
+            state.integral, e, self.control_period, u, self.input_sign, self.windup_limits
+        )
         return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
 
 
 # the paper's gains kp ki kd k ksc (cart-pole; the tank and Van der Pol change Ki), and our
 # own values where the paper gives none: alpha, phi, the 1-SMC's lam and the PID's gains
 PAPER_GAINS: dict[str, float] = {
-    "kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5, "alpha": 0.5, "phi": 0.5,
-    "lam": 10.0, "pid_kp": 40.0, "pid_ki": 10.0, "pid_kd": 4.0,
-}  # fmt: skip
+    "kp": 105.0,
+    "ki": 4.0,
+    "kd": 0.8,
+    "k": 35.0,
+    "ksc": 1.5,
+    "alpha": 0.5,
+    "phi": 0.5,
+    "lam": 10.0,
+    "pid_kp": 40.0,
+    "pid_ki": 10.0,
+    "pid_kd": 4.0,
+}
 
 CONTROLLERS: dict[str, str] = {
     "pid": "plain PID on the error (model-free baseline)",

@@ -145,13 +145,24 @@ def simulate(
     loop = Loop(
         plant=plant,
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
-        x0=x0, time=time, nsub=nsub, physics_step=physics_step, reference=spec.reference,
-        disturbance=disturbance, control_limits=spec.control_limits,
+        x0=x0,
+        time=time,
+        nsub=nsub,
+        physics_step=physics_step,
+        reference=spec.reference,
+        disturbance=disturbance,
+        control_limits=spec.control_limits,
         track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
-        progress=progress, stop=stop, state_t=state_t, signals_t=signals_t, mode_t=mode_t,
-        status=status, valid=valid, delay=spec.delay,
+        progress=progress,
+        stop=stop,
+        state_t=state_t,
+        signals_t=signals_t,
+        mode_t=mode_t,
+        status=status,
+        valid=valid,
+        delay=spec.delay,
         noise=None if spec.sensor_noise is None else spec.sensor_noise.draw(nt, n),
-    )  # fmt: skip
+    )
     with mjlog.capture() as messages:
         (run_compiled if whole_loop else run_python)(loop)
 

@@ -162,8 +162,15 @@ def fig11(plt):
 
 
 FIGURES: dict[int, Callable] = {
-    3: fig3, 4: fig4, 5: fig5, 6: fig6, 7: fig7, 9: fig9, 10: fig10, 11: fig11,
-}  # fmt: skip
+    3: fig3,
+    4: fig4,
+    5: fig5,
+    6: fig6,
+    7: fig7,
+    9: fig9,
+    10: fig10,
+    11: fig11,
+}
 
 
 def draw(number: int):

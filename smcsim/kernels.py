@@ -44,16 +44,48 @@ LPH_TO_CM3_PER_S = 1.0 / 3.6
 # one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s), with
 # sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd)
 LAW_COLUMNS = (
-    "kp", "ki", "kd", "k", "ksc", "alpha", "phi", "use_sat", "is_pid", "aw_lo", "aw_hi",
-)  # fmt: skip
+    "kp",
+    "ki",
+    "kd",
+    "k",
+    "ksc",
+    "alpha",
+    "phi",
+    "use_sat",
+    "is_pid",
+    "aw_lo",
+    "aw_hi",
+)
 KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, AW_LO, AW_HI = (
     LAW_COLUMNS.index(c) for c in LAW_COLUMNS
 )
 
-(OUTPUT, REFERENCE, ERROR, SLIDING, CONTROL, CONTROL_EQ, CONTROL_SW, APPLIED, DISTURBANCE,
- ERROR_RATE) = (SIGNALS.index(name) for name in (
-    "output", "reference", "error", "sliding", "control", "control_eq", "control_sw", "applied",
-    "disturbance", "error_rate"))  # fmt: skip
+(
+    OUTPUT,
+    REFERENCE,
+    ERROR,
+    SLIDING,
+    CONTROL,
+    CONTROL_EQ,
+    CONTROL_SW,
+    APPLIED,
+    DISTURBANCE,
+    ERROR_RATE,
+) = (
+    SIGNALS.index(name)
+    for name in (
+        "output",
+        "reference",
+        "error",
+        "sliding",
+        "control",
+        "control_eq",
+        "control_sw",
+        "applied",
+        "disturbance",
+        "error_rate",
+    )
+)
 assert len(SIGNALS) == 10, "every signal of SIGNALS is recorded by _run_chunk"
 
 # ----------------------------------------------------------------------------- models
@@ -191,8 +223,22 @@ def advance_batch(kind, x, u, d, k0, h, p):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def law_row(model_fn, model, y, y_dot, e, e_dot, z, r_dot, r_ddot, laws, nominal, i,
-            relative_degree, input_sign):  # fmt: skip
+def law_row(
+    model_fn,
+    model,
+    y,
+    y_dot,
+    e,
+    e_dot,
+    z,
+    r_dot,
+    r_ddot,
+    laws,
+    nominal,
+    i,
+    relative_degree,
+    input_sign,
+):
     """``(u, u_eq, u_sw, s, direction)`` of run ``i`` (rows ``laws[i]``, ``nominal[i]``,
     ``(f, g)`` from ``model_fn(model, ...)``): the PID, or ``u = (a - R(s)) / b``;
     ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
@@ -234,16 +280,29 @@ def next_integral(z, e, period, u, direction, lo, hi):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def law_batch(model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degree,
-              input_sign, period, out):  # fmt: skip
+def law_batch(
+    model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degree, input_sign, period, out
+):
     """One control period of ``n`` runs: rows ``u, u_eq, u_sw, s, z_next`` of ``out``."""
     for i in range(y.shape[0]):
         e = r - y[i]
         e_dot = r_dot - y_dot[i]
         u, u_eq, u_sw, s, direction = law_row(
-            affine, model, y[i], y_dot[i], e, e_dot, z[i], r_dot, r_ddot, laws, nominal, i,
-            relative_degree, input_sign,
-        )  # fmt: skip
+            affine,
+            model,
+            y[i],
+            y_dot[i],
+            e,
+            e_dot,
+            z[i],
+            r_dot,
+            r_ddot,
+            laws,
+            nominal,
+            i,
+            relative_degree,
+            input_sign,
+        )
         out[0, i], out[1, i], out[2, i], out[3, i] = u, u_eq, u_sw, s
         out[4, i] = next_integral(z[i], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
 
@@ -281,9 +340,33 @@ def _closed_loop(kind):
         the same cache line. The law's nominal model is the plant's own (the caller checks
         that; a PID's rows never call it).
         """
-        (rows, live, xs, z, command, p, k_start, k_stop, nsub, h, period, ref, dist, nominal,
-         laws, relative_degree, input_sign, oi, vi, lo, hi, state_out, signals, valid,
-         alive) = args  # fmt: skip
+        (
+            rows,
+            live,
+            xs,
+            z,
+            command,
+            p,
+            k_start,
+            k_stop,
+            nsub,
+            h,
+            period,
+            ref,
+            dist,
+            nominal,
+            laws,
+            relative_degree,
+            input_sign,
+            oi,
+            vi,
+            lo,
+            hi,
+            state_out,
+            signals,
+            valid,
+            alive,
+        ) = args
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -308,14 +391,38 @@ def _closed_loop(kind):
                 e_dot = r_dot - y_dot
                 if kind == TANK:
                     u, u_eq, u_sw, s, direction = law_row(
-                        tank_affine, kind, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws,
-                        nominal, i, relative_degree, input_sign,
-                    )  # fmt: skip
+                        tank_affine,
+                        kind,
+                        y,
+                        y_dot,
+                        e,
+                        e_dot,
+                        z[b],
+                        r_dot,
+                        r_ddot,
+                        laws,
+                        nominal,
+                        i,
+                        relative_degree,
+                        input_sign,
+                    )
                 else:
                     u, u_eq, u_sw, s, direction = law_row(
-                        vdp_affine, kind, y, y_dot, e, e_dot, z[b], r_dot, r_ddot, laws,
-                        nominal, i, relative_degree, input_sign,
-                    )  # fmt: skip
+                        vdp_affine,
+                        kind,
+                        y,
+                        y_dot,
+                        e,
+                        e_dot,
+                        z[b],
+                        r_dot,
+                        r_ddot,
+                        laws,
+                        nominal,
+                        i,
+                        relative_degree,
+                        input_sign,
+                    )
                 z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
                 applied = min(max(u, lo), hi)
                 dmean = 0.0

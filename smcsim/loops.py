@@ -70,9 +70,14 @@ class CostCap:
     """
 
     def __init__(
-        self, room: np.ndarray, dt: float, *, group: int = 1, tv: float = 0.0,
+        self,
+        room: np.ndarray,
+        dt: float,
+        *,
+        group: int = 1,
+        tv: float = 0.0,
         effort: float = 0.0,
-    ) -> None:  # fmt: skip
+    ) -> None:
         room = check_range(room, "cost cap room", allow_inf=True)
         self.room = np.atleast_1d(np.asarray(room, dtype=np.float64))
         if isinstance(group, bool) or not isinstance(group, int | np.integer) or group < 1:
@@ -153,19 +158,48 @@ def run_compiled(loop: Loop) -> None:
     # state columns, error integrals, held commands and plant parameters (new C-ordered
     # writable arrays: one compiled signature whatever the inputs' layout)
     blocks = [
-        [np.arange(a, b, dtype=np.int64), int(b - a),
-         np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(), np.zeros(b - a), np.zeros(b - a),
-         truth[a:b].T.copy()]
+        [
+            np.arange(a, b, dtype=np.int64),
+            int(b - a),
+            np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(),
+            np.zeros(b - a),
+            np.zeros(b - a),
+            truth[a:b].T.copy(),
+        ]
         for a, b in pairwise(edges)
-    ]  # fmt: skip
+    ]
 
     def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
         rows, live, xs, z, command, p = block
-        block[1] = kernels.RUN_CHUNK[plant.kernel]((
-            rows, live, xs, z, command, p, k0, k1, nsub, h, law.period, ref, dist, law.nominal,
-            law.laws, law.relative_degree, law.input_sign, plant.output_index, vi, float(lo),
-            float(hi), loop.state_t, loop.signals_t, loop.valid, alive,
-        ))  # fmt: skip
+        block[1] = kernels.RUN_CHUNK[plant.kernel](
+            (
+                rows,
+                live,
+                xs,
+                z,
+                command,
+                p,
+                k0,
+                k1,
+                nsub,
+                h,
+                law.period,
+                ref,
+                dist,
+                law.nominal,
+                law.laws,
+                law.relative_degree,
+                law.input_sign,
+                plant.output_index,
+                vi,
+                float(lo),
+                float(hi),
+                loop.state_t,
+                loop.signals_t,
+                loop.valid,
+                alive,
+            )
+        )
 
     pool = _pool(len(blocks) - 1) if len(blocks) > 1 else None
     # the whole run's disturbance table at once where it fits (the same sub-step means,

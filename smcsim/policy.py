@@ -122,9 +122,13 @@ def make_policy(
     if anti_windup and geometry.force_limit is not None:
         limits = (-float(geometry.force_limit), float(geometry.force_limit))
     balance = build_controller(
-        law, model=nominal, gains=all_gains, control_period=period, input_sign=-1.0,
+        law,
+        model=nominal,
+        gains=all_gains,
+        control_period=period,
+        input_sign=-1.0,
         windup_limits=limits,
-    )  # fmt: skip
+    )
     if controller != "swingup":
         return Policy(geometry, balance, control_period)
     limit = geometry.force_limit
@@ -133,10 +137,13 @@ def make_policy(
             1.5 * geometry.params.gravity * (geometry.params.cart_mass + geometry.params.pole_mass)
         )
     swing = SwingUpController(
-        params=geometry.params, balance=balance, force_limit=float(limit),
-        track_limit=geometry.track_limit, slider_damping=geometry.slider_damping,
+        params=geometry.params,
+        balance=balance,
+        force_limit=float(limit),
+        track_limit=geometry.track_limit,
+        slider_damping=geometry.slider_damping,
         gains=swingup_gains or SwingUpGains(),
-    )  # fmt: skip
+    )
     return Policy(geometry, swing, control_period)
 
 

@@ -22,8 +22,9 @@ def test_integral_is_held_only_while_pushing_further_into_saturation():
 
 
 def test_pid_integral_stays_bounded_while_saturated():
-    pid = PIDController(kp=1.0, ki=1.0, kd=0.0, input_sign=1.0, control_period=0.1,
-                        windup_limits=(-1.0, 1.0))  # fmt: skip
+    pid = PIDController(
+        kp=1.0, ki=1.0, kd=0.0, input_sign=1.0, control_period=0.1, windup_limits=(-1.0, 1.0)
+    )
     state = ControllerState(np.zeros(1))
     for _ in range(1000):  # a constant error of 5 with the actuator at its limit
         out, state = pid.step(state, 0.0, np.array([-5.0]), np.array([0.0]), (0.0, 0.0, 0.0))
@@ -51,8 +52,10 @@ def test_nothing_changes_when_nothing_saturates():
     assert not np.any((on.applied <= 0.0) | (on.applied >= 400.0))
     np.testing.assert_array_equal(on.state, off.state)
     # the cart-pole with a limit it never reaches (MuJoCo, Python loop)
-    runs = [sc.run(sc.load("cartpole-balance", {"force_limit": 1e5, "anti_windup": aw}),
-                   "pid-smc") for aw in ("on", "off")]  # fmt: skip
+    runs = [
+        sc.run(sc.load("cartpole-balance", {"force_limit": 1e5, "anti_windup": aw}), "pid-smc")
+        for aw in ("on", "off")
+    ]
     assert np.abs(runs[0].applied).max() < 1e5
     np.testing.assert_array_equal(runs[0].state, runs[1].state)
 

@@ -31,9 +31,12 @@ def _stop_some(n: int, calls: list):
 
 @pytest.mark.parametrize(
     ("name", "duration", "compiled", "checks"),
-    [("cartpole-balance", 1.0, None, 100), ("vdp-track", 10.0, None, 20),
-     ("vdp-track", 10.0, False, 100)],
-)  # fmt: skip
+    [
+        ("cartpole-balance", 1.0, None, 100),
+        ("vdp-track", 10.0, None, 20),
+        ("vdp-track", 10.0, False, 100),
+    ],
+)
 def test_a_stop_rule_ends_runs_and_leaves_the_others_untouched(name, duration, compiled, checks):
     # cartpole and vdp with compiled=False: the Python loop; vdp: the compiled one
     config = smcsim.load(name, {"duration": duration})

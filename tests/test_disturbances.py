@@ -98,6 +98,10 @@ def test_a_repeated_shared_table_is_a_fresh_copy_of_the_same_values():
     again[:] = -1.0
     np.testing.assert_array_equal(columns(sine, 0, 1e-3, 50, 4), sine.means(0, 1e-3, 50, 1).T)
     # another disturbance, step or offset gets its own table
-    for other, k0, h in ((SineDisturbance(10.0, 1.4), 0, 1e-3), (sine, 3, 1e-3),
-                         (sine, 0, 2e-3), (StepDisturbance(10.0, 0.0), 0, 1e-3)):  # fmt: skip
+    for other, k0, h in (
+        (SineDisturbance(10.0, 1.4), 0, 1e-3),
+        (sine, 3, 1e-3),
+        (sine, 0, 2e-3),
+        (StepDisturbance(10.0, 0.0), 0, 1e-3),
+    ):
         np.testing.assert_array_equal(columns(other, k0, h, 50, 4), other.means(k0, h, 50, 1).T)

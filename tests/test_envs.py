@@ -167,8 +167,11 @@ def test_the_true_track_ends_the_episode_where_the_slider_stops():
 
 @pytest.mark.parametrize(("periods", "physics_steps"), [(1, 0), (2, 3), (0, 4)])
 def test_delay_holds_each_action_back(periods, physics_steps):
-    env = envs.load("cartpole-swingup", init_noise=0.0,
-                    overrides={"delay_periods": periods, "delay_steps": physics_steps})  # fmt: skip
+    env = envs.load(
+        "cartpole-swingup",
+        init_noise=0.0,
+        overrides={"delay_periods": periods, "delay_steps": physics_steps},
+    )
     delay = periods * 10 + physics_steps  # 10 physics steps per 10 ms period
     assert env.physics.delay == delay
     env.reset()
@@ -192,8 +195,13 @@ def test_sensor_noise_enters_the_observation_not_the_physics():
         q, v = env.physics.data.qpos, env.physics.data.qvel
         obs = step.observation
         theta = np.arctan2(obs["position"][2], obs["position"][1])
-        errors.append([obs["position"][0] - q[0], np.angle(np.exp(1j * (theta - q[1]))),
-                       *(obs["velocity"] - v)])  # fmt: skip
+        errors.append(
+            [
+                obs["position"][0] - q[0],
+                np.angle(np.exp(1j * (theta - q[1]))),
+                *(obs["velocity"] - v),
+            ]
+        )
     measured = np.std(np.array(errors), axis=0)
     np.testing.assert_allclose(measured, list(std.values()), rtol=0.15)
     quiet = envs.load("cartpole-swingup", seed=3, init_noise=0.0)
@@ -215,14 +223,37 @@ def test_every_parameter_is_handled_or_refused():
     placed in it (and reach the environment) or be refused."""
     config = envs.sc.load("cartpole-swingup")
     handled = {
-        "duration", "control_period", "physics_step", "transient", "integrator",
-        "theta0", "theta_dot0", "x0", "x_dot0", "force_limit", "track_limit",
-        "dist", "dist_amp", "dist_channel", "dist_omega", "dist_time", "dist_width",
-        "noise_std", "seed", "run_index", "success_tol", "success_window",
-        "delay_periods", "delay_steps", *envs.SENSOR_NOISE_KEYS,
-        "cart_mass", "pole_mass", "pole_inertia", "pole_com",
+        "duration",
+        "control_period",
+        "physics_step",
+        "transient",
+        "integrator",
+        "theta0",
+        "theta_dot0",
+        "x0",
+        "x_dot0",
+        "force_limit",
+        "track_limit",
+        "dist",
+        "dist_amp",
+        "dist_channel",
+        "dist_omega",
+        "dist_time",
+        "dist_width",
+        "noise_std",
+        "seed",
+        "run_index",
+        "success_tol",
+        "success_window",
+        "delay_periods",
+        "delay_steps",
+        *envs.SENSOR_NOISE_KEYS,
+        "cart_mass",
+        "pole_mass",
+        "pole_inertia",
+        "pole_com",
         *(k for k, _, _ in PHYSICS_OVERRIDES),
-    }  # fmt: skip
+    }
     refused = set(envs.controller_keys(config))
     assert not handled & refused
     assert handled | refused == set(config.scenario.schema())

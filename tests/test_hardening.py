@@ -39,9 +39,18 @@ def served(tmp_path):
     grpc, web = free_port(), free_port()
     rrd = tmp_path / "served.rrd"
     argv = cli_argv(
-        "run", "vdp-track", "--set", "duration=2", "--serve", "--rrd", str(rrd),
-        "--port", str(grpc), "--web-port", str(web),
-    )  # fmt: skip
+        "run",
+        "vdp-track",
+        "--set",
+        "duration=2",
+        "--serve",
+        "--rrd",
+        str(rrd),
+        "--port",
+        str(grpc),
+        "--web-port",
+        str(web),
+    )
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = read_until(proc, "serving")
     yield proc, grpc, web, rrd, line
@@ -89,8 +98,19 @@ def test_serve_and_rrd_together_write_the_whole_trace(served):
 
 def test_a_second_serve_on_a_taken_port_is_a_one_line_error(served, capsys):
     _, grpc, _, _, _ = served
-    code = cli.main(["run", "vdp-track", "--set", "duration=1", "--serve",
-                     "--port", str(grpc), "--web-port", str(free_port())])  # fmt: skip
+    code = cli.main(
+        [
+            "run",
+            "vdp-track",
+            "--set",
+            "duration=1",
+            "--serve",
+            "--port",
+            str(grpc),
+            "--web-port",
+            str(free_port()),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert f"port {grpc}" in err and "in use" in err
@@ -133,8 +153,18 @@ def test_bad_output_paths_are_refused_before_any_run(
 
 def test_an_error_after_the_run_leaves_no_partial_rrd(tmp_path, capsys):
     rrd = tmp_path / "x.rrd"
-    code = cli.main(["run", "vdp-track", "--set", "duration=1", "--rrd", str(rrd),
-                     "--json", str(tmp_path / "missing" / "x.json")])  # fmt: skip
+    code = cli.main(
+        [
+            "run",
+            "vdp-track",
+            "--set",
+            "duration=1",
+            "--rrd",
+            str(rrd),
+            "--json",
+            str(tmp_path / "missing" / "x.json"),
+        ]
+    )
     assert code == 2
     assert list(tmp_path.iterdir()) == []
 
@@ -147,8 +177,18 @@ def test_an_interrupted_run_keeps_the_previous_recording(tmp_path, monkeypatch, 
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "atomic_write_json", interrupted)
-    code = cli.main(["run", "vdp-track", "--set", "duration=1", "--rrd", str(rrd),
-                     "--json", str(tmp_path / "x.json")])  # fmt: skip
+    code = cli.main(
+        [
+            "run",
+            "vdp-track",
+            "--set",
+            "duration=1",
+            "--rrd",
+            str(rrd),
+            "--json",
+            str(tmp_path / "x.json"),
+        ]
+    )
     assert code == 130
     assert rrd.read_bytes() == b"previous recording"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.rrd"]
@@ -201,8 +241,9 @@ def test_an_existing_file_keeps_its_mode_and_a_symlink_is_written_through(tmp_pa
 
 def test_mujoco_warnings_reach_the_result_not_the_working_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    config = sc.load("cartpole-balance", {"dist": "impulse", "dist_amp": 1e6, "dist_time": 0.0,
-                                          "duration": 0.5})  # fmt: skip
+    config = sc.load(
+        "cartpole-balance", {"dist": "impulse", "dist_amp": 1e6, "dist_time": 0.0, "duration": 0.5}
+    )
     result = sc.run(config)
     assert result.status[0] == smcsim.Status.DIVERGED
     assert any("unstable" in w for w in result.warnings)
@@ -212,10 +253,22 @@ def test_mujoco_warnings_reach_the_result_not_the_working_directory(tmp_path, mo
 
 def test_the_cli_reports_mujoco_warnings(tmp_path):
     proc = subprocess.run(
-        cli_argv("run", "cartpole-balance", "--set", "dist=impulse", "dist_amp=1e6",
-                 "dist_time=0", "duration=0.5", "--json", "w.json"),
-        cwd=tmp_path, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        cli_argv(
+            "run",
+            "cartpole-balance",
+            "--set",
+            "dist=impulse",
+            "dist_amp=1e6",
+            "dist_time=0",
+            "duration=0.5",
+            "--json",
+            "w.json",
+        ),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1
     assert "warning: pid-smc: MuJoCo: Nan, Inf or huge value" in proc.stderr
     assert json.loads((tmp_path / "w.json").read_text())["warnings"]
@@ -250,15 +303,25 @@ print([str(w.message) for w in caught if w.category.__name__ == "MujocoWarning"]
 
 def test_the_analytic_plants_run_without_loading_mujoco(tmp_path):
     # every scenario is listed, but MuJoCo loads only with a MuJoCo model
-    proc = subprocess.run([sys.executable, "-c", ANALYTIC_ONLY], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", ANALYTIC_ONLY],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "[]"
 
 
 def test_mujoco_warnings_outside_a_run_are_python_warnings_once_smcsim_loads_it(tmp_path):
-    proc = subprocess.run([sys.executable, "-c", OUTSIDE_A_RUN], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", OUTSIDE_A_RUN],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Nan, Inf or huge value" in proc.stdout
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
@@ -277,8 +340,22 @@ def test_no_mujoco_log_is_committed():
 
 def test_set_takes_several_pairs(tmp_path, capsys):
     path = tmp_path / "r.json"
-    assert cli.main(["run", "vdp-track", "--set", "duration=1", "kp=90", "--set", "ki=7",
-                     "--json", str(path)]) == 0  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "run",
+                "vdp-track",
+                "--set",
+                "duration=1",
+                "kp=90",
+                "--set",
+                "ki=7",
+                "--json",
+                str(path),
+            ]
+        )
+        == 0
+    )
     params = json.loads(path.read_text())["parameters"]
     assert (params["duration"], params["kp"], params["ki"]) == (1.0, 90.0, 7.0)
 
@@ -355,11 +432,21 @@ def test_unknown_gains_and_switching_are_refused():
     model = CartPoleNominal(CartPoleParams(1.0, 0.1, 0.006, 0.3))
     gains = {"kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5, "alpha": 0.5, "phi": 0.5}
     with pytest.raises(ValueError, match=r"unknown gain 'kpp'; valid keys: kp, ki, kd"):
-        build_controller("pid-smc", model=model, gains={**gains, "kpp": 1.0},
-                         control_period=0.01, input_sign=-1.0)  # fmt: skip
+        build_controller(
+            "pid-smc",
+            model=model,
+            gains={**gains, "kpp": 1.0},
+            control_period=0.01,
+            input_sign=-1.0,
+        )
     with pytest.raises(ValueError, match=r"switching must be one of sat, sign, got 'tanh'"):
-        build_controller("pid-smc", model=model, gains={**gains, "switching": "tanh"},
-                         control_period=0.01, input_sign=-1.0)  # fmt: skip
+        build_controller(
+            "pid-smc",
+            model=model,
+            gains={**gains, "switching": "tanh"},
+            control_period=0.01,
+            input_sign=-1.0,
+        )
     with pytest.raises(ValueError, match=r"gains for pid-smc lack k, ksc"):
         partial = {"kp": 1.0, "ki": 1.0, "kd": 1.0, "alpha": 0.5, "phi": 0.5}
         build_controller(
@@ -396,10 +483,22 @@ def test_license_ships_in_the_wheel(tmp_path):
     skip = ("build", ".venv", "venv", ".git", "__pycache__", "*.egg-info", ".pytest_cache")
     shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*skip))
     proc = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(tmp_path), str(source)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path),
+            str(source),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     (wheel,) = tmp_path.glob("smcsim-*.whl")
     names = zipfile.ZipFile(wheel).namelist()

@@ -53,9 +53,12 @@ def test_point1_equivalent_control_sign_eq20(printed):
     """pid-smc-eq (eq. 20 + constant switching) should give s' = -ksc sign(s): |s| falls
     at rate ksc to the surface. The printed sign drives s away."""
     ksc = 2.0
-    t, s = _sliding("vdp-track", "pid-smc-eq",
-                    {"dist": "none", "duration": 0.5, "ksc": ksc, "control_period": 1e-3},
-                    printed)  # fmt: skip
+    t, s = _sliding(
+        "vdp-track",
+        "pid-smc-eq",
+        {"dist": "none", "duration": 0.5, "ksc": ksc, "control_period": 1e-3},
+        printed,
+    )
     expected = np.maximum(np.abs(s[0]) - ksc * t, 0.0)
     dev = np.nanmax(np.abs(np.abs(s) - expected))
     if printed:
@@ -98,9 +101,12 @@ class TankLaw:
 
 
 TANK_STEPS = {
-    "anti_windup": "off", "duration": 60.0, "ref_levels": "20,30", "ref_times": "0,30",
+    "anti_windup": "off",
+    "duration": 60.0,
+    "ref_levels": "20,30",
+    "ref_times": "0,30",
     "leak_time": 45.0,
-}  # fmt: skip
+}
 
 
 def test_point1_eq60_as_printed_is_our_tank_law():
@@ -117,8 +123,16 @@ def test_point1_eq60_as_printed_is_our_tank_law():
 
 def test_eq59_switching_sign_drives_s_away_where_eq60_holds_it():
     """Eq. 59 (the constant-rate law) flips eq. 60's switching sign: s' = +ksc sgn(s)."""
-    overrides = {**TANK_STEPS, "level0": 29.0, "ref_levels": "30", "ref_times": "0",
-                 "duration": 20.0, "ksc": 20.0, "k": 0.0, "alpha": 0.0}  # fmt: skip
+    overrides = {
+        **TANK_STEPS,
+        "level0": 29.0,
+        "ref_levels": "30",
+        "ref_times": "0",
+        "duration": 20.0,
+        "ksc": 20.0,
+        "k": 0.0,
+        "alpha": 0.0,
+    }
     config = sc.load("tank-leak", overrides)
     setup = sc.build(config, "pid-smc")
     s59 = simulate(setup.spec, TankLaw(setup.spec, config.values, 59)).sliding[0]
@@ -181,11 +195,21 @@ def test_point3_tank_units():
 def _theta_rate_jump(dist, width=1e-4):
     """theta' just after a disturbance of area 100 starting at 0.1 s less theta' before it
     (upright at rest, no control, 0.1 ms physics); ``width`` is the pulse's (s)."""
-    config = sc.load("cartpole-impulse", {
-        "dist": dist, "dist_amp": 100.0, "dist_time": 0.1, "dist_width": width,
-        "duration": 0.1 + width + 0.001, "pid_kp": 0.0, "pid_ki": 0.0, "pid_kd": 0.0,
-        "control_period": 1e-4, "physics_step": 1e-4,
-    })  # fmt: skip
+    config = sc.load(
+        "cartpole-impulse",
+        {
+            "dist": dist,
+            "dist_amp": 100.0,
+            "dist_time": 0.1,
+            "dist_width": width,
+            "duration": 0.1 + width + 0.001,
+            "pid_kp": 0.0,
+            "pid_ki": 0.0,
+            "pid_kd": 0.0,
+            "control_period": 1e-4,
+            "physics_step": 1e-4,
+        },
+    )
     result = sc.run(config, "pid")
     rate = result.state_of("theta_dot_radps")[0]
     start = np.searchsorted(result.time, 0.1 - 1e-9)
@@ -216,10 +240,21 @@ def eq24(inner, kd: float) -> Rewritten:
 
 def _sliding_late(kd, ksc, law="eq25", d=5.0, **overrides):
     """|s| over the last 2 s of Van der Pol under a step d, started on the surface."""
-    config = sc.load("vdp-track", {
-        "dist": "step", "dist_amp": d, "dist_time": 0.0, "duration": 4.0, "kd": kd,
-        "ksc": ksc, "control_period": 1e-3, "x10": 0.0, "x20": 0.1, **overrides,
-    })  # fmt: skip
+    config = sc.load(
+        "vdp-track",
+        {
+            "dist": "step",
+            "dist_amp": d,
+            "dist_time": 0.0,
+            "duration": 4.0,
+            "kd": kd,
+            "ksc": ksc,
+            "control_period": 1e-3,
+            "x10": 0.0,
+            "x20": 0.1,
+            **overrides,
+        },
+    )
     setup = sc.build(config, "pid-smc" if law == "eq29" else "pid-smc-eq")
     ctrl = eq24(setup.controller, kd) if law == "eq24" else setup.controller
     result = simulate(setup.spec, ctrl)
@@ -235,8 +270,9 @@ def test_point5_each_scaling_of_ksc_has_its_own_disturbance_bound():
     assert _sliding_late(2.0, 7.0).max() > 2.0  # above eq. 35's 5, below 10: runs away
     assert _sliding_late(2.0, 12.0).max() < 0.05  # above 10: held
     # the two are one law: eq. 24 with ksc is ours with Kd ksc
-    np.testing.assert_allclose(_sliding_late(2.0, 6.0, "eq24"), _sliding_late(2.0, 12.0),
-                               rtol=1e-9, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        _sliding_late(2.0, 6.0, "eq24"), _sliding_late(2.0, 12.0), rtol=1e-9, atol=1e-12
+    )
 
 
 def test_point5_the_proposed_law_holds_s_where_ksc_s_to_the_alpha_meets_kd_dmax():
@@ -257,8 +293,9 @@ def test_point7_the_papers_law_balances_from_hanging_only_without_limits():
     m = sc.scenario_metrics(free, result)
     assert m["success"] and m["settling_time_s"] < 0.2
     assert m["max_abs_u"] > 3e4 and m["max_abs_cart_position_m"] > 1000.0
-    limited = sc.load("cartpole-balance", {"theta0": 3.14159, "force_limit": 10.0,
-                                           "track_limit": 1.5})  # fmt: skip
+    limited = sc.load(
+        "cartpole-balance", {"theta0": 3.14159, "force_limit": 10.0, "track_limit": 1.5}
+    )
     assert sc.run(limited, "pid-smc").status[0].value == "left_track"
     untracked = sc.load("cartpole-balance", {"theta0": 3.14159, "force_limit": 10.0})
     assert not sc.scenario_metrics(untracked, sc.run(untracked, "pid-smc"))["success"]
@@ -274,14 +311,25 @@ def test_point7_k_35_balances_under_10_newtons_on_a_free_track(theta0):
 
 
 def _reaching_times(alpha, epsilons, ksc=10.0, dt=1e-5, duration=1.0):
-    config = sc.load("vdp-track", {
-        "dist": "none", "duration": duration, "control_period": dt, "physics_step": dt,
-        "reaching_law": "power", "switching": "sign", "ksc": ksc, "alpha": alpha,
-    })  # fmt: skip
+    config = sc.load(
+        "vdp-track",
+        {
+            "dist": "none",
+            "duration": duration,
+            "control_period": dt,
+            "physics_step": dt,
+            "reaching_law": "power",
+            "switching": "sign",
+            "ksc": ksc,
+            "alpha": alpha,
+        },
+    )
     result = sc.run(config, "pid-smc")
     s = result.sliding[0]
-    times = [result.time[np.argmax(np.abs(s) <= eps)] if np.any(np.abs(s) <= eps) else np.inf
-             for eps in epsilons]  # fmt: skip
+    times = [
+        result.time[np.argmax(np.abs(s) <= eps)] if np.any(np.abs(s) <= eps) else np.inf
+        for eps in epsilons
+    ]
     return abs(s[0]), np.array(times)
 
 

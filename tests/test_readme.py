@@ -110,9 +110,11 @@ SLOW = ("smcsim tune cartpole",)
 
 @pytest.mark.parametrize(
     "cmd",
-    [pytest.param(c, marks=pytest.mark.slow) if c.startswith(SLOW) else c
-     for c in smcsim_commands()],
-)  # fmt: skip
+    [
+        pytest.param(c, marks=pytest.mark.slow) if c.startswith(SLOW) else c
+        for c in smcsim_commands()
+    ],
+)
 def test_smcsim_command_runs_as_written(cmd, workdir):
     tmp_path = workdir
     if "--serve" in cmd:

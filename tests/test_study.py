@@ -25,10 +25,22 @@ SHORT = {"duration": 2.0}
 
 
 def test_samples_are_reproducible_and_independent_of_the_study_size():
-    small = Study("cartpole-balance", SHORT, ("pid-smc",), ("true_pole_mass=*0.5:2",
-                  "delay_steps=0:3"), samples=10, seed=4).design()  # fmt: skip
-    again = Study("cartpole-balance", SHORT, ("pid-smc",), ("true_pole_mass=*0.5:2",
-                  "delay_steps=0:3"), samples=30, seed=4).design()  # fmt: skip
+    small = Study(
+        "cartpole-balance",
+        SHORT,
+        ("pid-smc",),
+        ("true_pole_mass=*0.5:2", "delay_steps=0:3"),
+        samples=10,
+        seed=4,
+    ).design()
+    again = Study(
+        "cartpole-balance",
+        SHORT,
+        ("pid-smc",),
+        ("true_pole_mass=*0.5:2", "delay_steps=0:3"),
+        samples=30,
+        seed=4,
+    ).design()
     np.testing.assert_array_equal(
         small.values["true_pole_mass"], again.values["true_pole_mass"][:10]
     )
@@ -37,14 +49,20 @@ def test_samples_are_reproducible_and_independent_of_the_study_size():
     assert 0.05 <= masses.min() and masses.max() <= 0.2  # relative to the model's 0.1 kg
     steps = again.values["delay_steps"]
     assert steps.dtype.kind == "i" and set(steps) <= {0, 1, 2, 3} and len(set(steps)) > 1
-    other = Study("cartpole-balance", SHORT, ("pid-smc",), ("true_pole_mass=*0.5:2",),
-                  samples=10, seed=5).design()  # fmt: skip
+    other = Study(
+        "cartpole-balance", SHORT, ("pid-smc",), ("true_pole_mass=*0.5:2",), samples=10, seed=5
+    ).design()
     assert not np.array_equal(other.values["true_pole_mass"], masses[:10])
 
 
 def test_grid_and_list_axes_form_a_product_with_draws_per_cell():
-    d = Study("cartpole-balance", SHORT, ("pid",), ("delay_periods=0:2:3", "integrator=Euler,RK4",
-              "true_cart_mass=0.8:1.2"), samples=4).design()  # fmt: skip
+    d = Study(
+        "cartpole-balance",
+        SHORT,
+        ("pid",),
+        ("delay_periods=0:2:3", "integrator=Euler,RK4", "true_cart_mass=0.8:1.2"),
+        samples=4,
+    ).design()
     assert d.size == 3 * 2 * 4 and d.axes[0] == ("delay_periods", (0, 1, 2))
     assert list(d.cell[:8]) == [0] * 4 + [1] * 4
     assert list(d.values["integrator"][:8]) == ["Euler"] * 4 + ["RK4"] * 4
@@ -74,8 +92,18 @@ def test_bad_variations_are_one_line_errors(spec, message):
 def test_bad_specs_are_refused_before_any_run(tmp_path, capsys):
     out = tmp_path / "s.csv"
     start = time.perf_counter()
-    rc = main(["robust", "cartpole-balance", "--vary", "true_pole_mass=0:1", "--samples", "5",
-               "--csv", str(out)])  # fmt: skip
+    rc = main(
+        [
+            "robust",
+            "cartpole-balance",
+            "--vary",
+            "true_pole_mass=0:1",
+            "--samples",
+            "5",
+            "--csv",
+            str(out),
+        ]
+    )
     assert rc == 2 and not out.exists() and time.perf_counter() - start < 5
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "true_pole_mass must lie in (0" in err
@@ -127,15 +155,27 @@ def _run(scenario, controller, batch, **overrides):
 
 def test_loop_variations_change_the_loop_as_specified():
     # a delay of one control period is nsub physics steps, bit for bit
-    r = _run("cartpole-balance", "pid-smc", {"delay_periods": np.array([0, 1, 0]),
-                                             "delay_steps": np.array([0, 0, 10])})  # fmt: skip
+    r = _run(
+        "cartpole-balance",
+        "pid-smc",
+        {"delay_periods": np.array([0, 1, 0]), "delay_steps": np.array([0, 0, 10])},
+    )
     np.testing.assert_array_equal(r.state[1], r.state[2])
     assert not np.allclose(r.state[0], r.state[1])
     # a delayed actuator holds zero until the first command arrives: the first three
     # periods are those of a zero command, bit for bit
     zero = np.array([0.0, 0.0])
-    r = _run("cartpole-balance", "pid", {"delay_periods": np.array([3, 0]), "pid_kp": np.array(
-        [20.0, 0.0]), "pid_ki": zero, "pid_kd": zero}, dist="none")  # fmt: skip
+    r = _run(
+        "cartpole-balance",
+        "pid",
+        {
+            "delay_periods": np.array([3, 0]),
+            "pid_kp": np.array([20.0, 0.0]),
+            "pid_ki": zero,
+            "pid_kd": zero,
+        },
+        dist="none",
+    )
     np.testing.assert_array_equal(r.state[0, :4], r.state[1, :4])
     assert r.applied[0, 0] != 0.0 and not np.array_equal(r.state[0, 5], r.state[1, 5])
     # sensor noise: the recorded state is the true one; its stream follows run_index
@@ -147,22 +187,33 @@ def test_loop_variations_change_the_loop_as_specified():
     # per-run disturbance amplitude and frequency equal the scalar runs
     batch = {"dist_amp": np.array([5.0, 10.0]), "dist_omega": np.array([2.0, 1.0])}
     r = _run("cartpole-balance", "pid-smc", batch)
-    single = _run("cartpole-balance", "pid-smc", {"kp": np.array([105.0])}, dist_amp=5.0,
-                  dist_omega=2.0)  # fmt: skip
+    single = _run(
+        "cartpole-balance", "pid-smc", {"kp": np.array([105.0])}, dist_amp=5.0, dist_omega=2.0
+    )
     np.testing.assert_array_equal(r.state[0], single.state[0])
     # the analytic plants take the same loop variations
     for scenario, noise in (("tank-leak", "noise_level"), ("vdp-track", "noise_x1")):
         overrides = {"duration": 20.0} if scenario == "tank-leak" else {}
-        r = _run(scenario, "pid-smc", {"delay_steps": np.array([0, 3]),
-                                       noise: np.array([0.0, 0.0])}, **overrides)  # fmt: skip
+        r = _run(
+            scenario,
+            "pid-smc",
+            {"delay_steps": np.array([0, 3]), noise: np.array([0.0, 0.0])},
+            **overrides,
+        )
         assert not np.allclose(r.state[0], r.state[1]), scenario
 
 
 def test_tank_and_oscillator_true_parameters_change_the_plant():
-    cases = (("tank-leak", "true_radius", 20.0), ("tank-leak", "true_height", 60.0),
-             ("tank-leak", "true_discharge", 45.0), ("tank-leak", "leak_k", 20.0),
-             ("tank-leak", "leak_time", 15.0), ("vdp-track", "true_stiffness", 1.0),
-             ("vdp-track", "true_damping", 1.0), ("vdp-track", "true_input_gain", 0.5))  # fmt: skip
+    cases = (
+        ("tank-leak", "true_radius", 20.0),
+        ("tank-leak", "true_height", 60.0),
+        ("tank-leak", "true_discharge", 45.0),
+        ("tank-leak", "leak_k", 20.0),
+        ("tank-leak", "leak_time", 15.0),
+        ("vdp-track", "true_stiffness", 1.0),
+        ("vdp-track", "true_damping", 1.0),
+        ("vdp-track", "true_input_gain", 0.5),
+    )
     for scenario, key, value in cases:
         overrides = {"duration": 30.0, "leak_time": 5.0} if scenario == "tank-leak" else {}
         config = sc.load(scenario, {**SHORT, **overrides})
@@ -172,16 +223,24 @@ def test_tank_and_oscillator_true_parameters_change_the_plant():
 
 
 def test_every_sample_keeps_its_invariants():
-    study = Study("cartpole-swingup", {}, ("swingup+pid-smc",),
-                  ("true_pole_mass=*0.7:1.3", "true_force_limit=6:12", "true_track_limit=0.6:1.5"),
-                  samples=8, seed=2, chunk=8)  # fmt: skip
+    study = Study(
+        "cartpole-swingup",
+        {},
+        ("swingup+pid-smc",),
+        ("true_pole_mass=*0.7:1.3", "true_force_limit=6:12", "true_track_limit=0.6:1.5"),
+        samples=8,
+        seed=2,
+        chunk=8,
+    )
     out = run_study(study)
     assert len(out.rows) == 8
     for row in out.rows:
         assert row["status"] in ("ok", "diverged", "left_track")
         if row["status"] == "ok":
-            assert all(row[k] is None or math.isfinite(row[k]) for k in
-                       ("max_abs_force_n", "final_max_abs_theta_rad", "ise"))  # fmt: skip
+            assert all(
+                row[k] is None or math.isfinite(row[k])
+                for k in ("max_abs_force_n", "final_max_abs_theta_rad", "ise")
+            )
             assert row["max_abs_force_n"] <= 10.0 + 1e-9  # the controller's clip
         reach = row["max_abs_cart_position_m"]
         if row["status"] == "left_track" or (
@@ -205,9 +264,21 @@ def test_wilson_interval_matches_its_closed_form():
 
 
 def _small_study(**kw):
-    return Study("cartpole-balance", SHORT, ("pid-smc", "smc"),
-                 ("true_pole_mass=*0.5:2", "true_slider_friction=0:0.5", "delay_steps=0:5",
-                  "noise_theta=0:1e-3"), samples=24, seed=3, chunk=6, **kw)  # fmt: skip
+    return Study(
+        "cartpole-balance",
+        SHORT,
+        ("pid-smc", "smc"),
+        (
+            "true_pole_mass=*0.5:2",
+            "true_slider_friction=0:0.5",
+            "delay_steps=0:5",
+            "noise_theta=0:1e-3",
+        ),
+        samples=24,
+        seed=3,
+        chunk=6,
+        **kw,
+    )
 
 
 def _fields(rows):
@@ -226,10 +297,29 @@ def test_backends_and_worker_counts_agree_sample_by_sample():
 
 def _robust_argv(tmp_path, name, *extra):
     return [
-        sys.executable, "-m", "smcsim.cli", "robust", "cartpole-balance", "--set", "duration=3",
-        "--controller", "pid-smc", "pid", "--vary", "true_pole_mass=*0.5:2", "delay_steps=0:8",
-        "--samples", "60", "--chunk", "5", "--seed", "9", "--csv", str(tmp_path / name), *extra,
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "smcsim.cli",
+        "robust",
+        "cartpole-balance",
+        "--set",
+        "duration=3",
+        "--controller",
+        "pid-smc",
+        "pid",
+        "--vary",
+        "true_pole_mass=*0.5:2",
+        "delay_steps=0:8",
+        "--samples",
+        "60",
+        "--chunk",
+        "5",
+        "--seed",
+        "9",
+        "--csv",
+        str(tmp_path / name),
+        *extra,
+    ]
 
 
 def _rows(path):
@@ -238,12 +328,14 @@ def _rows(path):
 
 
 def test_a_killed_study_resumes_without_redoing_or_dropping_a_sample(tmp_path):
-    whole = subprocess.run(_robust_argv(tmp_path, "whole.csv"), capture_output=True, text=True,
-                           timeout=600)  # fmt: skip
+    whole = subprocess.run(
+        _robust_argv(tmp_path, "whole.csv"), capture_output=True, text=True, timeout=600
+    )
     assert whole.returncode == 0, whole.stderr
     killed = tmp_path / "killed.csv"
-    proc = subprocess.Popen(_robust_argv(tmp_path, "killed.csv"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        _robust_argv(tmp_path, "killed.csv"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if killed.exists() and len(_rows(killed)) >= 20:
@@ -253,8 +345,12 @@ def test_a_killed_study_resumes_without_redoing_or_dropping_a_sample(tmp_path):
     proc.wait()
     partial = len(_rows(killed))
     assert 20 <= partial < 120 and partial % 5 == 0, "killed mid-way, whole chunks on disk"
-    resumed = subprocess.run(_robust_argv(tmp_path, "killed.csv", "--resume"),
-                             capture_output=True, text=True, timeout=600)  # fmt: skip
+    resumed = subprocess.run(
+        _robust_argv(tmp_path, "killed.csv", "--resume"),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert f"({(120 - partial) // 5} tasks run)" in resumed.stdout
     assert killed.read_text() == (tmp_path / "whole.csv").read_text()
@@ -266,19 +362,50 @@ def test_resume_refuses_another_studys_csv(tmp_path):
     path = tmp_path / "s.csv"
     run_study(_small_study(), csv=str(path))
     with pytest.raises(ValueError, match=r"holds another study .*seed"):
-        run_study(Study("cartpole-balance", SHORT, ("pid-smc", "smc"),
-                        ("true_pole_mass=*0.5:2", "true_slider_friction=0:0.5",
-                         "delay_steps=0:5", "noise_theta=0:1e-3"), samples=24, seed=4, chunk=6),
-                  csv=str(path), resume=True)  # fmt: skip
+        run_study(
+            Study(
+                "cartpole-balance",
+                SHORT,
+                ("pid-smc", "smc"),
+                (
+                    "true_pole_mass=*0.5:2",
+                    "true_slider_friction=0:0.5",
+                    "delay_steps=0:5",
+                    "noise_theta=0:1e-3",
+                ),
+                samples=24,
+                seed=4,
+                chunk=6,
+            ),
+            csv=str(path),
+            resume=True,
+        )
     assert len(read_rows(path, _small_study().to_json())) == 48
 
 
 def test_robust_cli_writes_summary_csv_map_and_trace(tmp_path, capsys):
-    argv = ["robust", "cartpole-balance", "--set", "duration=2.5", "--controller", "pid-smc",
-            "pid", "--vary", "true_pole_mass=*0.5,1,2", "delay_periods=0,1",
-            "--json", str(tmp_path / "s.json"), "--csv", str(tmp_path / "s.csv"),
-            "--plot", str(tmp_path / "m.png"), "--rrd", str(tmp_path / "s.rrd"),
-            "--worst", "1"]  # fmt: skip
+    argv = [
+        "robust",
+        "cartpole-balance",
+        "--set",
+        "duration=2.5",
+        "--controller",
+        "pid-smc",
+        "pid",
+        "--vary",
+        "true_pole_mass=*0.5,1,2",
+        "delay_periods=0,1",
+        "--json",
+        str(tmp_path / "s.json"),
+        "--csv",
+        str(tmp_path / "s.csv"),
+        "--plot",
+        str(tmp_path / "m.png"),
+        "--rrd",
+        str(tmp_path / "s.rrd"),
+        "--worst",
+        "1",
+    ]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "success by cell" in text and "95 % CI" in text
@@ -293,14 +420,22 @@ def test_robust_cli_writes_summary_csv_map_and_trace(tmp_path, capsys):
 
 
 def test_study_rows_match_single_runs():
-    study = Study("vdp-track", {"duration": 5.0}, ("pid-smc",),
-                  ("true_damping=1:5", "noise_x1=0:0.001"), samples=5, seed=1)  # fmt: skip
+    study = Study(
+        "vdp-track",
+        {"duration": 5.0},
+        ("pid-smc",),
+        ("true_damping=1:5", "noise_x1=0:0.001"),
+        samples=5,
+        seed=1,
+    )
     out = run_study(study)
     config = smcsim.load("vdp-track", {"duration": 5.0})
     for row in out.rows:
-        batch = {"true_damping": np.array([row["true_damping"]]),
-                 "noise_x1": np.array([row["noise_x1"]]),
-                 "run_index": np.array([row["sample"]])}  # fmt: skip
+        batch = {
+            "true_damping": np.array([row["true_damping"]]),
+            "noise_x1": np.array([row["noise_x1"]]),
+            "run_index": np.array([row["sample"]]),
+        }
         setup = sc.build(config.with_overrides({"seed": 1}), "pid-smc", n=1, batch=batch)
         metrics = sc.scenario_metrics(config, simulate(setup.spec, setup.controller))
         assert metrics["ise"] == row["ise"]
@@ -309,11 +444,19 @@ def test_study_rows_match_single_runs():
 def test_an_existing_dask_cluster_gives_the_same_rows():
     from distributed import LocalCluster
 
-    study = Study("vdp-track", {"duration": 3.0}, ("pid-smc",), ("true_damping=*0.5:2",),
-                  samples=6, seed=2, chunk=2)  # fmt: skip
+    study = Study(
+        "vdp-track",
+        {"duration": 3.0},
+        ("pid-smc",),
+        ("true_damping=*0.5:2",),
+        samples=6,
+        seed=2,
+        chunk=2,
+    )
     local = run_study(study)
-    with LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
-                      dashboard_address=None) as cluster:  # fmt: skip
+    with LocalCluster(
+        n_workers=1, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         remote = run_study(study, scheduler=cluster.scheduler_address)
     assert remote.backend == f"dask {cluster.scheduler_address}"
     assert _fields(local.rows) == _fields(remote.rows)

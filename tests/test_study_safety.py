@@ -210,9 +210,16 @@ def test_every_study_size_has_a_range(option, value, message, capsys, tmp_path):
 
 def test_a_grid_too_large_for_memory_is_refused_before_it_runs(capsys):
     code = cli.main(
-        [*VDP[:4], "--controller", "pid", "smc", "--vary", "true_damping=0.5:2:1000",
-         "x10=-0.1:0.1:1000"]
-    )  # fmt: skip
+        [
+            *VDP[:4],
+            "--controller",
+            "pid",
+            "smc",
+            "--vary",
+            "true_damping=0.5:2:1000",
+            "x10=-0.1:0.1:1000",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "1000000 samples x 2 controllers = 2000000 result rows" in err, err
 

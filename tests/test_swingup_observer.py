@@ -49,9 +49,13 @@ def test_observer_follows_the_true_energy_of_a_plant_it_does_not_know(
     monkeypatch, mass, damping, cart, motor
 ):
     _, log = _observe(
-        monkeypatch, true_pole_mass=mass, true_hinge_damping=damping, true_cart_mass=cart,
-        true_motor_gain=motor, duration=2.0,
-    )  # fmt: skip
+        monkeypatch,
+        true_pole_mass=mass,
+        true_hinge_damping=damping,
+        true_cart_mass=cart,
+        true_motor_gain=motor,
+        duration=2.0,
+    )
     first = next((k for k, row in enumerate(log) if row[4][0] != 0), len(log))  # to capture
     swinging = list(range(first))
     errors, model_errors = [], []

@@ -36,8 +36,15 @@ def _linearised(p: CartPoleParams, period: float):
     """Zero-order-hold discretisation of the cart-pole linearised about upright."""
     total, big_j, ml = p.cart_mass + p.pole_mass, p.hinge_inertia, p.pole_mass * p.pole_com
     den = total * big_j - ml**2
-    a = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, -ml**2 * p.gravity / den, 0, 0],
-                  [0, total * ml * p.gravity / den, 0, 0]], dtype=float)  # fmt: skip
+    a = np.array(
+        [
+            [0, 0, 1, 0],
+            [0, 0, 0, 1],
+            [0, -(ml**2) * p.gravity / den, 0, 0],
+            [0, total * ml * p.gravity / den, 0, 0],
+        ],
+        dtype=float,
+    )
     b = np.array([[0.0], [0.0], [big_j / den], [-ml / den]])
     block = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * period)
     return block[:4, :4], block[:4, 4:]
@@ -57,8 +64,9 @@ def test_capture_gain_stabilises_the_nominal_linearisation():
 def test_capture_gain_per_run_model():
     base = _controller()
     params = CartPoleParams(pole_mass=np.array([0.1, 0.13]))
-    per_run = type(base)(params, base.balance, base.force_limit, base.track_limit,
-                         gains=base.gains).capture_gain  # fmt: skip
+    per_run = type(base)(
+        params, base.balance, base.force_limit, base.track_limit, gains=base.gains
+    ).capture_gain
     assert per_run.shape == (2, 4)
     np.testing.assert_allclose(per_run[0], base.capture_gain, rtol=1e-12)
     assert not np.allclose(per_run[1], per_run[0])

@@ -82,8 +82,16 @@ def test_the_swarm_uses_the_paper_schedules_per_iteration(iters):
         seen.append(x.copy())
         return np.full(x.shape[0], float(len(seen)))
 
-    minimize(worse_and_worse, [[-1, 1]], method="mpso-literal", seed=0, particles=2,
-             subpops=2, regroup=0, iters=iters)  # fmt: skip
+    minimize(
+        worse_and_worse,
+        [[-1, 1]],
+        method="mpso-literal",
+        seed=0,
+        particles=2,
+        subpops=2,
+        regroup=0,
+        iters=iters,
+    )
     assert len(seen) == iters
     xs = np.array(seen)[:, :, 0]  # (iterations, particles)
     x0, v = xs[0], xs[1] - xs[0]  # the first move is v0 (x = pbest there)
@@ -162,18 +170,32 @@ def test_infeasible_and_diverged_points_are_penalised_not_fatal():
 
 def test_the_paper_box_cannot_hold_the_papers_gains():
     config = smcsim.load("vdp-track", {"duration": 1.0})
-    report, _, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
-                        preset="paper", particles=6, iters=2, validation=[])  # fmt: skip
+    report, _, _ = tune(
+        config,
+        "pid-smc",
+        params=["kp", "ki", "kd", "k", "ksc"],
+        preset="paper",
+        particles=6,
+        iters=2,
+        validation=[],
+    )
     assert report["paper_in_box"] is False  # Kp = 105 and k = 35 lie outside [-5, 5]
-    default, _, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
-                         particles=6, iters=2, validation=[])  # fmt: skip
+    default, _, _ = tune(
+        config,
+        "pid-smc",
+        params=["kp", "ki", "kd", "k", "ksc"],
+        particles=6,
+        iters=2,
+        validation=[],
+    )
     assert default["paper_in_box"] is True
 
 
 def test_a_short_tuning_run_beats_the_papers_gains_held_out_too():
     config = smcsim.load("vdp-track", {"duration": 10.0})
-    report, res, _ = tune(config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"],
-                          particles=20, iters=15, seed=2)  # fmt: skip
+    report, res, _ = tune(
+        config, "pid-smc", params=["kp", "ki", "kd", "k", "ksc"], particles=20, iters=15, seed=2
+    )
     assert report["best_cost"] < report["paper_cost"]
     assert report["validation"]["best_mean"] < report["validation"]["paper_mean"]
     assert res.nfev == 20 * 15 and len(report["history"]) == 15
@@ -195,8 +217,9 @@ def test_resume_equals_uninterrupted_in_process(tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        tune(config, "pid-smc", method="pso", checkpoint=ck, on_iteration=stop_after_three,
-             **kwargs)  # fmt: skip
+        tune(
+            config, "pid-smc", method="pso", checkpoint=ck, on_iteration=stop_after_three, **kwargs
+        )
     resumed, _, _ = tune(config, "pid-smc", method="pso", checkpoint=ck, resume=True, **kwargs)
     assert resumed["replayed_iterations"] == 3
     assert resumed["best_gains"] == whole["best_gains"]
@@ -204,25 +227,48 @@ def test_resume_equals_uninterrupted_in_process(tmp_path):
     with pytest.raises(ValueError, match="from another run: its optimizer"):
         tune(config, "pid-smc", method="mpso", checkpoint=ck, resume=True, **kwargs)
     with pytest.raises(ValueError, match="from another run: its scenario"):
-        tune(smcsim.load("tank-leak", {"duration": 10.0}), "pid-smc", method="pso",
-             checkpoint=ck, resume=True, **kwargs)  # fmt: skip
+        tune(
+            smcsim.load("tank-leak", {"duration": 10.0}),
+            "pid-smc",
+            method="pso",
+            checkpoint=ck,
+            resume=True,
+            **kwargs,
+        )
 
 
 def _tune_argv(tmp_path, name, *extra):
     return [
-        sys.executable, "-m", "smcsim.cli", "tune", "vdp-track", "--set", "duration=3",
-        "--particles", "10", "--iters", "12", "--seed", "5", "--json", str(tmp_path / name),
+        sys.executable,
+        "-m",
+        "smcsim.cli",
+        "tune",
+        "vdp-track",
+        "--set",
+        "duration=3",
+        "--particles",
+        "10",
+        "--iters",
+        "12",
+        "--seed",
+        "5",
+        "--json",
+        str(tmp_path / name),
         *extra,
-    ]  # fmt: skip
+    ]
 
 
 def test_a_killed_tuning_run_resumes_to_the_same_result(tmp_path):
     ck = tmp_path / "ck.npz"
-    whole = subprocess.run(_tune_argv(tmp_path, "whole.json"), capture_output=True, text=True,
-                           timeout=600)  # fmt: skip
+    whole = subprocess.run(
+        _tune_argv(tmp_path, "whole.json"), capture_output=True, text=True, timeout=600
+    )
     assert whole.returncode == 0, whole.stderr
-    proc = subprocess.Popen(_tune_argv(tmp_path, "killed.json", "--checkpoint", str(ck)),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        _tune_argv(tmp_path, "killed.json", "--checkpoint", str(ck)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if ck.exists():
@@ -238,8 +284,10 @@ def test_a_killed_tuning_run_resumes_to_the_same_result(tmp_path):
     assert 4 <= logged < 12, "the run must be killed mid-way"
     resumed = subprocess.run(
         _tune_argv(tmp_path, "resumed.json", "--checkpoint", str(ck), "--resume"),
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert resumed.returncode == 0, resumed.stderr
     a = json.loads((tmp_path / "whole.json").read_text())
     b = json.loads((tmp_path / "resumed.json").read_text())
@@ -250,8 +298,22 @@ def test_a_killed_tuning_run_resumes_to_the_same_result(tmp_path):
 
 def test_tune_cli_json_and_gains_file(tmp_path, capsys):
     out = tmp_path / "t.json"
-    argv = ["tune", "vdp-track", "--set", "duration=2", "--particles", "6", "--iters", "3",
-            "--params", "kp,kd", "--bounds", "kp=50:200", "--json", str(out)]  # fmt: skip
+    argv = [
+        "tune",
+        "vdp-track",
+        "--set",
+        "duration=2",
+        "--particles",
+        "6",
+        "--iters",
+        "3",
+        "--params",
+        "kp,kd",
+        "--bounds",
+        "kp=50:200",
+        "--json",
+        str(out),
+    ]
     assert main(argv) == 0
     data = json.loads(out.read_text())
     assert set(data["best_gains"]) == {"kp", "kd"} and 50 <= data["best_gains"]["kp"] <= 200
@@ -259,8 +321,21 @@ def test_tune_cli_json_and_gains_file(tmp_path, capsys):
         assert key in data
     assert {"best", "mean", "spread"} <= set(data["history"][0])
     capsys.readouterr()
-    assert main(["run", "vdp-track", "--set", "duration=2", "--gains", str(out),
-                 "--json", str(tmp_path / "r.json")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "run",
+                "vdp-track",
+                "--set",
+                "duration=2",
+                "--gains",
+                str(out),
+                "--json",
+                str(tmp_path / "r.json"),
+            ]
+        )
+        == 0
+    )
     params = json.loads((tmp_path / "r.json").read_text())["parameters"]
     assert params["kp"] == data["best_gains"]["kp"]
 
@@ -277,8 +352,9 @@ def test_tune_cli_json_and_gains_file(tmp_path, capsys):
     ],
 )
 def test_tune_errors_are_one_line(argv, message, capsys):
-    code = main(["tune", "vdp-track", "--set", "duration=1", "--particles", "4", "--iters", "2",
-                 *argv])  # fmt: skip
+    code = main(
+        ["tune", "vdp-track", "--set", "duration=1", "--particles", "4", "--iters", "2", *argv]
+    )
     err = capsys.readouterr().err
     assert code == 2, err
     assert message in err and len(err.strip().splitlines()) == 1
@@ -288,8 +364,25 @@ def test_tune_rrd_holds_cost_curves_swarm_and_best_run(tmp_path, capsys):
     from rerun.chunk import RrdReader
 
     path = tmp_path / "t.rrd"
-    assert main(["tune", "vdp-track", "--set", "duration=1", "--particles", "5", "--iters", "3",
-                 "--params", "kp,kd,k", "--rrd", str(path)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "tune",
+                "vdp-track",
+                "--set",
+                "duration=1",
+                "--particles",
+                "5",
+                "--iters",
+                "3",
+                "--params",
+                "kp,kd,k",
+                "--rrd",
+                str(path),
+            ]
+        )
+        == 0
+    )
     paths = {c.entity_path for c in RrdReader(str(path)).stream().to_chunks()}
     assert {"/tuning/cost/best", "/tuning/cost/mean", "/tuning/swarm"} <= paths
     assert "/states/tuned-pid-smc/output" in paths
@@ -304,7 +397,14 @@ def test_swingup_tuning_scores_the_swingup_time():
     assert 1.0 < f[0] < 2.2  # the default swing-up: up in about 1.6 s
     assert f[1] >= 2 * 6.0  # the paper's k = 35 loses the pole: a failure ranks below
     assert f[2] > f[0]
-    report, _, _ = tune(config, "swingup", params=["swing_energy_gain", "k"], cost="swingup",
-                        bounds={"swing_energy_gain": (300, 800), "k": (2, 8)}, particles=4,
-                        iters=2, validation=[])  # fmt: skip
+    report, _, _ = tune(
+        config,
+        "swingup",
+        params=["swing_energy_gain", "k"],
+        cost="swingup",
+        bounds={"swing_energy_gain": (300, 800), "k": (2, 8)},
+        particles=4,
+        iters=2,
+        validation=[],
+    )
     assert report["best_cost"] < 2.5 and report["evaluations"] == 8

@@ -120,8 +120,9 @@ def test_held_out_failures_are_counts_and_the_mean_covers_the_completed_runs(mon
     assert line.count("over 2 of 3 cases (1 failed)") == 2, line
 
     config = sc.load("vdp-track", {"duration": 2.0})
-    report, _, _ = tune(config, "pid-smc", params=["kp", "k"], particles=4, iters=2,
-                        validation=held_out)  # fmt: skip
+    report, _, _ = tune(
+        config, "pid-smc", params=["kp", "k"], particles=4, iters=2, validation=held_out
+    )
     val = report["validation"]
     for name in ("best", "paper"):
         costs = np.array(val[name])

@@ -98,23 +98,31 @@ class _Tracker:
         j = int(np.argmin(f))
         if f[j] < self.best_f:
             self.best_f, self.best_x = float(f[j]), x[j].copy()
-        self.history.append({
-            "iteration": len(self.history),
-            "evaluations": self.nfev,
-            "best": self.best_f,
-            "mean": mean,
-            "spread": spread,
-            "position_spread": position_spread,
-        })  # fmt: skip
+        self.history.append(
+            {
+                "iteration": len(self.history),
+                "evaluations": self.nfev,
+                "best": self.best_f,
+                "mean": mean,
+                "spread": spread,
+                "position_spread": position_spread,
+            }
+        )
         if self.keep_positions:
             self.positions.append(x.copy())
         return f
 
     def result(self, method: str, status: str = "budget") -> OptimizeResult:
         return OptimizeResult(
-            x=self.best_x, fun=self.best_f, nfev=self.nfev, nit=len(self.history),
-            status=status, history=self.history, positions=self.positions, method=method,
-        )  # fmt: skip
+            x=self.best_x,
+            fun=self.best_f,
+            nfev=self.nfev,
+            nit=len(self.history),
+            status=status,
+            history=self.history,
+            positions=self.positions,
+            method=method,
+        )
 
 
 def _as_bounds(bounds: Any) -> np.ndarray:
@@ -127,10 +135,23 @@ def _as_bounds(bounds: Any) -> np.ndarray:
 
 
 def _swarm(
-    track: _Tracker, bounds: np.ndarray, rng: np.random.Generator, *, particles: int,
-    literal: bool, schedule: bool, subpops: int, regroup: int, w: float, c1: float, c2: float,
-    vmax: float | None, k_max: int, box: bool, cap: bool,
-) -> None:  # fmt: skip
+    track: _Tracker,
+    bounds: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    particles: int,
+    literal: bool,
+    schedule: bool,
+    subpops: int,
+    regroup: int,
+    w: float,
+    c1: float,
+    c2: float,
+    vmax: float | None,
+    k_max: int,
+    box: bool,
+    cap: bool,
+) -> None:
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo
     d = lo.size
@@ -182,9 +203,18 @@ def _de(track: _Tracker, bounds: np.ndarray, rng: np.random.Generator, particles
         return track(np.asarray(xt).T)
 
     res = differential_evolution(
-        batched, bounds, popsize=per, maxiter=iters, seed=rng, vectorized=True,
-        updating="deferred", polish=False, tol=0.0, atol=0.0, init="latinhypercube",
-    )  # fmt: skip
+        batched,
+        bounds,
+        popsize=per,
+        maxiter=iters,
+        seed=rng,
+        vectorized=True,
+        updating="deferred",
+        polish=False,
+        tol=0.0,
+        atol=0.0,
+        init="latinhypercube",
+    )
     return "converged" if res.success and res.nit < iters else "budget"
 
 
@@ -198,10 +228,18 @@ def _cmaes(track: _Tracker, bounds: np.ndarray, seed_int: int, particles: int, s
         es = cma.CMAEvolutionStrategy(
             list(0.5 * (lo + hi)),
             sigma * float(np.mean(hi - lo)),
-            {"bounds": [list(lo), list(hi)], "popsize": particles, "seed": seed_int,
-             "verbose": -9, "maxfevals": track.budget, "tolfun": 0, "tolx": 0,
-             "tolfunhist": 0, "tolstagnation": 10**9},
-        )  # fmt: skip
+            {
+                "bounds": [list(lo), list(hi)],
+                "popsize": particles,
+                "seed": seed_int,
+                "verbose": -9,
+                "maxfevals": track.budget,
+                "tolfun": 0,
+                "tolx": 0,
+                "tolfunhist": 0,
+                "tolstagnation": 10**9,
+            },
+        )
         while track.left >= particles and not es.stop():
             xs = np.asarray(es.ask())
             es.tell(list(xs), list(track(xs)))
@@ -267,12 +305,22 @@ def minimize(
     status = "budget"
     if method in SWARMS:
         _swarm(
-            track, b, rng, particles=particles, literal=method == "mpso-literal",
-            schedule=method != "pso", subpops=subpops if method != "pso" else 1,
-            regroup=regroup, w=w, c1=c1, c2=c2,
-            vmax=None if method == "mpso-literal" else vmax, k_max=iters,
-            box=box == "clip" and method != "mpso-literal", cap=cap,
-        )  # fmt: skip
+            track,
+            b,
+            rng,
+            particles=particles,
+            literal=method == "mpso-literal",
+            schedule=method != "pso",
+            subpops=subpops if method != "pso" else 1,
+            regroup=regroup,
+            w=w,
+            c1=c1,
+            c2=c2,
+            vmax=None if method == "mpso-literal" else vmax,
+            k_max=iters,
+            box=box == "clip" and method != "mpso-literal",
+            cap=cap,
+        )
     elif method == "de":
         status = _de(track, b, rng, particles)
     else:

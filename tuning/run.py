@@ -218,9 +218,15 @@ def tune(
 
     t0 = time.perf_counter()
     res = minimize(
-        reporting, space.box, method=method, particles=particles, iters=iters, seed=seed,
-        subpops=subpops, cap=cap,
-    )  # fmt: skip
+        reporting,
+        space.box,
+        method=method,
+        particles=particles,
+        iters=iters,
+        seed=seed,
+        subpops=subpops,
+        cap=cap,
+    )
     wall = time.perf_counter() - t0
     simulated, periods = problem.periods_simulated, problem.periods_started
     best = dict(zip(space.names, space.values(res.x)[0].tolist(), strict=True))

@@ -108,10 +108,13 @@ class WebViewer:
         cmd = [
             str(rerun_executable()),
             "--serve-web",
-            "--bind", bind,
-            "--port", str(grpc_port),
-            "--web-viewer-port", str(web_port),
-        ]  # fmt: skip
+            "--bind",
+            bind,
+            "--port",
+            str(grpc_port),
+            "--web-viewer-port",
+            str(web_port),
+        ]
         env = {**os.environ, "RERUN_ANALYTICS": "false"}
         self.proc = subprocess.Popen(
             cmd,

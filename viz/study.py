@@ -33,9 +33,10 @@ def log_success_map(rec: rr.RecordingStream, axes, summary: dict[str, Any]) -> N
     (name_a, values_a), (name_b, values_b) = axes
     pos_a, pos_b = _coordinate(values_a), _coordinate(values_b)
     rec.log(
-        "study/axes", rr.TextDocument(f"x: {name_b}, y: {name_a}; colour: success rate"),
+        "study/axes",
+        rr.TextDocument(f"x: {name_b}, y: {name_a}; colour: success rate"),
         static=True,
-    )  # fmt: skip
+    )
     for controller, entry in summary.items():
         cells = entry["cells"]
         rates = np.array([c["success_rate"] for c in cells])

@@ -153,12 +153,15 @@ class CartPoleGeometry:
     def to_state(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """``(n, 4)``: cart position from the track centre, theta, their rates."""
         qpos, qvel = np.atleast_2d(qpos), np.atleast_2d(qvel)
-        return np.stack([
-            qpos[:, self.slider_qpos] - self.track_center,
-            self.angle_sign * qpos[:, self.hinge_qpos] + self.angle_offset,
-            qvel[:, self.slider_dof],
-            self.angle_sign * qvel[:, self.hinge_dof],
-        ], axis=1)  # fmt: skip
+        return np.stack(
+            [
+                qpos[:, self.slider_qpos] - self.track_center,
+                self.angle_sign * qpos[:, self.hinge_qpos] + self.angle_offset,
+                qvel[:, self.slider_dof],
+                self.angle_sign * qvel[:, self.hinge_dof],
+            ],
+            axis=1,
+        )
 
 
 def _joint_id(model: mujoco.MjModel, name: str, kind: mujoco.mjtJoint, role: str) -> int:
@@ -181,9 +184,12 @@ def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
 
 
 def read_cartpole(
-    model: mujoco.MjModel, *, slider: str = "slider", hinge: str = "hinge",
+    model: mujoco.MjModel,
+    *,
+    slider: str = "slider",
+    hinge: str = "hinge",
     actuator: str | None = None,
-) -> CartPoleGeometry:  # fmt: skip
+) -> CartPoleGeometry:
     """Read a cart-pole's parameters from a compiled model; ``ValueError`` if it is not one."""
     if not isinstance(model, mujoco.MjModel):
         raise ValueError(f"model must be a compiled mujoco.MjModel, got {type(model).__name__}")
@@ -310,9 +316,10 @@ def read_cartpole(
 def _actuator(model: mujoco.MjModel, name: str | None, sid: int, slider: str) -> int:
     joint = mujoco.mjtTrn.mjTRN_JOINT
     on_slider = [
-        i for i in range(model.nu)
+        i
+        for i in range(model.nu)
         if model.actuator_trntype[i] == joint and model.actuator_trnid[i, 0] == sid
-    ]  # fmt: skip
+    ]
     if name is None:
         if len(on_slider) != 1:
             raise ValueError(

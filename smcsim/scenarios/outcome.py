@@ -68,11 +68,14 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
         track = result.meta.get("true_track_limit")
         out.update(
             swingup_metrics(
-                result, i, force_limit=config["force_limit"],
+                result,
+                i,
+                force_limit=config["force_limit"],
                 track_limit=config["track_limit"] if track is None else float(track[i]),
-                final_window_s=config["success_window"], final_angle=config["success_tol"],
+                final_window_s=config["success_window"],
+                final_angle=config["success_tol"],
             )
-        )  # fmt: skip
+        )
     else:
         out.update(_settled(config, result, i))
     return out

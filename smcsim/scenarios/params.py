@@ -69,18 +69,26 @@ class Param:
         if self.kind is int and np.any(np.asarray(arr) != np.round(arr)):
             raise ValueError(f"{key} must be a whole number, got {arr!r}")
         check_range(
-            arr, key, low=self.low, high=self.high, low_open=self.low_open,
-            allow_nan=self.allow_nan, allow_inf=self.allow_inf,
-        )  # fmt: skip
+            arr,
+            key,
+            low=self.low,
+            high=self.high,
+            low_open=self.low_open,
+            allow_nan=self.allow_nan,
+            allow_inf=self.allow_inf,
+        )
 
     def admits(self, values: np.ndarray) -> np.ndarray:
         """Elementwise: which finite ``values`` this parameter accepts (NaN: never)."""
         values = np.asarray(values, dtype=np.float64)
         with np.errstate(invalid="ignore"):
             bad = out_of_range(
-                values, low=self.low, high=self.high, low_open=self.low_open,
+                values,
+                low=self.low,
+                high=self.high,
+                low_open=self.low_open,
                 allow_inf=self.allow_inf,
-            )  # fmt: skip
+            )
         return ~bad & ~np.isnan(values)
 
     def interval(self) -> str:
@@ -111,8 +119,9 @@ def state(default: float, doc: str, bound: float) -> Param:
 def true_param(doc: str, nominal: str | float, **kw: Any) -> Param:
     """A "true" plant parameter, per run; ``nan`` (the default) means the model's value,
     ``nominal``: the key that holds it, or the number."""
-    return gain(math.nan, f"plant's {doc}; nan = the model's", allow_nan=True,
-                nominal=nominal, **kw)  # fmt: skip
+    return gain(
+        math.nan, f"plant's {doc}; nan = the model's", allow_nan=True, nominal=nominal, **kw
+    )
 
 
 def noise(state_doc: str) -> Param:
@@ -182,29 +191,40 @@ def common_params(duration: float, control_period: float, physics_step: float) -
             0.0, "std of additive white disturbance noise per physics step (units of d)", low=0.0
         ),
         "success_tol": Param(
-            0.05, "success: largest |error| over each final window (units of the output)",
-            low=0.0, low_open=True,
+            0.05,
+            "success: largest |error| over each final window (units of the output)",
+            low=0.0,
+            low_open=True,
         ),
         "success_window": Param(
-            2.0, "success: the final window of each set point and of the run (s)", low=0.0,
+            2.0,
+            "success: the final window of each set point and of the run (s)",
+            low=0.0,
             low_open=True,
         ),
         "seed": Param(0, "seed of the disturbance and sensor noise streams", kind=int, low=0),
         "run_index": Param(
             -1,
-            "index of the run's noise streams, (seed, run_index); -1: the run's place in "
-            "its batch",
+            "index of the run's noise streams, (seed, run_index); -1: the run's place in its batch",
             kind=int,
             low=-1,
             high=2**53,
             batchable=True,
         ),
         "delay_periods": Param(
-            0, "control delay in whole control periods", kind=int, low=0, high=1000,
+            0,
+            "control delay in whole control periods",
+            kind=int,
+            low=0,
+            high=1000,
             batchable=True,
         ),
         "delay_steps": Param(
-            0, "control delay in physics steps (adds to delay_periods)", kind=int, low=0,
-            high=100_000, batchable=True,
+            0,
+            "control delay in physics steps (adds to delay_periods)",
+            kind=int,
+            low=0,
+            high=100_000,
+            batchable=True,
         ),
-    }  # fmt: skip
+    }

@@ -65,8 +65,13 @@ def plot_study(path: str, outcome, summary: dict[str, Any]) -> None:
         ax.set_title(f"{scenario}: success against {axis}", fontsize=10)
     else:
         (name_a, values_a), (name_b, values_b) = axes
-        fig, panels = plt.subplots(1, len(names), figsize=(3.2 * len(names) + 1.0, 3.4),
-                                   squeeze=False, constrained_layout=True)  # fmt: skip
+        fig, panels = plt.subplots(
+            1,
+            len(names),
+            figsize=(3.2 * len(names) + 1.0, 3.4),
+            squeeze=False,
+            constrained_layout=True,
+        )
         image = None
         for ax, name in zip(panels[0], names, strict=True):
             table = np.full((len(values_a), len(values_b)), np.nan)
@@ -74,12 +79,17 @@ def plot_study(path: str, outcome, summary: dict[str, Any]) -> None:
             ib = {v: k for k, v in enumerate(values_b)}
             for c in summary[name]["cells"]:
                 table[ia[c[name_a]], ib[c[name_b]]] = 100 * c["success_rate"]
-            image = ax.imshow(table, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0,
-                              vmax=100)  # fmt: skip
-            ax.set_xticks(range(len(values_b)), [f"{v:g}" if not isinstance(v, str) else v
-                                                 for v in values_b], fontsize=7)  # fmt: skip
-            ax.set_yticks(range(len(values_a)), [f"{v:g}" if not isinstance(v, str) else v
-                                                 for v in values_a], fontsize=7)  # fmt: skip
+            image = ax.imshow(table, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0, vmax=100)
+            ax.set_xticks(
+                range(len(values_b)),
+                [f"{v:g}" if not isinstance(v, str) else v for v in values_b],
+                fontsize=7,
+            )
+            ax.set_yticks(
+                range(len(values_a)),
+                [f"{v:g}" if not isinstance(v, str) else v for v in values_a],
+                fontsize=7,
+            )
             ax.set_xlabel(name_b, fontsize=8)
             ax.set_ylabel(name_a, fontsize=8)
             ax.set_title(name, fontsize=9)

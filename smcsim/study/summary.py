@@ -80,8 +80,10 @@ def summarize(
             if key in NON_METRICS or key in varied:
                 continue
             values = [r[key] for r in mine]
-            if all(v is None or (isinstance(v, int | float) and not isinstance(v, bool))
-                   for v in values):  # fmt: skip
+            if all(
+                v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+                for v in values
+            ):
                 metrics[key] = _stats(values)
         worst = rank_worst(mine, primary, 1)
         entry: dict[str, Any] = {
@@ -115,10 +117,12 @@ def _cells(rows: Sequence[dict[str, Any]], design: Design) -> list[dict[str, Any
     for cell in sorted(by_cell):
         wins, n = sum(by_cell[cell]), len(by_cell[cell])
         sample = design.sample(first[cell])
-        table.append({
-            **{name: sample[name] for name, _ in design.axes},
-            "samples": n,
-            "success_rate": wins / n,
-            "success_rate_95ci": list(wilson(wins, n)),
-        })  # fmt: skip
+        table.append(
+            {
+                **{name: sample[name] for name, _ in design.axes},
+                "samples": n,
+                "success_rate": wins / n,
+                "success_rate_95ci": list(wilson(wins, n)),
+            }
+        )
     return table

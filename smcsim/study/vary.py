@@ -112,8 +112,13 @@ def parse_variation(text: str, config: ScenarioConfig) -> Variation:
             grid = np.linspace(low, high, int(count))
             if integer:
                 grid = np.unique(np.round(grid))
-            variation = Variation(name, "grid", values=tuple(_cast(v, integer) for v in grid),
-                                  integer=integer, text=text)  # fmt: skip
+            variation = Variation(
+                name,
+                "grid",
+                values=tuple(_cast(v, integer) for v in grid),
+                integer=integer,
+                text=text,
+            )
         else:
             if integer and (low != int(low) or high != int(high)):
                 raise ValueError(f"{what}: {name} is a whole number; give whole bounds")
@@ -194,9 +199,10 @@ def design(variations: tuple[Variation, ...], samples: int | None, seed: int) ->
             rng = np.random.default_rng([seed, i, 0])
             for j, v in enumerate(uniform):
                 draws[i, j] = (
-                    rng.integers(int(v.low), int(v.high) + 1) if v.integer
+                    rng.integers(int(v.low), int(v.high) + 1)
+                    if v.integer
                     else rng.uniform(v.low, v.high)
-                )  # fmt: skip
+                )
         for j, v in enumerate(uniform):
             values[v.name] = draws[:, j].astype(np.int64) if v.integer else draws[:, j]
     return Design(tuple(variations), samples, seed, values, cell, axes)
