@@ -95,15 +95,17 @@ def test_a_capture_that_would_overrun_the_track_is_given_up():
     assert _one_step(plain, 1.0, 2.5, 0.1, 0.0, SWING)[1] == CAPTURE
 
 
-def _envelope(scenario: str, settings: dict, controller: str, samples: int):
-    study = Study(scenario, {**NOISE, **settings}, (controller,), ENVELOPE, samples, seed=0)
+def _envelope(scenario: str, settings: dict, controller: str, samples: int, seed: int = 0):
+    study = Study(scenario, {**NOISE, **settings}, (controller,), ENVELOPE, samples, seed=seed)
     out = run_study(study)
     primary = "final_max_abs_theta_rad" if scenario == "cartpole-swingup" else "final_max_abs_error"
     return summarize(out.rows, out.design, (controller,), primary)[controller]
 
 
+@pytest.mark.slow
 def test_swingup_survives_the_mismatch_envelope():
-    # the target on a fixed seed: at least 95 % of 200 samples, Wilson lower bound 0.9
+    # the target on the seed of the published figure (one of those the gains were chosen
+    # on): at least 95 % of 200 samples, Wilson lower bound 0.9
     summary = _envelope("cartpole-swingup", {}, "swingup+pid-smc", 200)
     assert summary["success_rate"] >= 0.95, summary["status"]
     assert summary["success_rate_95ci"][0] >= 0.9
@@ -114,9 +116,24 @@ def test_the_plain_swingup_does_not():
     assert summary["success_rate"] < 0.5
 
 
+@pytest.mark.slow
 def test_balance_law_alone_survives_the_envelope():
     summary = _envelope("cartpole-balance", {"force_limit": 10.0}, "pid-smc", 200)
     assert summary["success_rate"] >= 0.99
+
+
+@pytest.mark.parametrize(
+    ("scenario", "settings", "controller"),
+    [
+        ("cartpole-swingup", {}, "swingup+pid-smc"),
+        ("cartpole-balance", {"force_limit": 10.0}, "pid-smc"),
+    ],
+)
+def test_the_envelope_on_a_seed_the_gains_were_not_chosen_on(scenario, settings, controller):
+    """A short check in the default suite: 50 samples of seed 10, never used to choose the
+    gains (the 200-sample runs on seed 0 are in the slow suite)."""
+    summary = _envelope(scenario, settings, controller, 50, seed=10)
+    assert summary["success_rate"] >= 0.9, summary["statuses"]
 
 
 def test_swingup_time_on_the_projects_model():
