@@ -6,7 +6,7 @@ library's laws (any reaching law of :mod:`smcsim.laws`, or the PID) its per-peri
 runs in one compiled call (:class:`CompiledController`, any plant), and with an analytic
 plant :func:`smcsim.engine.simulate` runs the whole closed loop compiled
 (:data:`smcsim.kernels.RUN_CHUNK`). The arithmetic mirrors the Python laws term for term;
-``tests/test_fused.py`` holds the paths to the same trajectories on every signal.
+``tests/sim/test_fused.py`` holds the paths to the same trajectories on every signal.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Helpers shared by the tests that start real processes."""
+"""Helpers shared by the tests: the checkout's root, and what the tests that start real
+processes need."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent  # the checkout
 
 
 def read_until(proc: subprocess.Popen, prefix: str, timeout: float = 120.0) -> str:

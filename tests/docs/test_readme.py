@@ -18,9 +18,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import free_port, read_until
+from helpers import ROOT, free_port, read_until
 
-ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
 TEXT = {page.relative_to(ROOT).as_posix(): page.read_text() for page in PAGES}
 DOCS = "\n".join(TEXT.values())  # every page, in order

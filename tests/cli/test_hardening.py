@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli_argv, descendants, free_port, listening_addresses, read_until
+from helpers import ROOT, cli_argv, descendants, free_port, listening_addresses, read_until
 
 import smcsim
 from smcsim import cli
@@ -26,9 +26,6 @@ from smcsim.io import atomic_write_json
 from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams
 from smcsim.plants.mjcf import build_model
 from smcsim.progress import fraction_callback
-
-ROOT = Path(__file__).resolve().parent.parent
-
 
 # ----------------------------------------------------------------------------- serving
 

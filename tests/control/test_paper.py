@@ -303,7 +303,7 @@ def test_point7_the_papers_law_balances_from_hanging_only_without_limits():
 
 @pytest.mark.parametrize("theta0", [0.0, 0.2])
 def test_point7_k_35_balances_under_10_newtons_on_a_free_track(theta0):
-    """k = 35 fails inside the swing-up (tests/test_swingup.py), not under the 10 N limit
+    """k = 35 fails inside the swing-up (tests/scenarios/test_swingup.py), not under the 10 N limit
     as such: from 0 and 0.2 rad on a free track it balances."""
     config = sc.load("cartpole-balance", {"theta0": theta0, "force_limit": 10.0})
     assert config["k"] == 35.0

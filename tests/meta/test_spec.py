@@ -3,10 +3,10 @@
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ROOT
 
 import smcsim
 from smcsim import scenarios as sc
@@ -17,8 +17,6 @@ from smcsim.plants.mujoco_cartpole import MujocoCartPole
 from smcsim.plants.vdp import VanDerPolPlant
 from smcsim.references import Sine
 from smcsim.spec import SimSpec
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_a_controller_built_for_another_period_is_refused_naming_both():

@@ -8,12 +8,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from helpers import ROOT
 
 from smcsim.models import model_path
 from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams, pole_torque_for_theta_accel
 from smcsim.plants.mjcf import build_model
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = ROOT
 
 
 def test_nominal_model_matches_mujoco_qacc_at_random_states():
