@@ -7,7 +7,7 @@ period; analytic plants in one compiled fixed-step RK4 call, or, with a library 
 whole closed loop compiled, blocks of runs on ``plant.nthread`` threads (results do not
 depend on the thread count). A run that diverges or leaves its track is marked, keeps its
 data up to that point (NaN after) and is no longer stepped; the others go on. A caller's
-stop rule (:data:`smcsim.loops.StopRule`) may end runs early in the same way (status
+stop rule (:class:`smcsim.loops.StopRule`) may end runs early in the same way (status
 ``stopped``).
 """
 
@@ -21,7 +21,7 @@ import numpy as np
 from smcsim import fused, kernels, mjlog
 from smcsim._validate import substeps
 from smcsim.controllers import ControllerState, ControlOutput
-from smcsim.loops import CostCap, Loop, StopRule, run_compiled, run_python
+from smcsim.loops import Loop, SizedStopRule, StopRule, run_compiled, run_python
 from smcsim.result import SIGNALS, SimResult, Status
 from smcsim.spec import SimSpec
 
@@ -94,18 +94,18 @@ def simulate(
     *,
     progress: Callable[[float], None] | None = None,
     compiled: bool | None = None,
-    stop: StopRule | CostCap | None = None,
+    stop: StopRule | None = None,
 ) -> SimResult:
     """Simulate the ``spec.n`` closed-loop runs of ``spec`` for ``spec.duration`` s.
 
     The controller must have been built for ``spec.control_period`` (``ValueError``
     naming both otherwise). ``control_limits`` clips the command; ``track_limit`` marks a
-    cart-pole run ``left_track`` once ``|x|`` comes within ``TRACK_MARGIN_M`` of it.
+    cart-pole run ``left_track`` once ``|x|`` comes within ``spec.track_margin`` of it.
     ``progress`` is called with the fraction done, about 20 times. ``compiled``: compute a
     library law (any reaching law, or the PID) in one compiled call per period, and run an
     analytic plant's whole closed loop compiled (:mod:`smcsim.fused`); ``None`` does so
     where supported, ``True`` insists (``ValueError`` for other controllers), ``False``
-    keeps every step in Python/numpy. ``stop`` (:data:`StopRule`) ends runs early: they
+    keeps every step in Python/numpy. ``stop`` (:class:`StopRule`) ends runs early: they
     keep their samples up to there, with status ``stopped``.
     """
     if not isinstance(spec, SimSpec):
@@ -115,8 +115,8 @@ def simulate(
     nsub, nt = spec.nsub, spec.nt
     control_period, physics_step = spec.control_period, spec.physics_step
     n, nx = x0.shape
-    if isinstance(stop, CostCap) and stop.runs != n:
-        raise ValueError(f"the cost cap covers {stop.runs} runs; the simulation has {n}")
+    if isinstance(stop, SizedStopRule) and stop.runs != n:
+        raise ValueError(f"the stop rule covers {stop.runs} runs; the simulation has {n}")
     check_trace_size(n, nt, nx)
     disturbance = spec.disturbance
     disturbance.reset(n)
@@ -155,6 +155,7 @@ def simulate(
         track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
         progress=progress,
         stop=stop,
+        track_margin=spec.track_margin,
         state_t=state_t,
         signals_t=signals_t,
         mode_t=mode_t,

@@ -216,6 +216,8 @@ def advance_batch(kind, x, u, d, k0, h, p):
         advance(tank_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
     elif kind == VDP:
         advance(vdp_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
+    else:
+        raise ValueError("advance_batch: unknown plant kind")
     return np.ascontiguousarray(xs.T)
 
 
@@ -317,8 +319,10 @@ def _closed_loop(kind):
     process). ``kind`` is a constant of the loop, so numba drops the other plant's branch
     before typing it, and the loop is compiled as it stands (written as a function inlined
     into one small function per plant, the copy numba makes of it cost more than the rest
-    of its compile).
+    of its compile). A kind without a compiled loop is refused here, not run as another.
     """
+    if kind not in (TANK, VDP):
+        raise ValueError(f"no compiled closed loop for plant kind {kind!r}; kinds: TANK, VDP")
 
     def run_chunk(args):
         """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place; ``args``

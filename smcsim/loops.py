@@ -12,101 +12,40 @@ from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from smcsim import disturbances, kernels, references
-from smcsim._validate import check_range
 from smcsim.disturbances import Disturbance
-from smcsim.plants.cartpole import TRACK_MARGIN_M
 from smcsim.references import Reference
 from smcsim.result import SIGNALS, Status
 
-__all__ = ["CostCap", "Loop", "StopRule", "quadratic_cost", "run_compiled", "run_python"]
+__all__ = ["Loop", "SizedStopRule", "StopRule", "run_compiled", "run_python"]
 
 RUNAWAY = kernels.RUNAWAY
 MAX_DIST_VALUES = 2_000_000  # the most disturbance sub-step means drawn at once
-# ``rule(k0, k1, signals)``: the samples ``k0:k1`` of every run, ``{name: (n, k1 - k0)}``
-# for each name of ``SIGNALS`` (a run that already ended holds meaningless values there);
-# returns a ``(n,)`` bool mask of the runs to stop after sample ``k1 - 1``. Called every
-# ``max(1, nt // 100)`` periods in the Python loop, every ``max(1, nt // 20)`` in the
-# compiled one. A :class:`CostCap` is also accepted where a rule is.
-StopRule = Callable[[int, int, Mapping[str, np.ndarray]], np.ndarray]
 
 
-def quadratic_cost(
-    error: np.ndarray,
-    applied: np.ndarray,
-    dt: float,
-    tv: float = 0.0,
-    effort: float = 0.0,
-    last: np.ndarray | None = None,
-) -> np.ndarray:
-    """Per run (rows of ``(n, k)`` samples): ``int e^2 dt + tv sum |du| + effort int u^2 dt``
-    of the error and the applied control; ``last`` (n,), the applied control just before
-    these samples, adds the first jump (a window of a longer run). NaN samples count as 0."""
-    e = np.where(np.isnan(error), 0.0, error)
-    cost = np.sum(e * e, axis=1) * dt
-    if tv or effort:
-        u = np.where(np.isnan(applied), 0.0, applied)
-        if tv:
-            jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
-            if last is not None:
-                jumps = jumps + np.abs(u[:, 0] - last)
-            cost = cost + tv * jumps
-        if effort:
-            cost = cost + effort * np.sum(u**2, axis=1) * dt
-    return cost
+@runtime_checkable
+class StopRule(Protocol):
+    """Ends runs early. ``rule(k0, k1, signals, alive)`` sees the samples ``k0:k1`` of every
+    run, ``{name: (n, k1 - k0)}`` for each name of ``SIGNALS`` (a run that already ended
+    holds meaningless values there), and ``alive`` ``(n,)``, the runs still going; it
+    returns a ``(n,)`` bool mask of the runs to stop after sample ``k1 - 1``. Called every
+    ``max(1, nt // 100)`` periods in the Python loop, every ``max(1, nt // 20)`` in the
+    compiled one."""
+
+    def __call__(
+        self, k0: int, k1: int, signals: Mapping[str, np.ndarray], alive: np.ndarray, /
+    ) -> np.ndarray: ...
 
 
-class CostCap:
-    """Stop each group of ``group`` consecutive runs once the :func:`quadratic_cost` its
-    runs have run up passes its ``room`` (``(n // group,)``; ``inf``: never). A run that
-    ends otherwise (diverged, off its track) leaves its group's sum from then on.
+@runtime_checkable
+class SizedStopRule(StopRule, Protocol):
+    """A stop rule made for ``runs`` runs, which the engine checks before any work."""
 
-    Applied at each stop-rule window (see :data:`StopRule`), where it is told which runs
-    are still going; one instance serves one simulation.
-    """
-
-    def __init__(
-        self,
-        room: np.ndarray,
-        dt: float,
-        *,
-        group: int = 1,
-        tv: float = 0.0,
-        effort: float = 0.0,
-    ) -> None:
-        room = check_range(room, "cost cap room", allow_inf=True)
-        self.room = np.atleast_1d(np.asarray(room, dtype=np.float64))
-        if isinstance(group, bool) or not isinstance(group, int | np.integer) or group < 1:
-            raise ValueError(f"cost cap group must be a whole number >= 1, got {group!r}")
-        self.group = int(group)
-        self.dt = float(check_range(dt, "cost cap dt", low=0.0, low_open=True))
-        self.tv = float(check_range(tv, "cost cap tv", low=0.0))
-        self.effort = float(check_range(effort, "cost cap effort", low=0.0))
-        self.runs = self.room.size * self.group
-        self.sofar = np.zeros(self.runs)
-        self.last: np.ndarray | None = None  # the previous window's last applied control
-
-    def window(self, signals: Mapping[str, np.ndarray], alive: np.ndarray) -> np.ndarray:
-        """The runs to stop after the window ``signals`` (see :data:`StopRule`); ``alive``:
-        the runs still going at its end (the others' samples mean nothing: not counted).
-
-        Only the live runs' rows are summed (bounded, finite values: a run whose state or
-        command ran away is no longer live)."""
-        live = np.flatnonzero(alive)
-        applied = signals["applied"][live]
-        last = None if self.last is None else self.last[live]
-        self.sofar[~alive] = 0.0
-        self.sofar[live] += quadratic_cost(
-            signals["error"][live], applied, self.dt, self.tv, self.effort, last
-        )
-        self.last = np.zeros(self.runs)
-        self.last[live] = applied[:, -1]
-        over = self.sofar.reshape(-1, self.group).sum(axis=1) > self.room
-        return np.repeat(over, self.group) & alive
+    runs: int
 
 
 @dataclass
@@ -125,7 +64,7 @@ class Loop:
     control_limits: tuple[float, float] | None
     track_limit: float | np.ndarray | None
     progress: Callable[[float], None] | None
-    stop: StopRule | CostCap | None
+    stop: StopRule | None
     state_t: np.ndarray  # (nt, n, nx); run-major (n, nt, nx) for run_compiled
     signals_t: np.ndarray  # (len(SIGNALS), nt, n); (len(SIGNALS), n, nt) for run_compiled
     mode_t: np.ndarray  # (nt, n)
@@ -133,6 +72,7 @@ class Loop:
     valid: np.ndarray  # (n,)
     delay: np.ndarray | None = None  # (n,) physics steps
     noise: np.ndarray | None = None  # (nt, n, nx) measurement noise
+    track_margin: float = 0.0  # m: a run is off its track this close to the end
 
 
 def run_compiled(loop: Loop) -> None:
@@ -282,10 +222,7 @@ def apply_stop(
     """Ask the stop rule about samples ``k0:k1``; mark the live runs it stops."""
     rule = loop.stop
     assert rule is not None
-    if isinstance(rule, CostCap):
-        mask = rule.window(signals, alive)
-    else:
-        mask = np.asarray(rule(k0, k1, signals))
+    mask = np.asarray(rule(k0, k1, signals, alive))
     if mask.shape != alive.shape or mask.dtype != np.bool_:
         raise ValueError(
             f"a stop rule returns one bool per run, shape {alive.shape}; got {mask.dtype} "
@@ -415,7 +352,7 @@ def run_python(loop: Loop) -> None:
         if not np.abs(x).max() < RUNAWAY:  # one reduction in the common case
             runaway = failed | ~(np.abs(x) < RUNAWAY).all(axis=1)
         if track_limit is not None:
-            off = np.abs(x[:, 0]) >= track_limit - TRACK_MARGIN_M
+            off = np.abs(x[:, 0]) >= track_limit - loop.track_margin
             if off.any():
                 end(off & alive & ~runaway, k + 1, Status.LEFT_TRACK)
                 everyone = bool(alive.all())

@@ -32,7 +32,8 @@ class SimSpec:
     plant's input gain at the operating point (for a model-free PID). Times in s; the
     limits in control units (``control_limits``) and m (``track_limit``, a cart-pole's
     half track as the controller knows it; ``true_track_limit`` ``(n,)`` the physical one
-    where it differs, which ends a run ``left_track``).
+    where it differs, which ends a run ``left_track`` once ``|x|`` comes within
+    ``track_margin`` m of it).
 
     ``delay`` ``(n,)``: whole physics steps between a command and the actuator (``None``:
     none; the actuator holds 0 before the first command arrives). ``sensor_noise``: noise
@@ -56,6 +57,7 @@ class SimSpec:
     delay: np.ndarray | None = None
     sensor_noise: SensorNoise | None = None
     true_track_limit: np.ndarray | None = None
+    track_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
@@ -97,6 +99,8 @@ class SimSpec:
                     f"sensor noise std must be finite, >= 0, one per state ({width}), "
                     f"got shape {std.shape}"
                 )
+        if not 0.0 <= self.track_margin < np.inf:
+            raise ValueError(f"track_margin must lie in [0, inf) m, got {self.track_margin}")
         if self.true_track_limit is not None:
             track = np.broadcast_to(np.asarray(self.true_track_limit, dtype=np.float64), (n,))
             if not np.all(track > 0):

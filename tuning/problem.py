@@ -11,7 +11,7 @@ terms ``reach * reaching_time_s + tv * control_tv + effort * int u^2 dt``; for
 scenario's criteria, else ``2 duration`` plus the final angle error. Several cases are
 averaged per particle. Given a ``bound`` per point (an optimiser's personal best), the
 ``ise`` cost may stop a point's runs once the cost they have run up is sure to exceed it
-(:class:`smcsim.loops.CostCap`, engine status ``stopped``, checked 20 - 100 times a run; a
+(:class:`smcsim.tuning.cap.CostCap`, engine status ``stopped``, checked 20 - 100 times a run; a
 run that diverges drops out of the sum, its penalty being larger): that point then costs a
 lower bound of its mean cost, still above its bound, so an optimiser that only asks
 "better than the bound?" takes exactly the steps it would take on full costs. A point that
@@ -32,9 +32,9 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.engine import check_trace_size
-from smcsim.loops import CostCap, quadratic_cost
 from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
+from smcsim.tuning.cap import CostCap, quadratic_cost
 
 __all__ = [
     "DEFAULT_BOUNDS",

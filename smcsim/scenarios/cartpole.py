@@ -282,6 +282,7 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         input_sign=-1.0,  # near upright g < 0: pushing the cart forward tips the pole back
         meta=MappingProxyType({"nominal": nominal}),
         true_track_limit=true_track,
+        track_margin=TRACK_MARGIN_M,
     )
 
 

@@ -33,7 +33,6 @@ from smcsim.disturbances import (
     Sum,
 )
 from smcsim.engine import Controller, StopRule, simulate
-from smcsim.loops import CostCap
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
 from smcsim.spec import SimSpec
@@ -378,12 +377,12 @@ def run(
     n: int = 1,
     batch: Batch | None = None,
     progress: Callable[[float], None] | None = None,
-    stop: StopRule | CostCap | None = None,
+    stop: StopRule | None = None,
 ) -> SimResult:
     """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values).
 
     ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``);
-    ``stop`` may end runs early (:data:`smcsim.loops.StopRule`, :class:`~smcsim.loops.CostCap`).
+    ``stop`` may end runs early (:class:`smcsim.loops.StopRule`).
     """
     setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
     return simulate(setup.spec, setup.controller, progress=progress, stop=stop)

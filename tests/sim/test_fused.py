@@ -135,7 +135,7 @@ def test_runs_that_end_give_up_their_slots_without_moving_the_others_a_bit():
     mu = np.linspace(1.5, 6.0, n)  # each run's own plant (the model keeps mu = 3)
     setup = sc.build(config, "pid-smc", n=n, batch={"kd": kd, "kp": kp, "true_damping": mu})
 
-    def stop(k0, k1, signals):
+    def stop(k0, k1, signals, alive):
         return np.isin(np.arange(n), (2, 6)) & (k0 >= 100)
 
     both = simulate(_with_threads(setup, 2), setup.controller, stop=stop)

@@ -7,9 +7,9 @@ import pytest
 
 import smcsim
 from smcsim.engine import simulate
-from smcsim.loops import CostCap, quadratic_cost
 from smcsim.result import Status
 from smcsim.tuning import tune
+from smcsim.tuning.cap import CostCap, quadratic_cost
 from smcsim.tuning.optimizers import minimize
 from smcsim.tuning.problem import Space, TuningProblem
 
@@ -19,7 +19,7 @@ STOP = (1, 3)
 def _stop_some(n: int, calls: list):
     """A rule that stops runs ``STOP`` at its first call and records its windows."""
 
-    def rule(k0, k1, signals):
+    def rule(k0, k1, signals, alive):
         calls.append((k0, k1, {name: a.shape for name, a in signals.items()}))
         mask = np.zeros(n, dtype=bool)
         if len(calls) == 1:
@@ -63,7 +63,9 @@ def test_a_stop_rule_ends_runs_and_leaves_the_others_untouched(name, duration, c
 def test_a_stop_rule_returning_the_wrong_shape_is_refused():
     setup = smcsim.build(smcsim.load("vdp-track", {"duration": 1.0}), "pid-smc", n=3)
     with pytest.raises(ValueError, match=r"one bool per run, shape \(3,\)"):
-        simulate(setup.spec, setup.controller, stop=lambda k0, k1, s: np.zeros(2, dtype=bool))
+        simulate(
+            setup.spec, setup.controller, stop=lambda k0, k1, s, alive: np.zeros(2, dtype=bool)
+        )
 
 
 @pytest.mark.parametrize("weights", [{}, {"tv": 0.01, "effort": 1e-4}])
@@ -187,7 +189,7 @@ def test_a_run_that_diverges_leaves_its_groups_sum(compiled):
 
 def test_a_cost_cap_is_checked_before_any_work():
     setup = smcsim.build(smcsim.load("vdp-track", {"duration": 1.0}), "pid-smc", n=4)
-    with pytest.raises(ValueError, match="the cost cap covers 3 runs; the simulation has 4"):
+    with pytest.raises(ValueError, match="the stop rule covers 3 runs; the simulation has 4"):
         simulate(setup.spec, setup.controller, stop=CostCap(np.ones(3), 0.01))
     with pytest.raises(ValueError, match="cost cap room must be a number"):
         CostCap([np.nan], 0.01)
