@@ -3,6 +3,11 @@ moment, the imports of numpy, numba and MuJoCo included.
 
 It imports nothing heavy itself (``smcsim/__init__`` loads its names lazily), so the
 interrupt handler is in place before the command line module and its dependencies load.
+Three ways a Ctrl-C can go astray are handled: an extension module interrupted while it
+initialises raises an ``ImportError`` caused by the KeyboardInterrupt; a KeyboardInterrupt
+raised in a C callback (numba's compiler) is dropped as "unraisable", so it is sent again;
+and CPython kills a process at exit whose KeyboardInterrupt passed through such C code,
+so an interrupted command leaves with ``os._exit(130)`` once its clean-up has run.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 __all__ = ["main"]
@@ -30,12 +36,54 @@ def _late_interrupt(signum: int, frame: object) -> None:
     _leave_interrupted()
 
 
+def _from_interrupt(err: BaseException) -> bool:
+    """Whether ``err`` is a Ctrl-C, or was raised by one: an extension module interrupted
+    while it initialises fails with an ``ImportError`` caused by the KeyboardInterrupt."""
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
+class _Interrupt:
+    """Whether a Ctrl-C has come (set by the SIGINT handler below)."""
+
+    seen = False
+
+
+def _on_sigint(signum: int, frame: object) -> None:
+    _Interrupt.seen = True
+    raise KeyboardInterrupt
+
+
+def _unraisable(unraisable) -> None:
+    """``sys.unraisablehook`` of the command. A Ctrl-C that landed in a C callback (numba's
+    compiler calls back into Python through ctypes) is printed and dropped there: it is
+    sent again a moment later, from another thread, so that it is raised where Python can
+    handle it (and again, should it land in a callback once more). After a Ctrl-C, the
+    errors of objects it left half made (their destructors) are not news: not printed."""
+    if issubclass(unraisable.exc_type, KeyboardInterrupt):
+        again = threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT))
+        again.daemon = True
+        again.start()
+    elif not _Interrupt.seen:
+        sys.__unraisablehook__(unraisable)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    sys.unraisablehook = _unraisable
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _on_sigint)
     try:
         from smcsim.cli import main as run
 
         code = run(argv)
-    except KeyboardInterrupt:
+    except BaseException as err:
+        if not _from_interrupt(err):
+            raise
         print("smcsim: interrupted", file=sys.stderr)
         code = INTERRUPTED
     if code == INTERRUPTED:

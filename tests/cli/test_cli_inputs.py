@@ -65,7 +65,7 @@ def test_list_params_of_an_unknown_scenario_prints_only_the_error(capsys):
     assert "unknown scenario 'nosuch'" in captured.err
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 1.0, 2.0])
+@pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 0.8, 0.9, 1.0, 2.0])
 def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay):
     """From start-up (numpy, numba and MuJoCo still importing) to the simulation."""
     argv = [sys.executable, "-m", "smcsim", "run", "cartpole-balance", "--set", "duration=1000"]
