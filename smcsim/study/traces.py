@@ -12,7 +12,7 @@ __all__ = ["log_study"]
 
 
 def log_study(trace, outcome, summary: dict[str, Any], primary: str, worst: int) -> None:
-    """Log to ``trace`` (a :class:`smcsim.cli_trace.Trace`)."""
+    """Log to ``trace`` (a :class:`smcsim.cli.trace.Trace`)."""
     from smcsim.viz.study import log_success_map
 
     study, design = outcome.study, outcome.design

@@ -21,6 +21,7 @@ from helpers import ROOT, cli_argv, descendants, free_port, listening_addresses,
 import smcsim
 from smcsim import cli
 from smcsim import scenarios as sc
+from smcsim.cli import run as cli_run
 from smcsim.controllers import build_controller
 from smcsim.io import atomic_write_json
 from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams
@@ -130,7 +131,7 @@ def no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("a simulation started before the outputs were checked")
 
-    monkeypatch.setattr(cli, "simulate", refuse)
+    monkeypatch.setattr(cli_run, "simulate", refuse)
 
 
 @pytest.mark.parametrize("option", ["--json", "--rrd"])
@@ -173,7 +174,7 @@ def test_an_interrupted_run_keeps_the_previous_recording(tmp_path, monkeypatch, 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "atomic_write_json", interrupted)
+    monkeypatch.setattr(cli_run, "atomic_write_json", interrupted)
     code = cli.main(
         [
             "run",

@@ -92,7 +92,7 @@ def test_benchmarks_import_no_test_module():
 # or those below
 LAYERS = [
     ["_entry", "__main__"],
-    ["cli", "cli_trace", "cli_tune", "cli_robust", "figures", "report", "progress"],
+    ["cli", "figures", "report", "progress"],
     ["tuning", "study", "viz"],
     ["envs"],
     ["scenarios"],

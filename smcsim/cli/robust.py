@@ -3,19 +3,25 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
-from collections.abc import Sequence
 from typing import Any
 
 from smcsim import scenarios as sc
-from smcsim.cli_tune import flat, parse_pairs
-from smcsim.io import atomic_write_json, check_output_path
+from smcsim.cli.common import (
+    add_set_option,
+    check_outputs,
+    flat,
+    note,
+    parse_pairs,
+    print_table,
+    read_gains,
+)
+from smcsim.cli.trace import Trace, add_trace_options
+from smcsim.io import atomic_write_json
 from smcsim.network import CONNECT_TIMEOUT_S
 from smcsim.progress import bar
 from smcsim.report import format_value, unit_of
 
-__all__ = ["add_robust_parser", "cmd_robust", "read_gains"]
+__all__ = ["add_robust_parser", "cmd_robust"]
 
 HELP = (
     "Monte Carlo and grid studies of a true plant the controller does not know: success "
@@ -25,38 +31,7 @@ HELP = (
 )
 
 
-def read_gains(path: str | None, scenario: str, controllers: Sequence[str]) -> dict[str, Any]:
-    """The ``best_gains`` of a ``smcsim tune --json`` file (``{}`` without one).
-
-    The file must come from tuning ``scenario`` and one of ``controllers`` (a
-    ``swingup+LAW`` counts as ``swingup``): gains of another scenario or controller are
-    refused (``ValueError`` naming both), not applied where they mean something else.
-    """
-    if not path:
-        return {}
-    try:
-        with open(path) as fh:
-            data = json.load(fh)
-    except (OSError, ValueError) as err:
-        raise ValueError(f"--gains {path}: cannot read a JSON file ({err})") from None
-    gains = data.get("best_gains") if isinstance(data, dict) else None
-    if not isinstance(gains, dict):
-        raise ValueError(f"--gains {path}: no best_gains (write one with smcsim tune --json)")
-    tuned_on, tuned_for = data.get("scenario"), data.get("controller")
-    if tuned_on != scenario:
-        raise ValueError(
-            f"--gains {path}: tuned on scenario {tuned_on}, not {scenario}; give its values "
-            "with --set to use them here"
-        )
-    names = sorted({c.partition("+")[0] for c in controllers})
-    if tuned_for not in names:
-        raise ValueError(
-            f"--gains {path}: gains of controller {tuned_for}, not {' or '.join(names)}"
-        )
-    return gains
-
-
-def add_robust_parser(sub, trace_options) -> None:
+def add_robust_parser(sub) -> None:
     p = sub.add_parser(
         "robust", help="robustness study against a mismatched plant", description=HELP
     )
@@ -125,15 +100,8 @@ def add_robust_parser(sub, trace_options) -> None:
         default=3,
         help="worst samples per controller traced with --rrd (default 3)",
     )
-    p.add_argument(
-        "--set",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override scenario parameters (the nominal study)",
-    )
-    trace_options(p)
+    add_set_option(p, " of the nominal study")
+    add_trace_options(p)
     p.set_defaults(func=cmd_robust)
 
 
@@ -166,9 +134,7 @@ def _print_summary(outcome, summary: dict[str, Any], primary: str, unit: str) ->
         spread = " / ".join(format_value(primary, stats.get(k)) for k in ("median", "p95", "worst"))
         statuses = ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items()))
         lines.append([name, _pct(s["success_rate"]), f"[{_pct(lo)}, {_pct(hi)}]", statuses, spread])
-    widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
-    for r in lines:
-        print("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    print_table(lines)
     for name, s in summary.items():
         worst = s["worst_sample"]
         if worst and outcome.design.values:
@@ -188,18 +154,11 @@ def _print_cells(outcome, summary: dict[str, Any]) -> None:
         lines.append(
             [format_value(a, cell[a]) for a in axes] + [_pct(t[k]["success_rate"]) for t in tables]
         )
-    widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
     print("  success by cell:")
-    for r in lines:
-        print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
-
-
-def _note(text: str) -> None:
-    print(f"note: {text}", file=sys.stderr)
+    print_table(lines, indent="    ")
 
 
 def cmd_robust(args: argparse.Namespace) -> int:
-    from smcsim.cli_trace import Trace
     from smcsim.study import Study, controller_config, run_study, summarize
 
     nominal = sc.load(args.scenario)
@@ -217,17 +176,14 @@ def cmd_robust(args: argparse.Namespace) -> int:
         args.chunk,
     )
     design = study.design()  # every name and value is checked before any output or run
-    for option, value in (("--json", args.json), ("--csv", args.csv), ("--plot", args.plot)):
-        if value:
-            check_output_path(value, option)
+    check_outputs(args, "json", "csv", "plot")
     if args.plot:
         from smcsim.study.plot import check_plot
 
         check_plot(design)
     if args.worst < 0:
         raise ValueError(f"--worst must be >= 0, got {args.worst}")
-    trace = Trace(args, config.scenario.plant)
-    try:
+    with Trace(args, config.scenario.plant) as trace:
         total = len(study.tasks(design.size))
         with bar(f"robust {config.name}", total, unit="chunk") as progress:
             wins = {"ok": 0, "n": 0}
@@ -249,7 +205,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
                 on_task=on_task,
                 design=design,
                 connect_timeout=args.connect_timeout,
-                on_note=_note,
+                on_note=note,
             )
             progress.update(total - progress.n)
         primary = primary_metric(config)
@@ -280,8 +236,4 @@ def cmd_robust(args: argparse.Namespace) -> int:
             from smcsim.study.traces import log_study
 
             log_study(trace, outcome, summary, primary, args.worst)
-    except BaseException:
-        trace.abort()
-        raise
-    trace.close()
     return 0

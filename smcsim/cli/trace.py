@@ -19,7 +19,9 @@ __all__ = ["Trace", "add_trace_options"]
 class Trace:
     """The Rerun recording of a command, opened before any simulation (errors come first).
 
-    The ``.rrd`` file is whole or absent: it replaces its target only in :meth:`close`.
+    Used as ``with Trace(args, plant) as trace:``, it closes on success and drops a partial
+    recording on any exception. The ``.rrd`` file is whole or absent: it replaces its
+    target only in :meth:`close`.
     """
 
     def __init__(self, args: argparse.Namespace, plant: str) -> None:
@@ -46,6 +48,16 @@ class Trace:
             )
         self.recording.stream.send_blueprint(viz.blueprint(plant))
         self.count = 0
+
+    def __enter__(self) -> Trace:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        """Drop the partial recording on any exception (Ctrl-C included), else close it."""
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
 
     def log(self, setup: sc.Setup, result, label: str) -> None:
         if self.recording is None:

@@ -10,21 +10,12 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.io import atomic_write_json, check_output_path
+from smcsim.cli.common import add_set_option, check_outputs, flat, parse_pairs
+from smcsim.cli.trace import Trace, add_trace_options
+from smcsim.io import atomic_write_json
 from smcsim.progress import bar
 
-__all__ = ["add_tune_parser", "cmd_tune", "flat", "parse_pairs"]
-
-
-def parse_pairs(items: Sequence[str], option: str) -> dict[str, str]:
-    """``key=value`` items as a dict; ``ValueError`` naming ``option`` for a bad one."""
-    out: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"{option} expects key=value, got {item!r}")
-        out[key.strip()] = value.strip()
-    return out
+__all__ = ["add_tune_parser", "cmd_tune"]
 
 
 def _bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
@@ -50,12 +41,7 @@ def _floats(items: Sequence[str], option: str) -> dict[str, float]:
     return out
 
 
-def flat(groups) -> list[str]:
-    """Repeated ``nargs="+"`` options (lists of lists, or plain strings) as one list."""
-    return [item for group in groups for item in ([group] if isinstance(group, str) else group)]
-
-
-def add_tune_parser(sub, trace_options) -> None:
+def add_tune_parser(sub) -> None:
     from smcsim.tuning import METHODS
 
     p = sub.add_parser(
@@ -120,15 +106,8 @@ def add_tune_parser(sub, trace_options) -> None:
     p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
-    p.add_argument(
-        "--set",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override scenario parameters",
-    )
-    trace_options(p)
+    add_set_option(p)
+    add_trace_options(p)
     p.set_defaults(func=cmd_tune)
 
 
@@ -177,7 +156,6 @@ def _print_report(report: dict[str, Any]) -> None:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from smcsim.cli_trace import Trace
     from smcsim.tuning import tune
     from smcsim.tuning.problem import default_params
 
@@ -187,13 +165,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     log = args.log.split(",") if args.log else None
     cost = args.cost or ("swingup" if config.scenario.swingup_criteria else "ise")
     cases = [parse_pairs(group, "--case") for group in args.case] or [{}]
-    for option, value in (("--json", args.json), ("--checkpoint", args.checkpoint)):
-        if value:
-            check_output_path(value, option)
+    check_outputs(args, "json", "checkpoint")
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint PATH")
-    trace = Trace(args, config.scenario.plant)
-    try:
+    with Trace(args, config.scenario.plant) as trace:
         with bar(f"tune {config.name}", args.iters, unit="it") as progress:
 
             def on_iteration(entry: dict[str, float]) -> None:
@@ -232,10 +207,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
             run = simulate(setup.spec, setup.controller)
             log_tuning(trace.recording.stream, report, result, problem.space)
             trace.log(setup, run, f"tuned-{controller}")
-    except BaseException:
-        trace.abort()
-        raise
-    trace.close()
     if not np.isfinite(report["best_cost"]) or report["best_cost"] >= report["penalty"]:
         print("warning: no feasible point was found", file=sys.stderr)
         return 1

@@ -1,37 +1,23 @@
-"""The smcsim command line: list, run and compare.
-
-Errors are one line on stderr and exit status 2, never a traceback; every output path is
-checked before any simulation starts. Traces go to Rerun only when asked (``--rrd``,
-``--serve``, ``--connect``); nothing ever spawns a viewer window.
-"""
+"""``smcsim list``, ``run``, ``compare`` and ``figures``."""
 
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 from typing import Any
 
-from smcsim import __version__
 from smcsim import scenarios as sc
-from smcsim.cli_robust import add_robust_parser, read_gains
-from smcsim.cli_trace import Trace, add_trace_options
-from smcsim.cli_tune import add_tune_parser, flat, parse_pairs
+from smcsim.cli.common import check_outputs, parse_sets, print_table, read_gains
+from smcsim.cli.trace import Trace
 from smcsim.controllers import CONTROLLERS
 from smcsim.engine import simulate
-from smcsim.io import atomic_write_json, check_output_path
+from smcsim.io import atomic_write_json
 from smcsim.progress import fraction_callback
 from smcsim.report import applicable, format_value, metric_lines, unit_of
 
-__all__ = ["main"]
+__all__ = ["cmd_compare", "cmd_figures", "cmd_list", "cmd_run", "compare_runs"]
 
-DESCRIPTION = (
-    "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
-    "Commands: list, run, compare, tune, robust, figures."
-)
 TABLE_KEYS = (
     "rise_time_s",
     "settling_time_s",
@@ -49,19 +35,6 @@ SWINGUP_TABLE_KEYS = (
     "control_tv_steady",
     "max_abs_u",
 )
-
-
-def _parse_sets(groups: Sequence[Sequence[str]] | Sequence[str]) -> dict[str, str]:
-    """``--set a=1 b=2 --set c=3`` (each group a list of pairs) as a dict."""
-    return parse_pairs(flat(groups), "--set")
-
-
-def _check_outputs(args: argparse.Namespace) -> None:
-    """Every output path, before any work starts."""
-    if getattr(args, "json", None):
-        check_output_path(args.json, "--json")
-    if getattr(args, "rrd", None):
-        check_output_path(args.rrd, "--rrd")
 
 
 def _run_one(
@@ -120,7 +93,7 @@ def _load(args: argparse.Namespace, controllers: Sequence[str]) -> sc.ScenarioCo
     ``controllers``) and then ``--set`` applied."""
     gains = read_gains(getattr(args, "gains", None), args.scenario, controllers)
     config = sc.load(args.scenario, gains)
-    return config.with_overrides(_parse_sets(args.set))
+    return config.with_overrides(parse_sets(args.set))
 
 
 def _print_success_note(config: sc.ScenarioConfig) -> None:
@@ -132,9 +105,8 @@ def _print_success_note(config: sc.ScenarioConfig) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     _, controller = sc.resolve_controller(sc.load(args.scenario), args.controller)
     config, controller = sc.resolve_controller(_load(args, [controller]), args.controller)
-    _check_outputs(args)
-    trace = Trace(args, config.scenario.plant)
-    try:
+    check_outputs(args, "json", "rrd")
+    with Trace(args, config.scenario.plant) as trace:
         setup, result, metrics = _run_one(config, controller, controller)
         status = result.status[0].value
         out_units = result.output_units or "model units"
@@ -159,10 +131,6 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
             print(f"wrote {args.json}")
         trace.log(setup, result, controller)
-    except BaseException:
-        trace.abort()
-        raise
-    trace.close()
     return 0 if status == "ok" else 1
 
 
@@ -193,10 +161,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     config = _load(args, [controller for _, _, controller in compare_runs(nominal)])
     paper = config.scenario.paper_table or {}
     keys = _table_keys(config)
-    _check_outputs(args)
-    trace = Trace(args, config.scenario.plant)
+    check_outputs(args, "json", "rrd")
     rows: dict[str, dict[str, Any]] = {}
-    try:
+    with Trace(args, config.scenario.plant) as trace:
         last = None
         for label, run_config, controller in compare_runs(config):
             setup, result, metrics = _run_one(run_config, controller, label)
@@ -224,10 +191,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                     format_value("settling_time_s", p.get("settling_time_s")) if p else "-",
                 ]
             lines.append(line)
-        widths = [max(len(str(r[i])) for r in lines) for i in range(len(header))]
         print(f"scenario {config.name}")
-        for r in lines:
-            print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+        print_table(lines)
         _print_success_note(config)
         if args.json:
             atomic_write_json(
@@ -235,59 +200,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 {"scenario": config.name, "parameters": dict(config.values), "controllers": rows},
             )
             print(f"wrote {args.json}")
-    except BaseException:
-        trace.abort()
-        raise
-    trace.close()
     return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="smcsim", description=DESCRIPTION)
-    parser.add_argument("--version", action="version", version=f"smcsim {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("list", help="list scenarios and controllers")
-    p.add_argument("--params", metavar="SCENARIO", help="also list a scenario's parameters")
-    p.set_defaults(func=cmd_list)
-    for name, func, helptext in (
-        ("run", cmd_run, "simulate one scenario with one controller"),
-        ("compare", cmd_compare, "all controllers (or balance laws) on one scenario"),
-    ):
-        p = sub.add_parser(name, help=helptext, description=helptext)
-        p.add_argument("scenario", help=f"one of: {', '.join(sc.SCENARIOS)}")
-        if name == "run":
-            p.add_argument(
-                "--controller",
-                default=None,
-                help="controller name (default: the scenario's own); one of: "
-                f"{', '.join((*CONTROLLERS, 'swingup'))}",
-            )
-        p.add_argument(
-            "--set",
-            action="append",
-            nargs="+",
-            default=[],
-            metavar="KEY=VALUE",
-            help="override scenario parameters (--set a=1 b=2; repeatable); see "
-            "'smcsim list --params SCENARIO'",
-        )
-        p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
-        p.add_argument(
-            "--gains",
-            metavar="PATH",
-            help="run with the best_gains of a 'smcsim tune --json' file (before --set)",
-        )
-        add_trace_options(p)
-        p.set_defaults(func=func)
-    add_tune_parser(sub, add_trace_options)
-    add_robust_parser(sub, add_trace_options)
-    p = sub.add_parser("figures", help="regenerate the paper's result figures as PNG")
-    p.add_argument("--out", default=".", metavar="DIR", help="folder to write into (default .)")
-    p.add_argument(
-        "--only", type=int, nargs="+", metavar="N", help="only these figures (3-7, 9, 10, 11)"
-    )
-    p.set_defaults(func=cmd_figures)
-    return parser
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
@@ -296,33 +209,3 @@ def cmd_figures(args: argparse.Namespace) -> int:
     for path in write_figures(args.out, args.only):
         print(f"wrote {path}")
     return 0
-
-
-def _terminate(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt  # the same clean-up as Ctrl-C: partial files are removed
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return int(args.func(args))
-    except BrokenPipeError:  # the reader went away (smcsim list | head): stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141  # 128 + SIGPIPE, as a shell reports it
-    except (ValueError, OSError) as err:
-        print(f"smcsim: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("smcsim: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

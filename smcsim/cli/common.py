@@ -1,0 +1,109 @@
+"""What the command modules share: option parsing, ``--gains`` files, output checks,
+notes and tables. Imports nothing of the commands themselves."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from smcsim.io import check_output_path
+
+__all__ = [
+    "add_set_option",
+    "check_outputs",
+    "flat",
+    "note",
+    "parse_pairs",
+    "parse_sets",
+    "print_table",
+    "read_gains",
+]
+
+
+def parse_pairs(items: Sequence[str], option: str) -> dict[str, str]:
+    """``key=value`` items as a dict; ``ValueError`` naming ``option`` for a bad one."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"{option} expects key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def flat(groups) -> list[str]:
+    """Repeated ``nargs="+"`` options (lists of lists, or plain strings) as one list."""
+    return [item for group in groups for item in ([group] if isinstance(group, str) else group)]
+
+
+def parse_sets(groups: Sequence[Sequence[str]] | Sequence[str]) -> dict[str, str]:
+    """``--set a=1 b=2 --set c=3`` (each group a list of pairs) as a dict."""
+    return parse_pairs(flat(groups), "--set")
+
+
+def read_gains(path: str | None, scenario: str, controllers: Sequence[str]) -> dict[str, Any]:
+    """The ``best_gains`` of a ``smcsim tune --json`` file (``{}`` without one).
+
+    The file must come from tuning ``scenario`` and one of ``controllers`` (a
+    ``swingup+LAW`` counts as ``swingup``): gains of another scenario or controller are
+    refused (``ValueError`` naming both), not applied where they mean something else.
+    """
+    if not path:
+        return {}
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except (OSError, ValueError) as err:
+        raise ValueError(f"--gains {path}: cannot read a JSON file ({err})") from None
+    gains = data.get("best_gains") if isinstance(data, dict) else None
+    if not isinstance(gains, dict):
+        raise ValueError(f"--gains {path}: no best_gains (write one with smcsim tune --json)")
+    tuned_on, tuned_for = data.get("scenario"), data.get("controller")
+    if tuned_on != scenario:
+        raise ValueError(
+            f"--gains {path}: tuned on scenario {tuned_on}, not {scenario}; give its values "
+            "with --set to use them here"
+        )
+    names = sorted({c.partition("+")[0] for c in controllers})
+    if tuned_for not in names:
+        raise ValueError(
+            f"--gains {path}: gains of controller {tuned_for}, not {' or '.join(names)}"
+        )
+    return gains
+
+
+def check_outputs(args: argparse.Namespace, *options: str) -> None:
+    """Every output path among ``options`` (attribute names: ``json``, ``rrd``, ...),
+    before any work starts."""
+    for name in options:
+        value = getattr(args, name, None)
+        if value:
+            check_output_path(value, "--" + name.replace("_", "-"))
+
+
+def note(text: str) -> None:
+    """What a user should know, on stderr (not an error)."""
+    print(f"note: {text}", file=sys.stderr)
+
+
+def print_table(rows: Sequence[Sequence[str]], indent: str = "  ") -> None:
+    """Rows of text cells (the first the header), each column as wide as its widest."""
+    widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        print(indent + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+
+
+def add_set_option(p: argparse.ArgumentParser, what: str = "") -> None:
+    """``--set KEY=VALUE ...`` (repeatable), the scenario overrides every command takes."""
+    p.add_argument(
+        "--set",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"override scenario parameters{what} (--set a=1 b=2; repeatable); see "
+        "'smcsim list --params SCENARIO'",
+    )
