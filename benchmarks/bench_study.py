@@ -12,7 +12,7 @@ same run.
    one compiled ``MjModel`` per sample (``Batch.set_models``; compile time counted), and
    one engine call per sample (grouping by model).
 2. The same kind of study (fewer samples, chunks of 100) on two local worker processes
-   and on a two-worker Dask ``LocalCluster``, start-up included. Target: the cluster
+   and on the two-worker Dask cluster of ``--dask-local``, start-up included. Target: the cluster
    within 25 % of the local workers.
 
 Each configuration is timed twice (the cluster comparison three times), alternating, and
@@ -164,9 +164,9 @@ def main() -> None:
     same = a.rows == b.rows
     print(
         f"{m} samples in chunks of 100: 2 local processes {local:.2f} s, "
-        f"2-worker Dask LocalCluster {cluster:.2f} s (start-up included); rows identical: {same}"
+        f"2-worker Dask cluster {cluster:.2f} s (start-up included); rows identical: {same}"
     )
-    print(f"RATIO LocalCluster / local workers wall time: {cluster / local:.2f} (target <= 1.25)")
+    print(f"RATIO Dask cluster / local workers wall time: {cluster / local:.2f} (target <= 1.25)")
 
 
 if __name__ == "__main__":
