@@ -5,7 +5,10 @@
 2. Van der Pol (50 runs, 10 s, pid-smc) against a ``scipy.integrate.solve_ivp`` loop over
    the same 50 runs (the same law inside the right-hand side, continuous time, RK45).
 
-Usage: python benchmarks/bench_engine.py [--repeat 3]
+``--json PATH`` writes the figures for ``benchmarks/render_results.py`` (the docs' table
+comes from ``docs/results/bench_engine.json``).
+
+Usage: python benchmarks/bench_engine.py [--repeat 5] [--json PATH]
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from scipy.integrate import solve_ivp
 
 from smcsim import scenarios as sc
 from smcsim.engine import simulate
+from smcsim.io import atomic_write_json
 
 N = 50
 
@@ -122,10 +126,14 @@ def main() -> None:
         default=f"1,{os.cpu_count() or 1}",
         help="comma-separated thread counts (default: 1 and all CPUs)",
     )
+    parser.add_argument("--json", metavar="PATH", help="write the figures for the docs")
     args = parser.parse_args()
     print(f"batch: {N} runs of 10 s, best of {args.repeat}")
-    for nthread in sorted({int(v) for v in args.threads.split(",")}):
+    threads = sorted({int(v) for v in args.threads.split(",")})
+    ratios: dict[int, tuple[float, float]] = {}
+    for nthread in threads:
         quiet, sine, base = cartpole(args.repeat, nthread)
+        ratios[nthread] = (quiet / base, sine / base)
         print(f"[{nthread} thread{'s' if nthread > 1 else ''}]")
         print(f"cart-pole closed loop, no disturbance  {quiet:8.1f} episodes/s")
         print(f"cart-pole closed loop, d = 10 sin t    {sine:8.1f} episodes/s")
@@ -138,6 +146,42 @@ def main() -> None:
     print(f"solve_ivp loop                        {base:8.1f} episodes/s")
     print(f"  ratio compiled/scipy                {ours / base:8.1f}  (target >= 50)")
     print(f"  ratio numpy/scipy                   {numpy_loop / base:8.1f}")
+    if args.json:
+        write_json(args, threads, ratios, ours, numpy_loop, base)
+
+
+def write_json(args, threads, ratios, ours: float, numpy_loop: float, base: float) -> None:
+    """The ratios as the docs' table (``benchmarks/render_results.py``)."""
+    heads = [f"{t} thread{'s' if t > 1 else ''}" for t in threads]
+    rows = [
+        [
+            "closed-loop cart-pole / open-loop `mujoco.rollout`, 50 runs × 10 s",
+            *(f"{ratios[t][0]:.2f}" for t in threads),
+            "≥ 0.8",
+        ],
+        [
+            "same with `d = 10 sin t` (per-substep disturbance)",
+            *(f"{ratios[t][1]:.2f}" for t in threads),
+            "",
+        ],
+        [
+            f"Van der Pol engine / `solve_ivp` loop, 50 runs × 10 s ({ours:,.0f} episodes/s)",
+            *(f"{ours / base:.0f}" if t == threads[-1] else "" for t in threads),
+            "≥ 50",
+        ],
+        [
+            "same, every period in Python/numpy (`compiled=False`)",
+            *(f"{numpy_loop / base:.1f}" if t == threads[0] else "" for t in threads),
+            "",
+        ],
+    ]
+    data = {
+        "command": "python benchmarks/bench_engine.py --json docs/results/bench_engine.json",
+        "machine": f"{os.cpu_count()} CPUs",
+        "tables": {"ratios": {"columns": ["", *heads, "target"], "rows": rows}},
+    }
+    atomic_write_json(args.json, data)
+    print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
