@@ -6,7 +6,12 @@ differ); a cell is the success rate in % by the scenario's own criterion (balanc
 the track and |theta| <= 0.05 rad over the last 2 s; swing-up: its criteria; tank: |e|
 <= 1 cm over the last 100 s of each set point), with the failure kinds seen.
 
-Usage: ``python benchmarks/robust_findings.py [--figures DIR]`` (about a minute on 2 cores).
+``--json PATH`` writes the tables for ``benchmarks/render_results.py`` (the docs' tables
+come from ``docs/results/robust_findings.json``): one per scenario, a row per parameter
+value.
+
+Usage: ``python benchmarks/robust_findings.py [--figures DIR] [--json PATH]`` (about a
+minute on 2 cores).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from smcsim.io import atomic_write_json
 from smcsim.study import Study, run_study, summarize
 from smcsim.study.plot import plot_study
 
@@ -57,7 +63,27 @@ def primary(scenario: str) -> str:
     return "final_max_abs_theta_rad" if scenario == "cartpole-swingup" else "final_max_abs_error"
 
 
-def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> None:
+# how a table names the scenario's own setting where other rows of it change it
+DEFAULT_SETTING = {"cartpole-balance": "d = 10 sin t: "}
+# how each varied parameter is named in the tables, and how its values are shown
+LABELS = {
+    "true_pole_mass": ("pole mass", lambda v, nominal: f"{100 * (v / nominal - 1):+.1f} %"),
+    "delay_periods": ("control delay (periods)", lambda v, nominal: f"{v:g}"),
+    "noise_theta": ("angle noise σ (rad)", lambda v, nominal: f"{v:g}"),
+    "noise_theta_dot": ("rate noise σ (rad/s)", lambda v, nominal: f"{v:g}"),
+    "true_slider_friction": ("slider friction (N)", lambda v, nominal: f"{v:g}"),
+    "true_hinge_friction": ("hinge friction (N m)", lambda v, nominal: f"{v:g}"),
+    "true_hinge_damping": ("hinge damping (N m s/rad)", lambda v, nominal: f"{v:g}"),
+    "leak_k": ("leak k ((L/h)/√cm)", lambda v, nominal: f"{v:g}"),
+    "true_discharge": (
+        "discharge coefficient",
+        lambda v, nominal: f"{100 * (v / nominal - 1):+.0f} %",
+    ),
+}
+
+
+def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> list[list[str]]:
+    """Print one sweep's table; its rows ``[setting, parameter, value, rates...]``."""
     names = controllers(scenario)
     study = Study(scenario, overrides, names, (vary,), samples, seed=0)
     out = run_study(study)
@@ -70,6 +96,12 @@ def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> Non
     )
     print("| " + axis + " | " + " | ".join(n.removeprefix("swingup+") for n in names) + " |")
     print("|---" * (len(names) + 1) + "|")
+    label, shown = LABELS[axis]
+    config = study.config()
+    param = config.scenario.schema()[axis]
+    nominal = param.model_value(config.values)
+    nominal = float(config[axis]) if nominal is None else nominal
+    table = []
     for k, cell in enumerate(summary[names[0]]["cells"]):
         rates = []
         for n in names:
@@ -80,6 +112,9 @@ def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> Non
                 f"{100 * c['success_rate']:.0f}" + (f" ({', '.join(kinds)})" if kinds else "")
             )
         print(f"| {cell[axis]:g} | " + " | ".join(rates) + " |")
+        extra = f"{setting}: " if setting != "defaults" else DEFAULT_SETTING.get(scenario, "")
+        table.append([f"{extra}{label}", shown(cell[axis], nominal), *rates])
+    return table
 
 
 def grid_map(scenario: str, figures: str | None) -> None:
@@ -104,14 +139,26 @@ def grid_map(scenario: str, figures: str | None) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figures", metavar="DIR", help="write the two maps as PNG here")
+    ap.add_argument("--json", metavar="PATH", help="write the tables for the docs")
     args = ap.parse_args()
     start = time.perf_counter()
+    tables = {}
     for scenario, sweeps in SWEEPS.items():
+        rows = []
         for overrides, vary, samples in sweeps:
-            sweep(scenario, overrides, vary, samples)
+            rows += sweep(scenario, overrides, vary, samples)
+        laws = [n.removeprefix("swingup+") for n in controllers(scenario)]
+        tables[scenario] = {"columns": ["varied", "value", *laws], "rows": rows}
     for scenario in MAPS:
         grid_map(scenario, args.figures)
     print(f"\ntotal {time.perf_counter() - start:.0f} s")
+    if args.json:
+        command = "python benchmarks/robust_findings.py --figures docs/figures --json "
+        atomic_write_json(
+            args.json,
+            {"command": command + "docs/results/robust_findings.json", "tables": tables},
+        )
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
