@@ -1,5 +1,5 @@
-"""The swing-up over the mismatch envelope, before and after: success rate (95 % Wilson
-interval) and swing-up time for each balance law, and the balance law alone.
+"""The swing-up over the mismatch envelope, the plain and the default one: success rate
+(95 % Wilson interval) and swing-up time for each balance law, and the balance law alone.
 
 Envelope, each uniform and independent: pole mass x[0.7, 1.3], centre-of-mass distance
 x[0.85, 1.15], pole inertia x[0.7, 1.3], cart mass x[0.7, 1.3], hinge damping [0, 0.01]
@@ -7,18 +7,22 @@ N m s/rad, slider Coulomb friction [0, 0.5] N, motor gain x[0.85, 1.15], a contr
 of 0 or 1 period, sensor noise sigma 1e-3 on x and theta, 1e-2 on their rates; 200
 samples, seed 0. The controller keeps the nominal model.
 
-"Before" is the plain swing-up (:data:`smcsim.scenarios.cartpole.PLAIN_SWINGUP_SETTINGS`:
-the model's energy, the balance law capturing alone) with the paper's law (no
-anti-windup); "after" the default swing-up. Swing-up times are over the successful samples.
+The plain swing-up is :data:`smcsim.scenarios.cartpole.PLAIN_SWINGUP_SETTINGS` (the
+model's energy, the balance law capturing alone), with the paper's law (no anti-windup)
+or the anti-windup. Swing-up times are over the successful samples. ``--json PATH`` writes
+the table for ``benchmarks/render_results.py`` (``docs/results/robust_swingup.json``).
 
-Usage: ``python benchmarks/robust_swingup.py [--samples 200] [--seed 0]`` (2 - 4 minutes on
-2 cores).
+Usage: ``python benchmarks/robust_swingup.py [--samples 200] [--seed 0] [--json PATH]``
+(2 - 4 minutes on 2 cores).
 """
 
 from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
+from smcsim.io import atomic_write_json
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
 from smcsim.study.envelopes import CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE
@@ -28,9 +32,9 @@ NOISE = dict(CARTPOLE_SENSOR_NOISE)
 LAWS = ("pid-smc", "pid-smc-eq", "smc", "pid")
 PLAIN = dict(PLAIN_SWINGUP_SETTINGS)
 SETTINGS = {
-    "before: plain swing-up, the paper's law (no anti-windup)": {**PLAIN, "anti_windup": "off"},
-    "plain swing-up, anti-windup": PLAIN,
-    "after: default swing-up": {},
+    "the plain swing-up, the paper's law (no anti-windup)": {**PLAIN, "anti_windup": "off"},
+    "the plain swing-up, anti-windup": PLAIN,
+    "**the default swing-up**": {},
     "default, the balance law capturing (swing_capture=law)": {"swing_capture": "law"},
     "default, the model's energy (swing_observer=off)": {"swing_observer": "off"},
 }
@@ -40,11 +44,21 @@ def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
+def _times(rows, name: str) -> tuple[float | None, float | None]:
+    """Median and 95th percentile of the swing-up time over the successful samples."""
+    times = [r["swingup_time_s"] for r in rows if r["controller"] == name and r["success"]]
+    if not times:
+        return None, None
+    return float(np.median(times)), float(np.percentile(times, 95))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0, help="the study's seed (the samples drawn)")
+    ap.add_argument("--json", metavar="PATH", help="write the table for the docs")
     args = ap.parse_args()
+    rows = []
     print("| setting | balance law | success % [95 % CI] | swing-up time median / p95 (s) |")
     print("|---|---|---|---|")
     for label, overrides in SETTINGS.items():
@@ -62,12 +76,20 @@ def main() -> None:
         for name in names:
             s = summary[name]
             lo, hi = s["success_rate_95ci"]
-            t = s["metrics"]["swingup_time_s"]
-            print(
-                f"| {label} | {name.removeprefix('swingup+')} | {100 * s['success_rate']:.1f} "
-                f"[{100 * lo:.1f}, {100 * hi:.1f}] | {_fmt(t['median'])} / {_fmt(t['p95'])} |"
+            median, p95 = _times(out.rows, name)
+            rows.append(
+                [
+                    label,
+                    name.removeprefix("swingup+"),
+                    f"{100 * s['success_rate']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]",
+                    f"{_fmt(median)} / {_fmt(p95)}",
+                ]
             )
-    for label, overrides in (("before", {"anti_windup": "off"}), ("default", {})):
+            print("| " + " | ".join(rows[-1]) + " |")
+    for label, overrides in (
+        ("the balance law alone, the paper's law", {"anti_windup": "off"}),
+        ("the balance law alone, anti-windup", {}),
+    ):
         study = Study(
             "cartpole-balance",
             {**NOISE, "force_limit": 10.0, **overrides},
@@ -79,10 +101,26 @@ def main() -> None:
         out = run_study(study)
         s = summarize(out.rows, out.design, ("pid-smc",), "final_max_abs_error")["pid-smc"]
         lo, hi = s["success_rate_95ci"]
-        print(
-            f"| balance alone ({label}), cartpole-balance with 10 N | pid-smc | "
-            f"{100 * s['success_rate']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] | – |"
+        rows.append(
+            [
+                f"{label} (`cartpole-balance`, 10 N limit)",
+                "pid-smc",
+                f"{100 * s['success_rate']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]",
+                "–",
+            ]
         )
+        print("| " + " | ".join(rows[-1]) + " |")
+    if args.json:
+        command = "python benchmarks/robust_swingup.py --json docs/results/robust_swingup.json"
+        columns = [
+            "setting",
+            "balance law",
+            "success % [95 % CI]",
+            "swing-up time median / p95 (s)",
+        ]
+        table = {"columns": columns, "rows": rows}
+        atomic_write_json(args.json, {"command": command, "tables": {"envelope": table}})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
