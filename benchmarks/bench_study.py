@@ -18,7 +18,11 @@ same run.
 Each configuration is timed twice (the cluster comparison three times), alternating, and
 the faster time is kept.
 
-Usage: ``python benchmarks/bench_study.py [--samples 1000] [--cluster-samples 1000]``
+``--json PATH`` writes the ratios for ``benchmarks/render_results.py`` (the docs' table
+comes from ``docs/results/bench_study.json``).
+
+Usage: ``python benchmarks/bench_study.py [--samples 1000] [--cluster-samples 1000]
+[--json PATH]``
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.engine import simulate
+from smcsim.io import atomic_write_json
 from smcsim.plants import mujoco_cartpole
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mjcf import build_spec
@@ -106,6 +111,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--cluster-samples", type=int, default=1000)
+    ap.add_argument("--json", metavar="PATH", help="write the ratios for the docs")
     args = ap.parse_args()
     n, threads = args.samples, os.cpu_count() or 1
     print(f"{n} samples of cartpole-balance (10 s), pid-smc, {threads} MuJoCo threads")
@@ -167,6 +173,30 @@ def main() -> None:
         f"2-worker Dask cluster {cluster:.2f} s (start-up included); rows identical: {same}"
     )
     print(f"RATIO Dask cluster / local workers wall time: {cluster / local:.2f} (target <= 1.25)")
+    if args.json:
+        rows = [
+            ["study / one nominal model (throughput)", f"{base / wall:.2f}", "≥ 0.7"],
+            [
+                "study / one model with the samples' mean damping and friction",
+                f"{same_physics / wall:.2f}",
+                "",
+            ],
+            [
+                "study without friction (masses, damping) / one nominal model",
+                f"{base / no_friction:.2f}",
+                "",
+            ],
+            [
+                "2-worker Dask cluster (`--dask-local`) / 2 local processes, wall time with "
+                f"start-up (rows identical: {'yes' if same else 'no'})",
+                f"{cluster / local:.2f}",
+                "≤ 1.25",
+            ],
+        ]
+        table = {"columns": ["", "ratio", "target"], "rows": rows}
+        command = "python benchmarks/bench_study.py --json docs/results/bench_study.json"
+        atomic_write_json(args.json, {"command": command, "tables": {"ratios": table}})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
