@@ -1,8 +1,10 @@
 """Rerun logging cost of a 10 s cart-pole trace against simulating it, in one run.
 
-Usage: python benchmarks/bench_logging.py [--repeat 5]
+Usage: python benchmarks/bench_logging.py [--repeat 5] [--json PATH]
 Prints the best-of-N time to simulate one cart-pole-swingup run, to log its whole trace
-(every entity of smcsim.viz.log_run) to an .rrd file, and to send the blueprint.
+(every entity of smcsim.viz.log_run) to an .rrd file, and to send the blueprint;
+``--json PATH`` writes them for ``benchmarks/render_results.py``
+(``docs/results/bench_logging.json``).
 """
 
 from __future__ import annotations
@@ -15,11 +17,13 @@ from pathlib import Path
 from smcsim import scenarios as sc
 from smcsim import viz
 from smcsim.engine import simulate
+from smcsim.io import atomic_write_json
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--json", metavar="PATH", help="write the figures for the docs")
     args = parser.parse_args()
     config = sc.load("cartpole-swingup")
     setup = sc.build(config, "swingup")
@@ -47,6 +51,20 @@ def main() -> None:
     print(f"send the blueprint (once per file)      {bp * 1e3:8.1f} ms")
     print(f"  trace logging / simulating            {log / sim:8.1%}  (target well under 10 %)")
     print(f"  with the blueprint                    {(log + bp) / sim:8.1%}")
+    if args.json:
+        rows = [
+            ["simulate one 10 s `cartpole-swingup` run", f"{sim * 1e3:.0f} ms", ""],
+            [
+                "log its trace to Rerun (`send_columns`) / simulating it",
+                f"{log / sim:.1%}",
+                "well under 10 %",
+            ],
+            ["the same with the blueprint (sent once per file)", f"{(log + bp) / sim:.1%}", ""],
+        ]
+        table = {"columns": ["", "measured", "target"], "rows": rows}
+        command = "python benchmarks/bench_logging.py --json docs/results/bench_logging.json"
+        atomic_write_json(args.json, {"command": command, "tables": {"cost": table}})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
