@@ -11,7 +11,7 @@ from smcsim.cli.common import (
     check_outputs,
     flat,
     note,
-    parse_pairs,
+    parse_sets,
     print_table,
     read_gains,
 )
@@ -164,7 +164,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
     nominal = sc.load(args.scenario)
     controllers = tuple(flat(args.controller)) or (nominal.scenario.default_controller,)
     gains = read_gains(args.gains, args.scenario, controllers)
-    overrides = {**gains, **parse_pairs(flat(args.set), "--set")}
+    overrides = {**gains, **parse_sets(args.set)}
     config = sc.load(args.scenario, overrides)
     study = Study(
         args.scenario,

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.cli.common import add_set_option, check_outputs, flat, parse_pairs
+from smcsim.cli.common import add_set_option, check_outputs, flat, parse_pairs, parse_sets
 from smcsim.cli.trace import Trace, add_trace_options
 from smcsim.io import atomic_write_json
 from smcsim.progress import bar
@@ -159,7 +159,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from smcsim.tuning import tune
     from smcsim.tuning.problem import default_params
 
-    config = sc.load(args.scenario, parse_pairs(flat(args.set), "--set"))
+    config = sc.load(args.scenario, parse_sets(args.set))
     config, controller = sc.resolve_controller(config, args.controller)
     params = args.params.split(",") if args.params else list(default_params(controller))
     log = args.log.split(",") if args.log else None
