@@ -9,7 +9,11 @@
   engine alone on the same batch of 50 (target: under 40 s, close to the engine's own
   throughput), and the optimiser's share of the wall time (target: under 5 %).
 
-Usage: ``python benchmarks/bench_tuning.py [--scenario-iters N]`` (``N < 90`` for a quick look).
+``--json PATH`` writes the figures for ``benchmarks/render_results.py``
+(``docs/results/bench_tuning.json``). Run it with nothing else on the machine.
+
+Usage: ``python benchmarks/bench_tuning.py [--scenario-iters N] [--json PATH]`` (``N < 90``
+for a quick look).
 """
 
 from __future__ import annotations
@@ -26,9 +30,11 @@ import numpy as np
 
 import smcsim
 from smcsim.engine import simulate
+from smcsim.io import atomic_write_json
 from smcsim.tuning import tune
 
 PARAMS = ["kp", "ki", "kd", "k", "ksc"]
+COMMAND = "python benchmarks/bench_tuning.py --json docs/results/bench_tuning.json"
 
 
 def vdp_command(iters: int) -> tuple[float, float, dict]:
@@ -80,18 +86,20 @@ def cartpole(iters: int) -> tuple[float, float, dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario-iters", type=int, default=90)
+    parser.add_argument("--json", metavar="PATH", help="write the figures for the docs")
     args = parser.parse_args()
     iters = args.scenario_iters
     print(f"paper budget: 50 particles x {iters} iterations = {50 * iters} episodes")
-    cold, warm, report = vdp_command(iters)
+    cold, warm, vdp_report = vdp_command(iters)
     print(f"vdp-track, whole command, empty numba cache (compiles)   {cold:6.2f} s  (target < 5 s)")
     print(f"vdp-track, whole command, numba cache warm               {warm:6.2f} s")
     print(
-        f"  the tuning loop itself                                 {report['wall_time_s']:6.2f} s"
+        f"  the tuning loop itself                                 "
+        f"{vdp_report['wall_time_s']:6.2f} s"
     )
     print(
         f"  optimiser share of the tuning loop                     "
-        f"{100 * report['optimizer_time_fraction']:5.2f} %"
+        f"{100 * vdp_report['optimizer_time_fraction']:5.2f} %"
     )
     (wall, full), engine, (report, full_report) = cartpole(iters)
     print(
@@ -117,6 +125,49 @@ def main() -> None:
         f"{100 * report['optimizer_time_fraction']:5.2f} %, "
         f"{100 * full_report['optimizer_time_fraction']:.2f} %  (target < 5 %)"
     )
+    if args.json:
+        vdp_share = 100 * vdp_report["optimizer_time_fraction"]
+        rows = [
+            [
+                "`smcsim tune vdp-track`, whole command, empty numba cache (compiles)",
+                f"{cold:.2f} s",
+                "< 5 s: " + ("met" if cold < 5 else "missed"),
+            ],
+            [
+                "the same with numba's cache warm",
+                f"{warm:.2f} s (tuning loop {vdp_report['wall_time_s']:.2f} s)",
+                "",
+            ],
+            [
+                "`cartpole-balance` tuning run, as the command runs it (capped)",
+                f"{wall:.2f} s",
+                "< 40 s: " + ("met" if wall < 40 else "missed"),
+            ],
+            [
+                "control periods that run simulated",
+                f"{share:.1f} % ({stopped} of {50 * iters} points stopped at their bound)",
+                "",
+            ],
+            [
+                "the same run with every point in full (`--no-cap`; the same gains, checked)",
+                f"{full:.2f} s",
+                "",
+            ],
+            [
+                f"the engine alone, {iters} calls of the same 50-run batch, the paper's gains",
+                f"{engine:.2f} s",
+                "",
+            ],
+            [
+                "optimiser's share of the wall time (Van der Pol / cart-pole capped / in full)",
+                f"{vdp_share:.2f} % / {100 * report['optimizer_time_fraction']:.2f} % / "
+                f"{100 * full_report['optimizer_time_fraction']:.2f} %",
+                "< 5 %",
+            ],
+        ]
+        table = {"columns": ["", "measured", "target"], "rows": rows}
+        atomic_write_json(args.json, {"command": COMMAND, "tables": {"speed": table}})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 A benchmark run with ``--json docs/results/NAME.json`` writes its figures there: the
 command that made them and its tables, each ``{"columns": [...], "rows": [[...], ...]}``
-of cells the benchmark has formatted. A page of ``docs/`` marks where a table goes:
+of cells the benchmark has formatted. A page of ``docs/``, or the README beside that
+folder, marks where a table goes:
 
     <!-- results: NAME/TABLE -->
     (the rendered table)
@@ -62,10 +63,16 @@ def blocks(page: str, results: Path):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only check; write nothing")
-    parser.add_argument("--docs", type=Path, default=DOCS, help="the docs folder (default: ours)")
+    parser.add_argument(
+        "--docs",
+        type=Path,
+        default=DOCS,
+        help="the docs folder, README.md beside it (default: ours)",
+    )
     args = parser.parse_args()
     stale = []
-    for page in sorted(args.docs.glob("*.md")):
+    readme = args.docs.parent / "README.md"
+    for page in sorted(args.docs.glob("*.md")) + ([readme] if readme.exists() else []):
         text = page.read_text()
         out, last = [], 0
         for match, rendered in blocks(text, args.docs / "results"):

@@ -1,8 +1,12 @@
-"""Swing-up figures: our model over perturbed hanging starts, and foreign MuJoCo cart-poles.
+"""Swing-up figures: our model from rest and over perturbed hanging starts, the plain
+swing-up beside it, and the foreign MuJoCo cart-poles through ``make_policy``.
 
-Usage: python benchmarks/swingup_figures.py [--seeds 20]
-Each start perturbs theta = pi, x, and both rates by N(0, 0.05 rad), N(0, 0.05 m),
-N(0, 0.1 rad/s), N(0, 0.05 m/s). Prints success count and swing-up time min/median/max.
+Each perturbed start moves theta = pi, x, and both rates by N(0, 0.05 rad), N(0, 0.05 m),
+N(0, 0.1 rad/s), N(0, 0.05 m/s). Prints success count and swing-up time min/median/max;
+``--json PATH`` writes the table for ``benchmarks/render_results.py``
+(``docs/results/swingup_figures.json``).
+
+Usage: ``python benchmarks/swingup_figures.py [--seeds 20] [--json PATH]``
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ import argparse
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
+from smcsim.io import atomic_write_json
 from smcsim.models.foreign import (
     NAMES,
     foreign_models,
@@ -22,6 +26,10 @@ from smcsim.models.foreign import (
 )
 from smcsim.plants.mjcf import read_cartpole
 from smcsim.policy import make_policy, run_policy
+from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
+
+COMMAND = "python benchmarks/swingup_figures.py --json docs/results/swingup_figures.json"
+COLUMNS = ["case", "success", "swing-up time min / median / max (s)", "max \\|x\\| (m)"]
 
 FOREIGN = dict(
     zip(
@@ -36,28 +44,53 @@ FOREIGN = dict(
 )
 
 
-def summary(label: str, times: list[float | None], successes: int, n: int) -> None:
+def summary(
+    label: str, times: list[float | None], successes: int, n: int, max_x: float | None = None
+) -> list[str]:
+    """A table row: successes out of ``n``, the swing-up times, the cart's largest travel."""
     done = np.array([t for t in times if t is not None])
-    span = (
-        f"{done.min():.2f} / {np.median(done):.2f} / {done.max():.2f} s" if done.size else "never"
-    )
-    print(f"{label:52s} success {successes}/{n}   swing-up min/median/max {span}")
+    if not done.size:
+        span = "never"
+    elif n == 1:
+        span = f"{done[0]:.2f}"
+    else:
+        span = f"{done.min():.2f} / {np.median(done):.2f} / {done.max():.2f}"
+    row = [label, f"{successes}/{n}", span, "" if max_x is None else f"{max_x:.2f}"]
+    print(" | ".join(row))
+    return row
+
+
+def from_rest(label: str, overrides: dict) -> list[str]:
+    """``smcsim run cartpole-swingup`` from hanging at rest, with ``overrides``."""
+    config = sc.load("cartpole-swingup").with_overrides(overrides)
+    m = sc.scenario_metrics(config, sc.run(config))
+    return summary(label, [m["swingup_time_s"]], int(m["success"]), 1, m["max_abs_cart_position_m"])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--json", metavar="PATH", help="write the table for the docs")
     args = parser.parse_args()
     n = args.seeds
+    rows = [
+        from_rest("ours, from rest (θ = π)", {}),
+        from_rest(
+            "plain swing-up (`PLAIN_SWINGUP_SETTINGS`), from rest", dict(PLAIN_SWINGUP_SETTINGS)
+        ),
+    ]
     batch = perturbed_hanging(n, np.random.default_rng(0))
-    result = sc.run(sc.load("cartpole-swingup"), n=n, batch=batch)
-    metrics = [swingup_metrics(result, i, force_limit=10.0, track_limit=1.5) for i in range(n)]
-    summary(
-        "ours (cartpole-swingup, batched engine)",
+    config = sc.load("cartpole-swingup")
+    result = sc.run(config, n=n, batch=batch)
+    metrics = [sc.scenario_metrics(config, result, i) for i in range(n)]
+    row = summary(
+        f"ours, {n} perturbed starts (batched engine)",
         [m["swingup_time_s"] for m in metrics],
         sum(m["success"] for m in metrics),
         n,
+        max(m["max_abs_cart_position_m"] for m in metrics),
     )
+    rows.append(row)
     for label, model in FOREIGN.items():
         geo = read_cartpole(model, **NAMES)
         times, ok = [], 0
@@ -68,7 +101,11 @@ def main() -> None:
             up, success = swingup_outcome(out, geo.track_limit)
             times.append(up)
             ok += success
-        summary(label, times, ok, n)
+        rows.append(summary(f"{label}, {n} perturbed starts (`make_policy`)", times, ok, n))
+    if args.json:
+        table = {"columns": COLUMNS, "rows": rows}
+        atomic_write_json(args.json, {"command": COMMAND, "tables": {"swingup": table}})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
