@@ -4,12 +4,13 @@ For each scenario and method, ``smcsim.tuning.tune`` at the paper's budget (50 x
 seeds 0-4; the mean and spread of the best cost (ISE on the tuning case) and of the
 held-out validation cost, and the wall time, beside the paper's gains. A held-out case
 that diverges costs a penalty of order 1e18, so the table gives the median case and
-counts the failed ones. Results are kept
-in ``--json`` (atomically, after every run), so an interrupted table resumes where it
-stopped. Scenarios may be split across processes with ``--scenarios``, and methods re-run
-alone with ``--methods`` (the others' rows are kept from the JSON).
+counts the failed ones. Every run is kept in ``--json`` (atomically, after every run,
+under ``runs``, beside the rendered ``tables`` that ``benchmarks/render_results.py``
+writes into the docs), so an interrupted table resumes where it stopped. Scenarios may be
+split across processes with ``--scenarios``, and methods re-run alone with ``--methods``
+(the others' rows are kept from the JSON).
 
-Usage: ``python benchmarks/tuning_table.py --json tuning_table.json``
+Usage: ``python benchmarks/tuning_table.py --json docs/results/tuning_table.json``
 """
 
 from __future__ import annotations
@@ -33,11 +34,21 @@ PARAMS = {
 }
 
 
+COMMAND = "python benchmarks/tuning_table.py --json docs/results/tuning_table.json"
+
+
+def save(path: str, done: dict) -> None:
+    """The runs so far and the table they make, in one atomic write."""
+    atomic_write_json(
+        path, {"command": COMMAND, "tables": {"optimisers": table(done)}, "runs": done}
+    )
+
+
 def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
     done = {}
     if os.path.exists(path):
         with open(path) as fh:
-            done = json.load(fh)
+            done = json.load(fh).get("runs", {})
     for name in scenarios:
         # the paper's law: no anti-windup (it acts on the tank, whose pump saturates)
         config = smcsim.load(name, {"anti_windup": "off"})
@@ -59,7 +70,7 @@ def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
                     "wall_time_s": report["wall_time_s"],
                     "best_gains": report["best_gains"],
                 }
-                atomic_write_json(path, done)
+                save(path, done)
                 held_out = report["validation"]["best_mean"]
                 print(
                     f"{key}: best {report['best_cost']:.4g}, held-out mean of the completed "
@@ -70,24 +81,38 @@ def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
     return done
 
 
-def table(done: dict) -> str:
-    lines = [
-        "| scenario | optimiser | best ISE, mean ± sd | held-out ISE, median case, mean ± sd "
-        "| held-out runs that failed | wall (s) |",
-        "|---|---|---|---|---|---|",
-    ]
+COLUMNS = [
+    "scenario",
+    "optimiser",
+    "best ISE, mean ± sd",
+    "held-out ISE, median case, mean ± sd",
+    "held-out runs that failed",
+    "wall (s)",
+]
+
+
+def table(done: dict) -> dict:
+    """The optimiser table of the runs in ``done``, as the results renderer reads it."""
+    rows = []
     for name in SCENARIOS:
-        rows = {k: v for k, v in done.items() if k.startswith(name + "|")}
-        if not rows:
+        of_scenario = {k: v for k, v in done.items() if k.startswith(name + "|")}
+        if not of_scenario:
             continue
-        first = next(iter(rows.values()))
+        first = next(iter(of_scenario.values()))
         paper = np.array(first["paper_validation_cases"])
-        lines.append(
-            f"| `{name}` | paper's gains | {first['paper_cost']:.4g} | "
-            f"{np.median(paper):.4g} | {int(np.sum(paper >= PENALTY))} of {paper.size} | – |"
+        failed = int(np.sum(paper >= PENALTY))
+        rows.append(
+            [
+                f"`{name}`",
+                "paper's gains",
+                f"{first['paper_cost']:.4g}",
+                f"{np.median(paper):.4g}",
+                f"{failed} of {paper.size}",
+                "–",
+            ]
         )
         for method in METHODS:
-            runs = [v for k, v in rows.items() if k.split("|")[1] == method]
+            runs = [v for k, v in of_scenario.items() if k.split("|")[1] == method]
             if not runs:
                 continue
             best = np.array([r["best_cost"] for r in runs])
@@ -95,17 +120,24 @@ def table(done: dict) -> str:
             median = np.median(cases, axis=1)
             failed = int(np.sum(cases >= PENALTY))
             wall = np.mean([r["wall_time_s"] for r in runs])
-            lines.append(
-                f"| | {method} ({len(runs)} seeds) | {best.mean():.4g} ± {best.std():.2g} | "
-                f"{median.mean():.4g} ± {median.std():.2g} | {failed} of {cases.size} | "
-                f"{wall:.1f} |"
+            rows.append(
+                [
+                    "",
+                    f"{method} ({len(runs)} seeds)",
+                    f"{best.mean():.4g} ± {best.std():.2g}",
+                    f"{median.mean():.4g} ± {median.std():.2g}",
+                    f"{failed} of {cases.size}",
+                    f"{wall:.1f}",
+                ]
             )
-    return "\n".join(lines)
+    return {"columns": COLUMNS, "rows": rows}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", default="tuning_table.json", help="results file (resumable)")
+    parser.add_argument(
+        "--json", default="docs/results/tuning_table.json", help="results file (resumable)"
+    )
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--iters", type=int, default=90)
@@ -117,7 +149,12 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown methods {', '.join(unknown)}; methods: {', '.join(METHODS)}")
     done = run_all(args.json, scenarios, range(args.seeds), args.iters, methods)
-    print(table(done))
+    save(args.json, done)
+    result = table(done)
+    print(" | ".join(result["columns"]))
+    for row in result["rows"]:
+        print(" | ".join(row))
+    print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
