@@ -42,7 +42,7 @@ import numpy as np
 
 from smcsim._validate import check_range
 from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
-from smcsim.plants.cartpole import CartPoleParams, wrap_angle
+from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
 
 __all__ = [
     "MODES",
@@ -282,13 +282,8 @@ class SwingUpController:
         )
         q, r = np.diag(g.lqr_weights), np.array([[g.lqr_effort]])
         gains = []
-        for big_m, m, com, big_j, grav in zip(*columns, strict=True):
-            den = (big_m + m) * big_j - (m * com) ** 2
-            a = np.zeros((4, 4))
-            a[0, 2] = a[1, 3] = 1.0
-            a[2, 1] = -((m * com) ** 2) * grav / den
-            a[3, 1] = (big_m + m) * m * grav * com / den
-            b = np.array([[0.0], [0.0], [big_j / den], [-m * com / den]])
+        for row in zip(*columns, strict=True):
+            a, b = upright_linearisation(*row)
             hold = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * self.control_period)
             ad, bd = hold[:4, :4], hold[:4, 4:]
             riccati = scipy.linalg.solve_discrete_are(ad, bd, q, r)

@@ -1,6 +1,9 @@
 """Cart-pole algebra, below the plants and the controllers: parameters, the analytic
-nominal model, the pole-channel torque, angle wrapping and the track margin. No MuJoCo
-here (the MJCF lives in :mod:`smcsim.plants.mjcf`).
+nominal model and its upright linearisation, the pole-channel torque, angle wrapping
+and the track margin. No MuJoCo here (the MJCF lives in :mod:`smcsim.plants.mjcf`).
+``theta''`` is computed once, by :func:`smcsim.kernels.cartpole_affine`; the swing-up's
+inverse (force for a cart acceleration) and this linearisation are checked against it
+and against MuJoCo by ``tests/plants/test_models.py``.
 
 Angle ``theta`` is measured from upright, positive tipping the pole towards +x; the
 force ``F`` (N) pushes the cart along +x. The correct equations (``docs/paper.md``, eq. 48;
@@ -28,6 +31,7 @@ __all__ = [
     "CartPoleNominal",
     "CartPoleParams",
     "pole_torque_for_theta_accel",
+    "upright_linearisation",
     "wrap_angle",
 ]
 
@@ -128,6 +132,25 @@ def pole_torque_for_theta_accel(
     """
     ml_cos = params.pole_mass * params.pole_com * np.cos(theta)
     return d * (params.hinge_inertia - ml_cos**2 / (params.cart_mass + params.pole_mass))
+
+
+def upright_linearisation(
+    cart_mass: float, pole_mass: float, pole_com: float, hinge_inertia: float, gravity: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of ``z' = A z + B F`` about upright at rest, ``z = (x, theta, x', theta')``.
+
+    The module's equations linearised (``sin theta = theta``, ``cos theta = 1``, rates
+    squared dropped, no hinge damping), with ``J = I + m l^2`` the hinge inertia; a test
+    checks them against finite differences of :meth:`CartPoleNominal.accelerations`.
+    """
+    ml = pole_mass * pole_com
+    den = (cart_mass + pole_mass) * hinge_inertia - ml**2
+    a = np.zeros((4, 4))
+    a[0, 2] = a[1, 3] = 1.0
+    a[2, 1] = -(ml**2) * gravity / den
+    a[3, 1] = (cart_mass + pole_mass) * ml * gravity / den
+    b = np.array([[0.0], [0.0], [hinge_inertia / den], [-ml / den]])
+    return a, b
 
 
 def channel_gains(

@@ -1,5 +1,6 @@
 """The shipped MJCF and the analytic cart-pole model agree; the model ships as package data."""
 
+import functools
 import os
 import subprocess
 import sys
@@ -154,3 +155,81 @@ def test_cart_and_tip_channels_are_the_forces_they_name():
         )
         mujoco.mj_step(model, data)
         np.testing.assert_allclose(ours, [*data.qpos, *data.qvel], rtol=1e-10, atol=1e-12)
+
+
+def _random_params(rng) -> CartPoleParams:
+    return CartPoleParams(
+        cart_mass=rng.uniform(0.3, 3.0),
+        pole_mass=rng.uniform(0.05, 1.0),
+        pole_inertia=rng.uniform(0.0, 0.05),
+        pole_com=rng.uniform(0.1, 1.0),
+        gravity=rng.uniform(5.0, 15.0),
+        hinge_damping=rng.uniform(0.0, 0.05),
+    )
+
+
+def test_the_kernel_and_the_plant_algebra_give_the_same_dynamics():
+    """theta'' of the compiled kernel is the plant's, and the plant's (x'', theta'') solve
+    the cart-pole's Lagrange equations, written here afresh as a 2x2 linear system."""
+    from smcsim import kernels
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        p = _random_params(rng)
+        nominal = CartPoleNominal(params=p)
+        theta, rate, force = rng.uniform(-3, 3), rng.uniform(-6, 6), rng.uniform(-30, 30)
+        x_acc, theta_acc = nominal.accelerations(np.array(theta), np.array(rate), force)
+        q = nominal.row_params(1)
+        f, g = kernels.cartpole_affine.py_func(kernels.CARTPOLE, theta, rate, q, 0)
+        assert f + g * force == pytest.approx(float(theta_acc), rel=1e-12, abs=1e-12)
+        ml, c, s = p.pole_mass * p.pole_com, np.cos(theta), np.sin(theta)
+        mass = np.array([[p.cart_mass + p.pole_mass, ml * c], [ml * c, p.hinge_inertia]])
+        rhs = np.array([force + ml * rate**2 * s, ml * p.gravity * s - p.hinge_damping * rate])
+        np.testing.assert_allclose(
+            [x_acc, theta_acc], np.linalg.solve(mass, rhs), rtol=1e-10, atol=1e-10
+        )
+
+
+def test_the_swingup_force_for_an_acceleration_inverts_the_plant():
+    from smcsim.controllers import PIDController
+    from smcsim.swingup import SwingUpController
+
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        p = _random_params(rng)
+        swing = SwingUpController(
+            params=p, balance=PIDController(1.0, 0.0, 0.0, -1.0, 0.01), force_limit=10.0
+        )
+        theta = rng.uniform(-3, 3, 8)
+        rate = rng.uniform(-6, 6, 8)
+        accel = rng.uniform(-20, 20, 8)
+        force = swing.force_for_acceleration(accel, theta, rate)
+        x_acc, _ = CartPoleNominal(params=p).accelerations(theta, rate, force)
+        np.testing.assert_allclose(x_acc, accel, rtol=1e-9, atol=1e-9)
+
+
+def _accelerations(nominal, theta, rate, force):
+    return np.array(nominal.accelerations(np.array(theta), np.array(rate), force))
+
+
+def test_the_upright_linearisation_is_the_plants_jacobian():
+    from smcsim.plants.cartpole import upright_linearisation
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        p = _random_params(rng)
+        p = CartPoleParams(**{**p.__dict__, "hinge_damping": 0.0})
+        a, b = upright_linearisation(
+            p.cart_mass, p.pole_mass, p.pole_com, p.hinge_inertia, p.gravity
+        )
+        h = 1e-6
+        accel = functools.partial(_accelerations, CartPoleNominal(params=p))
+
+        d_theta = (accel(h, 0.0, 0.0) - accel(-h, 0.0, 0.0)) / (2 * h)
+        d_rate = (accel(0.0, h, 0.0) - accel(0.0, -h, 0.0)) / (2 * h)
+        d_force = (accel(0.0, 0.0, h) - accel(0.0, 0.0, -h)) / (2 * h)
+        np.testing.assert_allclose(a[2:, 1], d_theta, rtol=1e-6)
+        np.testing.assert_allclose(a[2:, 3], d_rate, atol=1e-8)
+        np.testing.assert_allclose(b[2:, 0], d_force, rtol=1e-6)
+        np.testing.assert_array_equal(a[:2], [[0, 0, 1, 0], [0, 0, 0, 1]])
+        np.testing.assert_array_equal(a[2:, [0, 2]], 0.0)
