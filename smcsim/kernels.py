@@ -9,13 +9,16 @@ key changes in every process): plants and nominal models are chosen by an intege
 (:data:`RUN_CHUNK`) made from one loop in which the kind is a constant, so a run
 compiles only its own plant.
 
-Per-run parameter rows (``q`` of a nominal model, ``p`` of a plant) are documented at
-each kernel; the Python classes in :mod:`smcsim.plants` build them. Signal rows of the
-closed-loop buffer are named after :data:`smcsim.result.SIGNALS`, law-table columns after
-:data:`LAW_COLUMNS`.
+Per-run parameter rows (``q`` of a nominal model, ``p`` of a plant) have named columns
+(:data:`MODEL_COLUMNS`, :data:`PLANT_COLUMNS`), which the Python classes in
+:mod:`smcsim.plants` fill by name; signal rows of the closed-loop buffer are named after
+:data:`smcsim.result.SIGNALS`, law-table columns after :data:`LAW_COLUMNS`, and the closed
+loop's arguments are one named record (:class:`ChunkArgs`).
 """
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numba
 import numpy as np
@@ -25,10 +28,13 @@ from smcsim.result import SIGNALS
 __all__ = [
     "CARTPOLE",
     "LAW_COLUMNS",
+    "MODEL_COLUMNS",
     "NO_MODEL",
+    "PLANT_COLUMNS",
     "RUN_CHUNK",
     "TANK",
     "VDP",
+    "ChunkArgs",
     "advance_batch",
     "affine",
     "affine_batch",
@@ -40,6 +46,28 @@ __all__ = [
 NO_MODEL, CARTPOLE, TANK, VDP = 0, 1, 2, 3
 RUNAWAY = 1e6  # a state or control beyond this magnitude counts as diverged
 LPH_TO_CM3_PER_S = 1.0 / 3.6
+
+# the columns of each kind's parameter rows, named as the plant classes name the fields
+# (SI units for the cart-pole, cm and L/h for the tank); a kernel reads them by index
+MODEL_COLUMNS = {
+    CARTPOLE: ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping"),
+    TANK: ("radius_cm", "height_cm", "discharge", "level_floor_cm"),
+    VDP: ("stiffness", "damping", "input_gain"),
+}
+PLANT_COLUMNS = {
+    # leak_step: the physics step from which the leak is open
+    TANK: ("radius_cm", "height_cm", "discharge", "leak_k", "leak_step", "level_floor_cm"),
+    VDP: MODEL_COLUMNS[VDP],
+}
+CP_CART, CP_POLE, CP_INERTIA, CP_COM, CP_GRAVITY, CP_DAMPING = range(6)
+TM_RADIUS, TM_HEIGHT, TM_DISCHARGE, TM_FLOOR = range(4)
+TP_RADIUS, TP_HEIGHT, TP_DISCHARGE, TP_LEAK, TP_LEAK_STEP, TP_FLOOR = range(6)
+VDP_STIFFNESS, VDP_DAMPING, VDP_GAIN = range(3)
+assert MODEL_COLUMNS[CARTPOLE].index("hinge_damping") == CP_DAMPING
+assert MODEL_COLUMNS[TANK].index("level_floor_cm") == TM_FLOOR
+assert PLANT_COLUMNS[TANK].index("level_floor_cm") == TP_FLOOR
+assert PLANT_COLUMNS[TANK].index("leak_step") == TP_LEAK_STEP
+assert MODEL_COLUMNS[VDP].index("input_gain") == VDP_GAIN
 
 # one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s), with
 # sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd)
@@ -95,10 +123,10 @@ assert len(SIGNALS) == 10, "every signal of SIGNALS is recorded by _run_chunk"
 
 @numba.njit(cache=True, inline="always")
 def cartpole_affine(kind, y, y_dot, q, i):
-    """Cart-pole ``(f, g)`` of ``theta'' = f + g F``; ``q[i] = (M, m, I, l, g, hinge
-    damping)``."""
-    cart, pole, inertia, com = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-    gravity, damping = q[i, 4], q[i, 5]
+    """Cart-pole ``(f, g)`` of ``theta'' = f + g F``; ``q[i]``: ``MODEL_COLUMNS[CARTPOLE]``
+    (``M, m, I, l, g``, hinge damping)."""
+    cart, pole, inertia, com = q[i, CP_CART], q[i, CP_POLE], q[i, CP_INERTIA], q[i, CP_COM]
+    gravity, damping = q[i, CP_GRAVITY], q[i, CP_DAMPING]
     ml = pole * com
     s, c = np.sin(y), np.cos(y)
     mlc = ml * c
@@ -112,27 +140,32 @@ def cartpole_affine(kind, y, y_dot, q, i):
 
 @numba.njit(cache=True, inline="always")
 def tank_affine(kind, y, y_dot, q, i):
-    """Tank ``(f, g)`` of ``h' = f + g F_in``; ``q[i] = (R, H, k, floor)``."""
-    level = max(y, q[i, 3])
-    gain = LPH_TO_CM3_PER_S / (np.pi * q[i, 0] ** 2 * level**2 / q[i, 1] ** 2)
-    return -q[i, 2] * np.sqrt(max(y, 0.0)) * gain, gain
+    """Tank ``(f, g)`` of ``h' = f + g F_in``; ``q[i]``: ``MODEL_COLUMNS[TANK]``
+    (``R, H, k``, level floor)."""
+    level = max(y, q[i, TM_FLOOR])
+    area = np.pi * q[i, TM_RADIUS] ** 2 * level**2 / q[i, TM_HEIGHT] ** 2
+    gain = LPH_TO_CM3_PER_S / area
+    return -q[i, TM_DISCHARGE] * np.sqrt(max(y, 0.0)) * gain, gain
 
 
 @numba.njit(cache=True, inline="always")
 def vdp_affine(kind, y, y_dot, q, i):
-    """Van der Pol ``(f, g)``; ``q[i] = (a, mu, g)``."""
-    return -q[i, 0] * y + q[i, 1] * (1.0 - y * y) * y_dot, q[i, 2]
+    """Van der Pol ``(f, g)``; ``q[i]``: ``MODEL_COLUMNS[VDP]`` (``a, mu, g``)."""
+    drift = -q[i, VDP_STIFFNESS] * y + q[i, VDP_DAMPING] * (1.0 - y * y) * y_dot
+    return drift, q[i, VDP_GAIN]
 
 
 @numba.njit(cache=True, inline="always")
 def affine(kind, y, y_dot, q, i):
-    """``(f, g)`` of nominal model ``kind`` (``NO_MODEL``: ``(0, 1)``)."""
+    """``(f, g)`` of nominal model ``kind`` (``NO_MODEL``: ``(0, 1)``); another kind raises."""
     if kind == CARTPOLE:
         return cartpole_affine(kind, y, y_dot, q, i)
     if kind == TANK:
         return tank_affine(kind, y, y_dot, q, i)
     if kind == VDP:
         return vdp_affine(kind, y, y_dot, q, i)
+    if kind != NO_MODEL:
+        raise ValueError("affine: unknown nominal model kind")
     return 0.0, 1.0
 
 
@@ -159,11 +192,13 @@ def _tank_rate(x, q, ko, c, floor):
 
 @numba.njit(cache=True, inline="always")
 def tank_step(xs, b, u, dj, step, h, p):
-    """Tank, ``p = (R, H, k, leak_k, leak_step, floor)``: the leak opens at physics step
-    ``leak_step``; the level stays in [floor, H]."""
-    radius, height, floor = p[0, b], p[1, b], p[5, b]
+    """Tank, ``p``: ``PLANT_COLUMNS[TANK]`` (``R, H, k``, leak coefficient, leak step,
+    level floor): the leak opens at physics step ``leak_step``; the level stays in
+    [floor, H]."""
+    radius, height, floor = p[TP_RADIUS, b], p[TP_HEIGHT, b], p[TP_FLOOR, b]
     c = np.pi * radius**2 / height**2
-    ko = (p[2, b] + (p[3, b] if step >= p[4, b] else 0.0)) * LPH_TO_CM3_PER_S
+    leak = p[TP_LEAK, b] if step >= p[TP_LEAK_STEP, b] else 0.0
+    ko = (p[TP_DISCHARGE, b] + leak) * LPH_TO_CM3_PER_S
     q = (u + dj) * LPH_TO_CM3_PER_S
     level = xs[0, b]
     k1 = _tank_rate(level, q, ko, c, floor)
@@ -176,9 +211,9 @@ def tank_step(xs, b, u, dj, step, h, p):
 
 @numba.njit(cache=True, inline="always")
 def vdp_step(xs, b, u, dj, step, h, p):
-    """Van der Pol, ``p = (a, mu, g)``."""
-    a, mu = p[0, b], p[1, b]
-    f = p[2, b] * u + dj
+    """Van der Pol, ``p``: ``PLANT_COLUMNS[VDP]`` (``a, mu, g``)."""
+    a, mu = p[VDP_STIFFNESS, b], p[VDP_DAMPING, b]
+    f = p[VDP_GAIN, b] * u + dj
     pos, vel = xs[0, b], xs[1, b]
     k1p, k1v = vel, -a * pos + mu * (1 - pos * pos) * vel + f
     p2, v2 = pos + 0.5 * h * k1p, vel + 0.5 * h * k1v
@@ -312,6 +347,40 @@ def law_batch(
 # ----------------------------------------------------------------------------- closed loop
 
 
+# the arguments of a compiled closed loop (RUN_CHUNK), by name: see run_chunk in
+# _closed_loop for what each holds
+ChunkArgs = namedtuple(
+    "ChunkArgs",
+    (
+        "rows",
+        "live",
+        "xs",
+        "z",
+        "command",
+        "p",
+        "k_start",
+        "k_stop",
+        "nsub",
+        "h",
+        "period",
+        "ref",
+        "dist",
+        "nominal",
+        "laws",
+        "relative_degree",
+        "input_sign",
+        "oi",
+        "vi",
+        "lo",
+        "hi",
+        "state_out",
+        "signals",
+        "valid",
+        "alive",
+    ),
+)
+
+
 def _closed_loop(kind):
     """The closed loop of plant ``kind`` (``TANK`` or ``VDP``), for numba to compile: a
     closure over the integer ``kind`` alone (numba keys a closure's disk cache on the
@@ -326,7 +395,7 @@ def _closed_loop(kind):
 
     def run_chunk(args):
         """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place; ``args``
-        is the tuple unpacked below. Returns the number of slots in use (a run that ended in
+        is a :class:`ChunkArgs`. Returns the number of slots in use (a run that ended in
         the last period gives its slot up at the next chunk's start).
 
         The block holds its runs in slots: slot ``b < live`` is run ``rows[b]`` of the batch,
@@ -344,33 +413,31 @@ def _closed_loop(kind):
         the same cache line. The law's nominal model is the plant's own (the caller checks
         that; a PID's rows never call it).
         """
-        (
-            rows,
-            live,
-            xs,
-            z,
-            command,
-            p,
-            k_start,
-            k_stop,
-            nsub,
-            h,
-            period,
-            ref,
-            dist,
-            nominal,
-            laws,
-            relative_degree,
-            input_sign,
-            oi,
-            vi,
-            lo,
-            hi,
-            state_out,
-            signals,
-            valid,
-            alive,
-        ) = args
+        rows = args.rows
+        live = args.live
+        xs = args.xs
+        z = args.z
+        command = args.command
+        p = args.p
+        k_start = args.k_start
+        k_stop = args.k_stop
+        nsub = args.nsub
+        h = args.h
+        period = args.period
+        ref = args.ref
+        dist = args.dist
+        nominal = args.nominal
+        laws = args.laws
+        relative_degree = args.relative_degree
+        input_sign = args.input_sign
+        oi = args.oi
+        vi = args.vi
+        lo = args.lo
+        hi = args.hi
+        state_out = args.state_out
+        signals = args.signals
+        valid = args.valid
+        alive = args.alive
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -393,40 +460,22 @@ def _closed_loop(kind):
                 y_dot = xs[vi, b] if vi >= 0 else 0.0
                 e = r - y
                 e_dot = r_dot - y_dot
-                if kind == TANK:
-                    u, u_eq, u_sw, s, direction = law_row(
-                        tank_affine,
-                        kind,
-                        y,
-                        y_dot,
-                        e,
-                        e_dot,
-                        z[b],
-                        r_dot,
-                        r_ddot,
-                        laws,
-                        nominal,
-                        i,
-                        relative_degree,
-                        input_sign,
-                    )
-                else:
-                    u, u_eq, u_sw, s, direction = law_row(
-                        vdp_affine,
-                        kind,
-                        y,
-                        y_dot,
-                        e,
-                        e_dot,
-                        z[b],
-                        r_dot,
-                        r_ddot,
-                        laws,
-                        nominal,
-                        i,
-                        relative_degree,
-                        input_sign,
-                    )
+                u, u_eq, u_sw, s, direction = law_row(
+                    affine,  # kind is a constant here: numba keeps only this plant's model
+                    kind,
+                    y,
+                    y_dot,
+                    e,
+                    e_dot,
+                    z[b],
+                    r_dot,
+                    r_ddot,
+                    laws,
+                    nominal,
+                    i,
+                    relative_degree,
+                    input_sign,
+                )
                 z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
                 applied = min(max(u, lo), hi)
                 dmean = 0.0

@@ -111,35 +111,34 @@ def run_compiled(loop: Loop) -> None:
 
     def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
         rows, live, xs, z, command, p = block
-        block[1] = kernels.RUN_CHUNK[plant.kernel](
-            (
-                rows,
-                live,
-                xs,
-                z,
-                command,
-                p,
-                k0,
-                k1,
-                nsub,
-                h,
-                law.period,
-                ref,
-                dist,
-                law.nominal,
-                law.laws,
-                law.relative_degree,
-                law.input_sign,
-                plant.output_index,
-                vi,
-                float(lo),
-                float(hi),
-                loop.state_t,
-                loop.signals_t,
-                loop.valid,
-                alive,
-            )
+        args = kernels.ChunkArgs(
+            rows=rows,
+            live=live,
+            xs=xs,
+            z=z,
+            command=command,
+            p=p,
+            k_start=k0,
+            k_stop=k1,
+            nsub=nsub,
+            h=h,
+            period=law.period,
+            ref=ref,
+            dist=dist,
+            nominal=law.nominal,
+            laws=law.laws,
+            relative_degree=law.relative_degree,
+            input_sign=law.input_sign,
+            oi=plant.output_index,
+            vi=vi,
+            lo=float(lo),
+            hi=float(hi),
+            state_out=loop.state_t,
+            signals=loop.signals_t,
+            valid=loop.valid,
+            alive=alive,
         )
+        block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 
     pool = _pool(len(blocks) - 1) if len(blocks) > 1 else None
     # the whole run's disturbance table at once where it fits (the same sub-step means,

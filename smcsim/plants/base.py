@@ -10,6 +10,7 @@ engine can also run whole in compiled code; the MuJoCo cart-pole implements it w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import ClassVar, Protocol, runtime_checkable
 
@@ -148,6 +149,16 @@ class _AnalyticStepper:
         for j in range(d.shape[1]):  # a command that changes within the period (a delay)
             x = plant.advance(x, u[:, j], d[:, j : j + 1], k0 + j, self.h)
         return x, np.zeros(x.shape[0], dtype=bool)
+
+
+def named_columns(names: Sequence[str], n: int, **values) -> np.ndarray:
+    """``(n, len(names))`` parameter rows of a kernel, column ``j`` the value named
+    ``names[j]`` (:data:`smcsim.kernels.MODEL_COLUMNS`, :data:`~smcsim.kernels.PLANT_COLUMNS`);
+    a name missing or not a column raises."""
+    if set(values) != set(names):
+        missing, extra = sorted(set(names) - set(values)), sorted(set(values) - set(names))
+        raise ValueError(f"parameter columns {list(names)}: missing {missing}, unknown {extra}")
+    return columns(n, *(values[name] for name in names))
 
 
 def columns(n: int, *values) -> np.ndarray:

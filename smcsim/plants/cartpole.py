@@ -23,7 +23,7 @@ import numpy as np
 
 from smcsim import kernels
 from smcsim._validate import check_range
-from smcsim.plants.base import CompiledNominal, columns
+from smcsim.plants.base import CompiledNominal, named_columns
 
 __all__ = [
     "CHANNELS",
@@ -101,8 +101,10 @@ class CartPoleNominal(CompiledNominal):
     def row_params(self, n: int) -> np.ndarray:
         """``(n, 6)`` per-run parameters of :func:`smcsim.kernels.cartpole_affine`."""
         p = self.params
-        return columns(
-            n, p.cart_mass, p.pole_mass, p.pole_inertia, p.pole_com, p.gravity, p.hinge_damping
+        return named_columns(
+            kernels.MODEL_COLUMNS[self.kernel],
+            n,
+            **{name: getattr(p, name) for name in kernels.MODEL_COLUMNS[self.kernel]},
         )
 
     def accelerations(

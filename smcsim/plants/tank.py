@@ -17,7 +17,7 @@ import numpy as np
 
 from smcsim import kernels
 from smcsim._validate import check_range
-from smcsim.plants.base import AnalyticPlant, CompiledNominal, columns
+from smcsim.plants.base import AnalyticPlant, CompiledNominal, named_columns
 
 __all__ = ["TankNominal", "TankParams", "TankPlant"]
 
@@ -61,7 +61,14 @@ class TankNominal(CompiledNominal):
 
     def row_params(self, n: int) -> np.ndarray:
         p = self.params
-        return columns(n, p.radius_cm, p.height_cm, p.discharge, p.level_floor_cm)
+        return named_columns(
+            kernels.MODEL_COLUMNS[self.kernel],
+            n,
+            radius_cm=p.radius_cm,
+            height_cm=p.height_cm,
+            discharge=p.discharge,
+            level_floor_cm=p.level_floor_cm,
+        )
 
 
 @dataclass(frozen=True)
@@ -90,6 +97,13 @@ class TankPlant(AnalyticPlant):
         p = self.params
         leak_k = np.asarray(self.leak_k, dtype=np.float64)
         leak_step = np.where(leak_k > 0, np.floor(np.asarray(self.leak_time_s) / h + 1e-9), 1e300)
-        return columns(
-            n, p.radius_cm, p.height_cm, p.discharge, leak_k, leak_step, p.level_floor_cm
+        return named_columns(
+            kernels.PLANT_COLUMNS[self.kernel],
+            n,
+            radius_cm=p.radius_cm,
+            height_cm=p.height_cm,
+            discharge=p.discharge,
+            leak_k=leak_k,
+            leak_step=leak_step,
+            level_floor_cm=p.level_floor_cm,
         )

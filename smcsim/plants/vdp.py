@@ -12,7 +12,7 @@ import numpy as np
 
 from smcsim import kernels
 from smcsim._validate import check_range
-from smcsim.plants.base import AnalyticPlant, CompiledNominal, columns
+from smcsim.plants.base import AnalyticPlant, CompiledNominal, named_columns
 
 __all__ = ["VanDerPolNominal", "VanDerPolParams", "VanDerPolPlant"]
 
@@ -43,7 +43,10 @@ class VanDerPolNominal(CompiledNominal):
     def row_params(self, n: int) -> np.ndarray:
         """``(n, 3)``: stiffness, damping, input gain."""
         p = self.params
-        return columns(n, p.stiffness, p.damping, p.input_gain)
+        names = kernels.MODEL_COLUMNS[self.kernel]
+        return named_columns(
+            names, n, stiffness=p.stiffness, damping=p.damping, input_gain=p.input_gain
+        )
 
 
 @dataclass(frozen=True)

@@ -242,3 +242,34 @@ def test_short_chunks_run_on_one_thread_unless_threads_are_asked_for():
     assert default_threads(50, MIN_THREADED_SUBSTEPS // 50 - 1, nthread=3) == 3
     big = default_threads(50, MIN_THREADED_SUBSTEPS)
     assert big == min(os.cpu_count() or 1, 7) and default_threads(8, 10**6) == 1
+
+
+def test_an_unknown_plant_kind_raises_in_every_kernel_entry():
+    one = np.zeros(1)
+    with pytest.raises(ValueError, match="unknown nominal model kind"):
+        kernels.affine_batch(99, one, one, np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="unknown plant kind"):
+        kernels.advance_batch(
+            99, np.zeros((1, 2)), one, np.zeros((1, 1)), 0, 1e-3, np.zeros((1, 3))
+        )
+    with pytest.raises(ValueError, match="no compiled closed loop"):
+        kernels._closed_loop(kernels.CARTPOLE)
+    f, g = kernels.affine_batch(kernels.NO_MODEL, one, one, np.zeros((1, 1)))
+    assert (f[0], g[0]) == (0.0, 1.0)
+
+
+def test_parameter_rows_are_filled_by_column_name():
+    from smcsim.plants.base import named_columns
+    from smcsim.plants.tank import TankNominal, TankParams, TankPlant
+
+    params = TankParams()
+    rows = TankPlant(params, leak_k=2.0, leak_time_s=1.0).row_params(3, 0.01)
+    names = kernels.PLANT_COLUMNS[kernels.TANK]
+    assert rows.shape == (3, len(names))
+    assert rows[0, names.index("leak_k")] == 2.0
+    assert rows[0, names.index("leak_step")] == 100.0
+    assert rows[0, names.index("level_floor_cm")] == params.level_floor_cm
+    model = TankNominal(params).row_params(2)
+    assert model[1, kernels.MODEL_COLUMNS[kernels.TANK].index("radius_cm")] == params.radius_cm
+    with pytest.raises(ValueError, match=r"missing \['height_cm'\], unknown \['heigth_cm'\]"):
+        named_columns(("radius_cm", "height_cm"), 1, radius_cm=1.0, heigth_cm=2.0)
