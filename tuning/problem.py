@@ -329,31 +329,6 @@ class TuningProblem:
 
 def validation_cases(config: sc.ScenarioConfig) -> list[dict[str, Any]]:
     """Held-out cases for a scenario: other initial states, disturbance amplitudes and
-    true-plant parameter errors than the tuning case (the scenario as configured)."""
-    family = config.scenario.plant
-    if family == "cartpole" and config.scenario.swingup_criteria:
-        return [
-            {"theta_dot0": 0.5},
-            {"x0": 0.3},
-            {"true_pole_mass": config["pole_mass"] * 1.1},
-            {"true_cart_mass": config["cart_mass"] * 0.9},
-        ]
-    if family == "cartpole":
-        return [
-            {"theta0": -0.3},
-            {"theta0": 0.1, "true_pole_mass": config["pole_mass"] * 1.2},
-            {"true_cart_mass": config["cart_mass"] * 0.8},
-            {"dist_amp": 0.5 * config["dist_amp"] if config["dist_amp"] else 5.0},
-        ]
-    if family == "tank":
-        return [
-            {"level0": 15.0},
-            {"true_discharge": config["discharge"] * 0.9},
-            {"level0": 25.0, "true_discharge": config["discharge"] * 1.1},
-        ]
-    return [
-        {"x10": -0.1},
-        {"true_damping": 3.5},
-        {"true_stiffness": 2.5, "x20": 0.2},
-        {"dist_amp": 5.0},
-    ]
+    true-plant parameter errors than the tuning case (the scenario as configured), as its
+    plant family declares them (:attr:`smcsim.scenarios.Family.held_out`)."""
+    return list(config.scenario.family.held_out(config))

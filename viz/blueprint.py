@@ -7,16 +7,22 @@ import rerun.blueprint as rrb
 __all__ = ["blueprint"]
 
 
-def blueprint(plant: str, *, title: str = "smcsim") -> rrb.Blueprint:
-    """The layout: the plant, states, control, sliding variable and phase portrait."""
-    if plant == "cartpole":
-        scene = rrb.Spatial3DView(origin="/scene", name="cart-pole (3-D)")
+def blueprint(
+    scene: str = "state", scene_title: str = "state", *, title: str = "smcsim"
+) -> rrb.Blueprint:
+    """The layout: the plant, states, control, sliding variable and phase portrait.
+
+    ``scene`` and ``scene_title`` are the plant family's view
+    (:class:`smcsim.scenarios.View`): a ``mujoco`` scene is drawn in 3-D, the others in
+    2-D."""
+    if scene == "mujoco":
+        view = rrb.Spatial3DView(origin="/scene", name=scene_title)
     else:
-        scene = rrb.Spatial2DView(origin="/scene", name="tank" if plant == "tank" else "state")
+        view = rrb.Spatial2DView(origin="/scene", name=scene_title)
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                scene,
+                view,
                 rrb.Spatial2DView(origin="/phase", name="phase portrait (e, -e')"),
                 rrb.TextLogView(origin="/events", name="events"),
                 column_shares=[2, 2, 1],

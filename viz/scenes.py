@@ -142,14 +142,16 @@ def log_scene(
     model: mujoco.MjModel | None = None,
     color: np.ndarray = PALETTE[0],
 ) -> None:
-    """The plant as a picture: the cart-pole in 3-D from ``model``'s own geoms, the tank's
-    level and inflow in 2-D, or the Van der Pol state (x1, -x2) in 2-D."""
-    plant = result.meta.get("plant")
-    if plant == "cartpole":
+    """The plant as a picture, as its family's view (``result.meta["scene"]``) asks: the
+    cart-pole in 3-D from ``model``'s own geoms (``mujoco``), the tank's level and inflow in
+    2-D (``vessel``), or the state (x1, -x2) in 2-D (``state``, also for a run without a
+    scene)."""
+    scene = result.meta.get("scene", "state")
+    if scene == "mujoco":
         if model is None:
-            raise ValueError("log_scene needs the compiled MuJoCo model for a cart-pole run")
+            raise ValueError("log_scene needs the compiled MuJoCo model for a MuJoCo run")
         _cartpole_scene(rec, result, i, model, label)
-    elif plant == "tank":
+    elif scene == "vessel":
         _tank_scene(rec, result, i, label, color)
     else:
         _state_scene(rec, result, i, label, color)

@@ -183,7 +183,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
         check_plot(design)
     if args.worst < 0:
         raise ValueError(f"--worst must be >= 0, got {args.worst}")
-    with Trace(args, config.scenario.plant) as trace:
+    with Trace(args, config.scenario.family.view) as trace:
         total = len(study.tasks(design.size))
         with bar(f"robust {config.name}", total, unit="chunk") as progress:
             wins = {"ok": 0, "n": 0}

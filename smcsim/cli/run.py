@@ -106,7 +106,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _, controller = sc.resolve_controller(sc.load(args.scenario), args.controller)
     config, controller = sc.resolve_controller(_load(args, [controller]), args.controller)
     check_outputs(args, "json", "rrd")
-    with Trace(args, config.scenario.plant) as trace:
+    with Trace(args, config.scenario.family.view) as trace:
         setup, result, metrics = _run_one(config, controller, controller)
         status = result.status[0].value
         out_units = result.output_units or "model units"
@@ -163,7 +163,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     keys = _table_keys(config)
     check_outputs(args, "json", "rrd")
     rows: dict[str, dict[str, Any]] = {}
-    with Trace(args, config.scenario.plant) as trace:
+    with Trace(args, config.scenario.family.view) as trace:
         last = None
         for label, run_config, controller in compare_runs(config):
             setup, result, metrics = _run_one(run_config, controller, label)

@@ -19,12 +19,13 @@ __all__ = ["Trace", "add_trace_options"]
 class Trace:
     """The Rerun recording of a command, opened before any simulation (errors come first).
 
-    Used as ``with Trace(args, plant) as trace:``, it closes on success and drops a partial
-    recording on any exception. The ``.rrd`` file is whole or absent: it replaces its
-    target only in :meth:`close`.
+    Used as ``with Trace(args, family.view) as trace:`` (the plant family's
+    :class:`~smcsim.scenarios.View`, which lays out the viewer), it closes on success and
+    drops a partial recording on any exception. The ``.rrd`` file is whole or absent: it
+    replaces its target only in :meth:`close`.
     """
 
-    def __init__(self, args: argparse.Namespace, plant: str) -> None:
+    def __init__(self, args: argparse.Namespace, view: sc.View) -> None:
         self.recording = None
         self.args = args
         if not (args.rrd or args.serve or args.connect):
@@ -46,7 +47,7 @@ class Trace:
                 "read the recording",
                 file=sys.stderr,
             )
-        self.recording.stream.send_blueprint(viz.blueprint(plant))
+        self.recording.stream.send_blueprint(viz.blueprint(view.scene, view.title))
         self.count = 0
 
     def __enter__(self) -> Trace:

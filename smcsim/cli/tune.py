@@ -168,7 +168,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     check_outputs(args, "json", "checkpoint")
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint PATH")
-    with Trace(args, config.scenario.plant) as trace:
+    with Trace(args, config.scenario.family.view) as trace:
         with bar(f"tune {config.name}", args.iters, unit="it") as progress:
 
             def on_iteration(entry: dict[str, float]) -> None:

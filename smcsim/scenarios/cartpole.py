@@ -22,6 +22,7 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
+    View,
     disturbance_of,
     per_run,
     register,
@@ -329,6 +330,26 @@ TABLE_2 = MappingProxyType(
     }
 )
 
+
+def held_out(config) -> list[dict]:
+    """Held-out tuning cases. Swing-up: a start with a rate, a start off centre, a 10 %
+    heavier pole, a 10 % lighter cart; balance: another start, a 20 % heavier pole with
+    another start, a 20 % lighter cart, half the disturbance (or one where there is none)."""
+    if config.scenario.swingup_criteria:
+        return [
+            {"theta_dot0": 0.5},
+            {"x0": 0.3},
+            {"true_pole_mass": config["pole_mass"] * 1.1},
+            {"true_cart_mass": config["cart_mass"] * 0.9},
+        ]
+    return [
+        {"theta0": -0.3},
+        {"theta0": 0.1, "true_pole_mass": config["pole_mass"] * 1.2},
+        {"true_cart_mass": config["cart_mass"] * 0.8},
+        {"dist_amp": 0.5 * config["dist_amp"] if config["dist_amp"] else 5.0},
+    ]
+
+
 CARTPOLE = Family(
     "cartpole",
     params,
@@ -337,6 +358,8 @@ CARTPOLE = Family(
     MappingProxyType({"swingup": build_swingup}),
     check_values,
     noise_keys=tuple(f"noise_{key}" for key in NOISE_KEYS),
+    held_out=held_out,
+    view=View("mujoco", "cart-pole (3-D)"),
 )
 
 register(

@@ -40,10 +40,12 @@ from smcsim.spec import SimSpec
 __all__ = [
     "FAMILIES",
     "SCENARIOS",
+    "SCENES",
     "Family",
     "Scenario",
     "ScenarioConfig",
     "Setup",
+    "View",
     "build",
     "delay_of",
     "disturbance_of",
@@ -60,9 +62,29 @@ Batch = Mapping[str, np.ndarray]
 ControllerBuilder = Callable[[Values, Batch, int, SimSpec, dict[str, Any]], Controller]
 
 
+# how the viewer draws a family's plant (smcsim.viz.scenes): in 3-D from its MuJoCo
+# model's geoms, as a vessel's outline, level and inflow, or as its state in the plane
+SCENES = ("mujoco", "vessel", "state")
+
+
+@dataclass(frozen=True)
+class View:
+    """How the viewer shows a family's plant: one of :data:`SCENES`, and the view's title."""
+
+    scene: str = "state"
+    title: str = "state"
+
+    def __post_init__(self) -> None:
+        if self.scene not in SCENES:
+            raise ValueError(f"View.scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
+
+
 @dataclass(frozen=True)
 class Family:
-    """A kind of plant: parameters, checks, a typed builder and its own controllers."""
+    """A kind of plant, all it needs in one record: parameters, checks, a typed builder,
+    its own controllers, its sensor-noise keys, the held-out cases a tuning run scores its
+    gains on, and how the viewer draws it. A family is one module of
+    :mod:`smcsim.scenarios` (plus, for an analytic plant, its kernel functions)."""
 
     name: str
     params: Callable[[], dict[str, Param]]
@@ -73,6 +95,10 @@ class Family:
     check_values: Callable[[Values, Batch], None] = lambda values, batch: None
     # the sensor-noise keys, one per plant state in state order (build applies them)
     noise_keys: tuple[str, ...] = ()
+    # held-out tuning cases of a configured scenario (ScenarioConfig -> override dicts):
+    # other initial states, disturbances and true-plant errors than the tuning case
+    held_out: Callable[[Any], list[dict[str, Any]]] = lambda config: []
+    view: View = View()
 
 
 FAMILIES: dict[str, Family] = {}
@@ -341,6 +367,7 @@ def build(
         "scenario": config.name,
         "controller": controller,
         "plant": scenario.plant,
+        "scene": scenario.family.view.scene,  # how the viewer draws it (smcsim.viz.scenes)
         "sliding_slope": _sliding_slope(ctrl),
     }
     return Setup(replace(spec, meta=meta), ctrl)

@@ -15,6 +15,7 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
+    View,
     disturbance_of,
     per_run,
     register,
@@ -98,7 +99,25 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     )
 
 
-TANK = Family("tank", params, build_spec, check, MappingProxyType({}), noise_keys=("noise_level",))
+def held_out(config) -> list[dict]:
+    """Held-out tuning cases: other starting levels and a discharge coefficient 10 % off."""
+    return [
+        {"level0": 15.0},
+        {"true_discharge": config["discharge"] * 0.9},
+        {"level0": 25.0, "true_discharge": config["discharge"] * 1.1},
+    ]
+
+
+TANK = Family(
+    "tank",
+    params,
+    build_spec,
+    check,
+    MappingProxyType({}),
+    noise_keys=("noise_level",),
+    held_out=held_out,
+    view=View("vessel", "tank"),
+)
 
 register(
     Scenario(

@@ -18,6 +18,7 @@ from smcsim.scenarios.core import (
     Family,
     Scenario,
     Values,
+    View,
     disturbance_of,
     per_run,
     register,
@@ -66,8 +67,25 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     )
 
 
+def held_out(config) -> list[dict]:
+    """Held-out tuning cases: another start, true damping and stiffness off, a weaker
+    disturbance."""
+    return [
+        {"x10": -0.1},
+        {"true_damping": 3.5},
+        {"true_stiffness": 2.5, "x20": 0.2},
+        {"dist_amp": 5.0},
+    ]
+
+
 VDP = Family(
-    "vdp", params, build_spec, controllers=MappingProxyType({}), noise_keys=("noise_x1", "noise_x2")
+    "vdp",
+    params,
+    build_spec,
+    controllers=MappingProxyType({}),
+    noise_keys=("noise_x1", "noise_x2"),
+    held_out=held_out,
+    view=View("state", "state"),
 )
 
 register(

@@ -169,3 +169,24 @@ def test_an_unset_true_parameter_is_the_controller_models_value():
     np.testing.assert_array_equal(a.state, b.state)
     nominal = sc.run(sc.load("cartpole-balance", {"duration": 1.0}), "pid-smc")
     assert not np.array_equal(a.state, nominal.state)
+
+
+def test_each_family_declares_its_held_out_cases_and_view_and_they_are_valid():
+    """A plant family is one record: the tuner's held-out cases and the viewer's scene
+    come from it, and every held-out case is a valid override of each of its scenarios."""
+    from smcsim.scenarios.core import SCENES
+    from smcsim.tuning import validation_cases
+
+    families = {s.family.name for s in sc.SCENARIOS.values()}
+    assert families == {"cartpole", "tank", "vdp"}
+    for scenario in sc.SCENARIOS.values():
+        config = sc.load(scenario.name)
+        cases = validation_cases(config)
+        assert cases and cases == scenario.family.held_out(config)
+        for case in cases:
+            config.with_overrides(case)  # raises on an unknown key or a value out of range
+        assert scenario.family.view.scene in SCENES
+        setup = sc.build(config, scenario.default_controller)
+        assert setup.spec.meta["scene"] == scenario.family.view.scene
+    with pytest.raises(ValueError, match="View.scene must be one of mujoco, vessel, state"):
+        sc.View("cartoon")

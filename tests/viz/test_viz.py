@@ -56,7 +56,7 @@ def swingup_trace(tmp_path):
     path = tmp_path / "swingup.rrd"
     with viz.open_recording(rrd=path) as recording:
         viz.log_run(recording.stream, result, label="swingup", model=setup.plant.model)
-        recording.stream.send_blueprint(viz.blueprint("cartpole"))
+        recording.stream.send_blueprint(viz.blueprint("mujoco", "cart-pole (3-D)"))
         assert recording.url is None
         assert not path.exists()  # the file appears whole, when the recording closes
     return result, path
