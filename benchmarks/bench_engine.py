@@ -24,8 +24,8 @@ from mujoco import rollout
 from scipy.integrate import solve_ivp
 
 from smcsim import scenarios as sc
-from smcsim.engine import simulate
 from smcsim.io import atomic_write_json
+from smcsim.sim.engine import simulate
 
 N = 50
 

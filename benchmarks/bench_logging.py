@@ -16,8 +16,8 @@ from pathlib import Path
 
 from smcsim import scenarios as sc
 from smcsim import viz
-from smcsim.engine import simulate
 from smcsim.io import atomic_write_json
+from smcsim.sim.engine import simulate
 
 
 def main() -> None:

@@ -35,11 +35,11 @@ import time
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.engine import simulate
 from smcsim.io import atomic_write_json
 from smcsim.plants import mujoco_cartpole
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mjcf import build_spec
+from smcsim.sim.engine import simulate
 from smcsim.study import Study, run_study
 
 VARY = (

@@ -29,8 +29,8 @@ import time
 import numpy as np
 
 import smcsim
-from smcsim.engine import simulate
 from smcsim.io import atomic_write_json
+from smcsim.sim.engine import simulate
 from smcsim.tuning import tune
 
 PARAMS = ["kp", "ki", "kd", "k", "ksc"]

@@ -28,11 +28,11 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.cli.report import format_value
 from smcsim.cli.run import compare_runs
-from smcsim.controllers import CONTROLLERS
-from smcsim.engine import simulate
+from smcsim.control.controllers import CONTROLLERS
 from smcsim.io import atomic_write_json
-from smcsim.report import format_value
+from smcsim.sim.engine import simulate
 
 COMMAND = "python benchmarks/compare_tables.py --json docs/results/compare_tables.json"
 

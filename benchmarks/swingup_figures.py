@@ -16,6 +16,7 @@ import argparse
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.adapters.policy import make_policy, run_policy
 from smcsim.io import atomic_write_json
 from smcsim.models.foreign import (
     NAMES,
@@ -25,7 +26,6 @@ from smcsim.models.foreign import (
     swingup_outcome,
 )
 from smcsim.plants.mjcf import read_cartpole
-from smcsim.policy import make_policy, run_policy
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 
 COMMAND = "python benchmarks/swingup_figures.py --json docs/results/swingup_figures.json"

@@ -106,7 +106,7 @@ def perturbed_hanging(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]
 
 
 def swingup_outcome(out: dict, track_limit: float) -> tuple[float | None, bool]:
-    """Swing-up time and success of a :func:`smcsim.policy.run_policy` trace."""
+    """Swing-up time and success of a :func:`smcsim.adapters.policy.run_policy` trace."""
     from smcsim.plants.cartpole import wrap_angle
 
     theta = np.abs(wrap_angle(out["state"][:, 1]))

@@ -14,11 +14,11 @@ __version__ = "0.1.0"
 # command line starts (and answers Ctrl-C) before numpy, numba or MuJoCo load, and the
 # policy adapter alone loads MuJoCo.
 _EXPORTS = {
-    "CONTROLLERS": "smcsim.controllers",
-    "build_controller": "smcsim.controllers",
-    "simulate": "smcsim.engine",
-    "METRIC_KEYS": "smcsim.metrics",
-    "compute_metrics": "smcsim.metrics",
+    "CONTROLLERS": "smcsim.control.controllers",
+    "build_controller": "smcsim.control.controllers",
+    "simulate": "smcsim.sim.engine",
+    "METRIC_KEYS": "smcsim.sim.metrics",
+    "compute_metrics": "smcsim.sim.metrics",
     "SimResult": "smcsim.result",
     "Status": "smcsim.result",
     "SCENARIOS": "smcsim.scenarios",
@@ -26,9 +26,9 @@ _EXPORTS = {
     "load": "smcsim.scenarios",
     "run": "smcsim.scenarios",
     "scenario_metrics": "smcsim.scenarios",
-    "SimSpec": "smcsim.spec",
-    "make_policy": "smcsim.policy",
-    "run_policy": "smcsim.policy",
+    "SimSpec": "smcsim.sim.spec",
+    "make_policy": "smcsim.adapters.policy",
+    "run_policy": "smcsim.adapters.policy",
 }
 
 

@@ -280,8 +280,8 @@ def law_row(
     ``(f, g)`` from ``model_fn(model, ...)``): the PID, or ``u = (a - R(s)) / b``;
     ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
 
-    The arithmetic is that of :class:`smcsim.controllers.SlidingModeController` and
-    :class:`smcsim.controllers.PIDController`, term for term.
+    The arithmetic is that of :class:`smcsim.control.controllers.SlidingModeController` and
+    :class:`smcsim.control.controllers.PIDController`, term for term.
     """
     kp, ki, kd = laws[i, KP], laws[i, KI], laws[i, KD]
     if laws[i, IS_PID] > 0.5:
@@ -543,7 +543,7 @@ def _compact(live, rows, xs, z, command, p, alive):
 
 
 # the closed loop of each plant kind; the law's model must be the plant's own kind or
-# NO_MODEL (a PID), see smcsim.fused.supported
+# NO_MODEL (a PID), see smcsim.sim.fused.supported
 _compile_loop = numba.njit(cache=True, error_model="numpy", nogil=True)
 run_tank = _compile_loop(_closed_loop(TANK))
 run_vdp = _compile_loop(_closed_loop(VDP))

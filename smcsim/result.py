@@ -75,7 +75,7 @@ class SimResult:
     control_units: str = ""
     mode_names: tuple[str, ...] = ("control",)
     meta: dict = field(default_factory=dict)
-    warnings: tuple[str, ...] = ()  # MuJoCo's warnings during the call (see smcsim.mjlog)
+    warnings: tuple[str, ...] = ()  # MuJoCo's warnings during the call (see smcsim.plants.mjlog)
 
     @property
     def n(self) -> int:

@@ -1,7 +1,7 @@
 """The cost cap: the tuner's stop rule, which ends a point's runs once they cannot beat its
 particle's best, and the quadratic cost it shares with the final score.
 
-The engine sees it as any :class:`smcsim.loops.SizedStopRule`; only the tuner knows what
+The engine sees it as any :class:`smcsim.sim.loops.SizedStopRule`; only the tuner knows what
 it sums.
 """
 
@@ -46,7 +46,7 @@ class CostCap:
     runs have run up passes its ``room`` (``(n // group,)``; ``inf``: never). A run that
     ends otherwise (diverged, off its track) leaves its group's sum from then on.
 
-    A :class:`smcsim.loops.SizedStopRule`: applied at each stop-rule window, where it is
+    A :class:`smcsim.sim.loops.SizedStopRule`: applied at each stop-rule window, where it is
     told which runs are still going; one instance serves one simulation.
     """
 

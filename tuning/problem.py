@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.engine import check_trace_size
-from smcsim.metrics import swingup_metrics
 from smcsim.result import SimResult, Status
+from smcsim.sim.engine import check_trace_size
+from smcsim.sim.metrics import swingup_metrics
 from smcsim.tuning.cap import CostCap, quadratic_cost
 
 __all__ = [
@@ -223,7 +223,7 @@ class TuningProblem:
 
     def check_population(self, points: int) -> None:
         """``ValueError`` where evaluating ``points`` points at once would exceed the
-        engine's trace limit (:data:`smcsim.engine.MAX_TRACE_BYTES`) in any engine call."""
+        engine's trace limit (:data:`smcsim.sim.engine.MAX_TRACE_BYTES`) in any engine call."""
         for config, runs in self._groups:
             spec = sc.build(config, self.controller).spec
             try:

@@ -25,7 +25,7 @@ from smcsim.cli import robust, tune
 from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
-from smcsim.controllers import CONTROLLERS
+from smcsim.control.controllers import CONTROLLERS
 
 __all__ = ["build_parser", "main"]
 

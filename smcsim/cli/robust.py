@@ -15,11 +15,11 @@ from smcsim.cli.common import (
     print_table,
     read_gains,
 )
+from smcsim.cli.progress import bar
+from smcsim.cli.report import format_value, unit_of
 from smcsim.cli.trace import Trace, add_trace_options
 from smcsim.io import atomic_write_json
 from smcsim.network import CONNECT_TIMEOUT_S
-from smcsim.progress import bar
-from smcsim.report import format_value, unit_of
 
 __all__ = ["add_robust_parser", "cmd_robust"]
 

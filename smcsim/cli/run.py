@@ -9,12 +9,12 @@ from typing import Any
 
 from smcsim import scenarios as sc
 from smcsim.cli.common import check_outputs, parse_sets, print_table, read_gains
+from smcsim.cli.progress import fraction_callback
+from smcsim.cli.report import applicable, format_value, metric_lines, unit_of
 from smcsim.cli.trace import Trace
-from smcsim.controllers import CONTROLLERS
-from smcsim.engine import simulate
+from smcsim.control.controllers import CONTROLLERS
 from smcsim.io import atomic_write_json
-from smcsim.progress import fraction_callback
-from smcsim.report import applicable, format_value, metric_lines, unit_of
+from smcsim.sim.engine import simulate
 
 __all__ = ["cmd_compare", "cmd_figures", "cmd_list", "cmd_run", "compare_runs"]
 
@@ -204,7 +204,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
-    from smcsim.figures import write_figures
+    from smcsim.cli.figures import write_figures
 
     for path in write_figures(args.out, args.only):
         print(f"wrote {path}")

@@ -11,9 +11,9 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.cli.common import add_set_option, check_outputs, flat, parse_pairs, parse_sets
+from smcsim.cli.progress import bar
 from smcsim.cli.trace import Trace, add_trace_options
 from smcsim.io import atomic_write_json
-from smcsim.progress import bar
 
 __all__ = ["add_tune_parser", "cmd_tune"]
 
@@ -200,7 +200,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             atomic_write_json(args.json, report)
             print(f"wrote {args.json}")
         if trace.recording is not None:
-            from smcsim.engine import simulate
+            from smcsim.sim.engine import simulate
             from smcsim.viz.tuning import log_tuning
 
             setup = sc.build(config.with_overrides(report["best_gains"]), controller)

@@ -97,7 +97,7 @@ class AnalyticPlant:
 
     Subclasses set ``kernel``, ``state_names``, ``output_index``, ``velocity_index`` and
     ``row_params``; the stepping is shared. ``nthread`` (keyword only): threads that share
-    the runs of a whole compiled loop, 0 for :func:`smcsim.loops.default_threads` (one per
+    the runs of a whole compiled loop, 0 for :func:`smcsim.sim.loops.default_threads` (one per
     CPU, fewer for short chunks or few runs).
     """
 

@@ -53,7 +53,7 @@ class CartPoleParams:
     ``pole_com`` is the hinge to pole centre-of-mass distance ``l`` (m), ``pole_inertia``
     the pole's inertia about its centre of mass (kg m^2). ``hinge_damping`` (N m s/rad)
     is viscous friction at the hinge, 0 in the paper; the cart's viscous friction does not
-    enter ``theta''`` directly and is compensated in the force (see :mod:`smcsim.policy`).
+    enter ``theta''`` directly and is compensated in the force (see :mod:`smcsim.adapters.policy`).
     Each may be a ``(n,)`` array.
     """
 

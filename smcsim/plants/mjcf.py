@@ -19,13 +19,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from smcsim import mjlog
 from smcsim._validate import check_range
 from smcsim.models import model_path
+from smcsim.plants import mjlog
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mujoco_fields import INTEGRATOR_NAMES
 
-mjlog.install()  # MuJoCo's warnings through Python from here on (see smcsim.mjlog)
+mjlog.install()  # MuJoCo's warnings through Python from here on (see smcsim.plants.mjlog)
 
 __all__ = [
     "INTEGRATORS",

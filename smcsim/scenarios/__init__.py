@@ -4,7 +4,7 @@ A scenario is a plant family (:mod:`.cartpole`, :mod:`.tank`, :mod:`.vdp`), a se
 documented parameters with defaults, and a description. :func:`load` validates
 overrides (``--set key=value``) before anything runs: an unknown key or a bad value is
 a ``ValueError`` that names the key and lists the valid ones or the allowed range.
-:func:`build` makes the :class:`~smcsim.spec.SimSpec` and the controller; :func:`run`
+:func:`build` makes the :class:`~smcsim.sim.spec.SimSpec` and the controller; :func:`run`
 simulates; numeric parameters may be given per run as ``(n,)`` arrays (``batch=``), e.g.
 a swarm's gains. :func:`scenario_metrics` gives the numbers ``smcsim run`` prints.
 """

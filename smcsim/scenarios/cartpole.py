@@ -13,10 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.swingup import (
+    GAIN_RANGES,
+    PLAIN_SWINGUP,
+    SWINGUP_K,
+    SwingUpController,
+    SwingUpGains,
+)
 from smcsim.plants.cartpole import CHANNELS, TRACK_MARGIN_M, CartPoleNominal, CartPoleParams
 from smcsim.plants.mujoco_fields import INTEGRATOR_NAMES, JOINT_MOTOR_FIELDS, JointMotor
-from smcsim.references import Constant
 from smcsim.scenarios.core import (
     Batch,
     Family,
@@ -30,20 +36,14 @@ from smcsim.scenarios.core import (
     windup_limits,
 )
 from smcsim.scenarios.params import GAIN_MAX, Param, gain, noise, state, true_param
-from smcsim.spec import SimSpec
-from smcsim.swingup import (
-    GAIN_RANGES,
-    PLAIN_SWINGUP,
-    SWINGUP_K,
-    SwingUpController,
-    SwingUpGains,
-)
+from smcsim.sim.references import Constant
+from smcsim.sim.spec import SimSpec
 
 __all__ = ["CARTPOLE", "PLAIN_SWINGUP_SETTINGS", "params"]
 
 
 def _plain_settings() -> dict[str, Any]:
-    """:data:`smcsim.swingup.PLAIN_SWINGUP` as scenario settings."""
+    """:data:`smcsim.control.swingup.PLAIN_SWINGUP` as scenario settings."""
     plain = dict(PLAIN_SWINGUP)
     out: dict[str, Any] = {f"swing_{k}": plain.pop(k) for k in list(plain) if k in GAIN_RANGES}
     out["swing_capture_angle"] = plain.pop("capture_angle")

@@ -4,7 +4,7 @@ A :class:`Family` is a kind of plant: its parameter table, its consistency check
 typed builder ``build_spec(values, batch, n, controller) -> SimSpec`` and any controllers
 of its own (the cart-pole's swing-up). A :class:`Scenario` is a family with defaults
 and a description. :func:`load` validates overrides before anything runs; :func:`build`
-makes the :class:`~smcsim.spec.SimSpec` and the controller for it; :func:`run`
+makes the :class:`~smcsim.sim.spec.SimSpec` and the controller for it; :func:`run`
 simulates. The CLI, the environments, the benchmarks and the tuning and study commands
 all go through :func:`build`.
 """
@@ -20,8 +20,10 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.controllers import CONTROLLERS, build_controller
-from smcsim.disturbances import (
+from smcsim.control.controllers import CONTROLLERS, build_controller
+from smcsim.result import SimResult
+from smcsim.scenarios.params import Param, common_params
+from smcsim.sim.disturbances import (
     Disturbance,
     Impulse,
     NoDisturbance,
@@ -32,10 +34,8 @@ from smcsim.disturbances import (
     StepDisturbance,
     Sum,
 )
-from smcsim.engine import Controller, StopRule, simulate
-from smcsim.result import SimResult
-from smcsim.scenarios.params import Param, common_params
-from smcsim.spec import SimSpec
+from smcsim.sim.engine import Controller, StopRule, simulate
+from smcsim.sim.spec import SimSpec
 
 __all__ = [
     "FAMILIES",
@@ -409,7 +409,7 @@ def run(
     """Simulate ``n`` runs of a scenario with one controller (``batch``: per-run values).
 
     ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``);
-    ``stop`` may end runs early (:class:`smcsim.loops.StopRule`).
+    ``stop`` may end runs early (:class:`smcsim.sim.loops.StopRule`).
     """
     setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
     return simulate(setup.spec, setup.controller, progress=progress, stop=stop)

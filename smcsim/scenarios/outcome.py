@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from smcsim.metrics import compute_metrics, swingup_metrics
 from smcsim.result import SimResult
 from smcsim.scenarios.core import ScenarioConfig
+from smcsim.sim.metrics import compute_metrics, swingup_metrics
 
 __all__ = ["check_judged", "final_window", "scenario_metrics", "success_note"]
 

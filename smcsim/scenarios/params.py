@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import check_range, interval, out_of_range
-from smcsim.controllers import PAPER_GAINS
-from smcsim.laws import REACHING_LAWS
+from smcsim.control.controllers import PAPER_GAINS
+from smcsim.control.laws import REACHING_LAWS
 
 __all__ = ["GAIN_MAX", "Param", "common_params", "gain", "noise", "state", "true_param"]
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 from types import MappingProxyType
 
 from smcsim.plants.tank import TankNominal, TankParams, TankPlant
-from smcsim.references import Steps
 from smcsim.scenarios.core import (
     Batch,
     Family,
@@ -22,7 +21,8 @@ from smcsim.scenarios.core import (
     true_value,
 )
 from smcsim.scenarios.params import Param, gain, noise, true_param
-from smcsim.spec import SimSpec
+from smcsim.sim.references import Steps
+from smcsim.sim.spec import SimSpec
 
 __all__ = ["TANK", "params"]
 

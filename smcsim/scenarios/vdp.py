@@ -12,7 +12,6 @@ from types import MappingProxyType
 import numpy as np
 
 from smcsim.plants.vdp import VanDerPolNominal, VanDerPolParams, VanDerPolPlant
-from smcsim.references import Sine
 from smcsim.scenarios.core import (
     Batch,
     Family,
@@ -25,7 +24,8 @@ from smcsim.scenarios.core import (
     true_value,
 )
 from smcsim.scenarios.params import Param, gain, noise, state, true_param
-from smcsim.spec import SimSpec
+from smcsim.sim.references import Sine
+from smcsim.sim.spec import SimSpec
 
 __all__ = ["VDP", "params"]
 

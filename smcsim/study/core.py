@@ -23,7 +23,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim._validate import check_size
-from smcsim.engine import simulate
+from smcsim.sim.engine import simulate
 from smcsim.study.vary import Design, design, parse_variation, plain
 
 __all__ = ["MAX_STUDY_ROWS", "Study", "Task", "controller_config", "run_task", "sample_run"]

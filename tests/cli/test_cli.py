@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from smcsim.cli import main
-from smcsim.metrics import METRIC_KEYS
+from smcsim.sim.metrics import METRIC_KEYS
 
 
 def test_list_names_scenarios_and_controllers(capsys):

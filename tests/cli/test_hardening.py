@@ -22,11 +22,11 @@ import smcsim
 from smcsim import cli
 from smcsim import scenarios as sc
 from smcsim.cli import run as cli_run
-from smcsim.controllers import build_controller
+from smcsim.cli.progress import fraction_callback
+from smcsim.control.controllers import build_controller
 from smcsim.io import atomic_write_json
 from smcsim.plants.cartpole import CartPoleNominal, CartPoleParams
 from smcsim.plants.mjcf import build_model
-from smcsim.progress import fraction_callback
 
 # ----------------------------------------------------------------------------- serving
 
@@ -280,7 +280,7 @@ from smcsim.cli import main
 assert {"cartpole-balance", "cartpole-swingup"} <= set(smcsim.SCENARIOS)
 smcsim.run(smcsim.load("vdp-track", {"duration": 0.5}))
 main(["run", "tank-leak", "--set", "duration=20"])
-print(sorted(m for m in ("mujoco", "dm_control", "smcsim.policy") if m in sys.modules))
+print(sorted(m for m in ("mujoco", "dm_control", "smcsim.adapters.policy") if m in sys.modules))
 """
 
 OUTSIDE_A_RUN = """

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.controllers import ControllerState, PIDController, integrate
-from smcsim.engine import simulate
+from smcsim.control.controllers import ControllerState, PIDController, integrate
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
+from smcsim.sim.engine import simulate
 
 
 def test_integral_is_held_only_while_pushing_further_into_saturation():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from smcsim.controllers import build_controller
-from smcsim.laws import (
+from smcsim.control.controllers import build_controller
+from smcsim.control.laws import (
     ConstantRate,
     Exponential,
     PowerRate,

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.controllers import ControlOutput
-from smcsim.engine import simulate
+from smcsim.control.controllers import ControlOutput
 from smcsim.plants.cartpole import CartPoleNominal
 from smcsim.plants.mjcf import build_model
+from smcsim.sim.engine import simulate
 
 
 class Rewritten:

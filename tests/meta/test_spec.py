@@ -10,13 +10,13 @@ from helpers import ROOT
 
 import smcsim
 from smcsim import scenarios as sc
-from smcsim.controllers import build_controller
-from smcsim.engine import simulate
+from smcsim.control.controllers import build_controller
 from smcsim.plants.base import AnalyticPlant, Plant
 from smcsim.plants.mujoco_cartpole import MujocoCartPole
 from smcsim.plants.vdp import VanDerPolPlant
-from smcsim.references import Sine
-from smcsim.spec import SimSpec
+from smcsim.sim.engine import simulate
+from smcsim.sim.references import Sine
+from smcsim.sim.spec import SimSpec
 
 
 def test_a_controller_built_for_another_period_is_refused_naming_both():
@@ -92,20 +92,19 @@ def test_benchmarks_import_no_test_module():
 # or those below
 LAYERS = [
     ["_entry", "__main__"],
-    ["cli", "figures", "report", "progress"],
+    ["cli"],
     ["tuning", "study", "viz"],
-    ["envs"],
+    ["adapters"],
     ["scenarios"],
-    ["policy"],
-    ["engine"],
-    ["spec", "fused", "loops"],
-    ["swingup", "controllers", "laws"],
-    ["metrics", "disturbances", "references"],
+    ["sim.engine"],
+    ["sim.spec", "sim.fused", "sim.loops"],
+    ["sim.metrics", "sim.disturbances", "sim.references"],
+    ["control.swingup", "control.controllers", "control.laws"],
     ["plants.mujoco_cartpole", "plants.mjcf", "plants.mujoco_fields", "models"],
     ["plants.tank", "plants.vdp"],
-    ["plants.cartpole", "plants.base"],
+    ["plants.cartpole", "plants.base", "plants.mjlog"],
     ["kernels"],
-    ["result", "io", "network", "_validate", "mjlog", "processes"],
+    ["result", "io", "network", "_validate", "processes"],
 ]
 
 
@@ -146,6 +145,8 @@ def test_each_module_imports_only_its_layer_or_below():
     for module, path in _modules():
         if module in ("", "plants", "scenarios", "study", "tuning", "viz", "models"):
             continue  # the package roots re-export their modules
+        if module in ("sim", "control", "adapters"):
+            continue  # the wings' roots import nothing (test_wing_roots_import_nothing)
         checked.add(module.split(".")[0])
         here = _layer(module)
         for node in ast.walk(ast.parse(path.read_text())):
@@ -169,4 +170,14 @@ def test_each_module_imports_only_its_layer_or_below():
                 if name.startswith("smcsim."):
                     target = name.removeprefix("smcsim.")
                     assert _layer(target) >= here, f"smcsim.{module} imports {name} (above it)"
-    assert {"tuning", "viz", "models", "cli", "engine"} <= checked
+    assert {"tuning", "viz", "models", "cli", "sim", "control", "adapters"} <= checked
+
+
+def test_wing_roots_import_nothing():
+    """``smcsim.sim``, ``smcsim.control`` and ``smcsim.adapters`` hold their modules by
+    name: importing one module of a wing must not load the rest of it (nor, through the
+    simulation core, the plants and laws below)."""
+    for wing in ("sim", "control", "adapters"):
+        tree = ast.parse((ROOT / "smcsim" / wing / "__init__.py").read_text())
+        imports = [n for n in ast.walk(tree) if isinstance(n, ast.Import | ast.ImportFrom)]
+        assert not imports, f"smcsim/{wing}/__init__.py imports {ast.unparse(imports[0])}"

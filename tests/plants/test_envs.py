@@ -6,9 +6,9 @@ import pytest
 from absl.testing import absltest
 from dm_env import test_utils
 
-from smcsim import envs
-from smcsim.metrics import compute_metrics, swingup_metrics
-from smcsim.policy import make_policy
+from smcsim.adapters import envs
+from smcsim.adapters.policy import make_policy
+from smcsim.sim.metrics import compute_metrics, swingup_metrics
 
 
 class SwingUpConformance(test_utils.EnvironmentTestMixin, absltest.TestCase):

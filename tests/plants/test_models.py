@@ -191,8 +191,8 @@ def test_the_kernel_and_the_plant_algebra_give_the_same_dynamics():
 
 
 def test_the_swingup_force_for_an_acceleration_inverts_the_plant():
-    from smcsim.controllers import PIDController
-    from smcsim.swingup import SwingUpController
+    from smcsim.control.controllers import PIDController
+    from smcsim.control.swingup import SwingUpController
 
     rng = np.random.default_rng(6)
     for _ in range(50):

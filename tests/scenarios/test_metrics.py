@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from smcsim.metrics import METRIC_KEYS, compute_metrics
 from smcsim.result import SimResult, Status
+from smcsim.sim.metrics import METRIC_KEYS, compute_metrics
 
 DT = 1e-3
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.controllers import CONTROLLERS
-from smcsim.metrics import METRIC_KEYS
+from smcsim.control.controllers import CONTROLLERS
 from smcsim.result import Status
+from smcsim.sim.metrics import METRIC_KEYS
 
 SHORT = {
     "cartpole-balance": 2.0,
@@ -188,5 +188,5 @@ def test_each_family_declares_its_held_out_cases_and_view_and_they_are_valid():
         assert scenario.family.view.scene in SCENES
         setup = sc.build(config, scenario.default_controller)
         assert setup.spec.meta["scene"] == scenario.family.view.scene
-    with pytest.raises(ValueError, match="View.scene must be one of mujoco, vessel, state"):
+    with pytest.raises(ValueError, match=r"View\.scene must be one of mujoco, vessel, state"):
         sc.View("cartoon")

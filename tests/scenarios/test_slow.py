@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
+from smcsim.adapters.policy import make_policy, run_policy
 from smcsim.models.foreign import (
     NAMES,
     foreign_cartpole,
@@ -13,7 +13,7 @@ from smcsim.models.foreign import (
     swingup_outcome,
 )
 from smcsim.plants.mjcf import read_cartpole
-from smcsim.policy import make_policy, run_policy
+from smcsim.sim.metrics import swingup_metrics
 
 pytestmark = pytest.mark.slow
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.metrics import swingup_metrics
+from smcsim.adapters.policy import make_policy, run_policy
+from smcsim.control.swingup import BALANCE, CAPTURE, SWING, SwingUpGains
 from smcsim.models.foreign import (
     NAMES,
     foreign_cartpole,
@@ -15,9 +16,8 @@ from smcsim.models.foreign import (
 )
 from smcsim.plants.cartpole import wrap_angle
 from smcsim.plants.mjcf import build_model, read_cartpole
-from smcsim.policy import make_policy, run_policy
 from smcsim.result import Status
-from smcsim.swingup import BALANCE, CAPTURE, SWING, SwingUpGains
+from smcsim.sim.metrics import swingup_metrics
 
 FOREIGN = foreign_models()
 
@@ -197,7 +197,7 @@ def test_why_the_swingup_balances_with_k_5_not_the_papers_35():
 def test_the_swingup_gains_are_described_once():
     """The swing_* scenario parameters are made from swingup.GAIN_RANGES, and
     SwingUpGains refuses what the parameters refuse (accel_fraction from 0.01)."""
-    from smcsim.swingup import GAIN_RANGES, SwingUpGains
+    from smcsim.control.swingup import GAIN_RANGES, SwingUpGains
 
     schema = sc.load("cartpole-swingup").scenario.schema()
     for name, spec in GAIN_RANGES.items():

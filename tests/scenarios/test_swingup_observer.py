@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.engine import simulate
-from smcsim.swingup import SwingUpController
+from smcsim.control.swingup import SwingUpController
+from smcsim.sim.engine import simulate
 
 
 def _observe(monkeypatch, **overrides):

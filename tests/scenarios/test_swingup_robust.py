@@ -9,6 +9,8 @@ import pytest
 import scipy.linalg
 
 from smcsim import scenarios as sc
+from smcsim.adapters.policy import make_policy, run_policy
+from smcsim.control.swingup import CAPTURE, SWING, SwingUpState
 from smcsim.models.foreign import (
     NAMES,
     foreign_models,
@@ -18,11 +20,9 @@ from smcsim.models.foreign import (
 )
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mjcf import read_cartpole
-from smcsim.policy import make_policy, run_policy
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
 from smcsim.study.envelopes import CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE
-from smcsim.swingup import CAPTURE, SWING, SwingUpState
 
 ENVELOPE = CARTPOLE_ENVELOPE
 NOISE = dict(CARTPOLE_SENSOR_NOISE)

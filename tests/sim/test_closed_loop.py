@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from smcsim import references
 from smcsim import scenarios as sc
-from smcsim.controllers import ControlOutput, SlidingModeController
-from smcsim.engine import simulate
+from smcsim.control.controllers import ControlOutput, SlidingModeController
 from smcsim.plants.tank import TankParams, TankPlant
-from smcsim.references import Constant, Sine, Steps
 from smcsim.result import Status
-from smcsim.spec import SimSpec
+from smcsim.sim import references
+from smcsim.sim.engine import simulate
+from smcsim.sim.references import Constant, Sine, Steps
+from smcsim.sim.spec import SimSpec
 
 K, KSC, ALPHA, PHI = 35.0, 1.5, 0.5, 0.5
 

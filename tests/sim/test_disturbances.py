@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from smcsim.disturbances import (
+from smcsim.sim.disturbances import (
     Impulse,
     NoDisturbance,
     Noise,

@@ -6,11 +6,12 @@ import os
 import numpy as np
 import pytest
 
-from smcsim import fused, kernels
+from smcsim import kernels
 from smcsim import scenarios as sc
-from smcsim.controllers import CONTROLLERS
-from smcsim.engine import simulate
+from smcsim.control.controllers import CONTROLLERS
 from smcsim.result import SIGNALS, Status
+from smcsim.sim import fused
+from smcsim.sim.engine import simulate
 
 COMPARED = ("state", *SIGNALS, "mode", "valid_samples")
 
@@ -236,7 +237,7 @@ def test_a_forked_process_steps_the_compiled_loop_on_threads_of_its_own():
 
 
 def test_short_chunks_run_on_one_thread_unless_threads_are_asked_for():
-    from smcsim.loops import MIN_THREADED_SUBSTEPS, default_threads
+    from smcsim.sim.loops import MIN_THREADED_SUBSTEPS, default_threads
 
     assert default_threads(50, MIN_THREADED_SUBSTEPS // 50 - 1) == 1
     assert default_threads(50, MIN_THREADED_SUBSTEPS // 50 - 1, nthread=3) == 3

@@ -17,7 +17,7 @@ import pytest
 import smcsim
 from smcsim import scenarios as sc
 from smcsim.cli import main
-from smcsim.engine import simulate
+from smcsim.sim.engine import simulate
 from smcsim.study import Study, parse_variation, run_study, summarize, wilson
 from smcsim.study.store import read_rows
 

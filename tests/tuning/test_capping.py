@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import smcsim
-from smcsim.engine import simulate
 from smcsim.result import Status
+from smcsim.sim.engine import simulate
 from smcsim.tuning import tune
 from smcsim.tuning.cap import CostCap, quadratic_cost
 from smcsim.tuning.optimizers import minimize

@@ -9,7 +9,7 @@ from rerun.chunk import RrdReader
 from smcsim import scenarios as sc
 from smcsim import viz
 from smcsim.cli import main
-from smcsim.engine import simulate
+from smcsim.sim.engine import simulate
 from smcsim.viz.rerun_log import lyapunov
 
 

@@ -1,7 +1,7 @@
 """The closed loop itself, in its two forms: period by period in Python (any plant and
 controller), and an analytic plant's whole loop compiled, blocks of runs on threads.
 
-:func:`smcsim.engine.simulate` checks its inputs, allocates the trace and picks the form.
+:func:`smcsim.sim.engine.simulate` checks its inputs, allocates the trace and picks the form.
 """
 
 from __future__ import annotations
@@ -16,10 +16,11 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from smcsim import disturbances, kernels, references
-from smcsim.disturbances import Disturbance
-from smcsim.references import Reference
+from smcsim import kernels
 from smcsim.result import SIGNALS, Status
+from smcsim.sim import disturbances, references
+from smcsim.sim.disturbances import Disturbance
+from smcsim.sim.references import Reference
 
 __all__ = ["Loop", "SizedStopRule", "StopRule", "run_compiled", "run_python"]
 

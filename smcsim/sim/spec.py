@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.disturbances import Disturbance, NoDisturbance, SensorNoise
 from smcsim.plants.base import NominalModel, Plant
-from smcsim.references import Reference
+from smcsim.sim.disturbances import Disturbance, NoDisturbance, SensorNoise
+from smcsim.sim.references import Reference
 
 __all__ = ["SimSpec"]
 

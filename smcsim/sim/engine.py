@@ -7,7 +7,7 @@ period; analytic plants in one compiled fixed-step RK4 call, or, with a library 
 whole closed loop compiled, blocks of runs on ``plant.nthread`` threads (results do not
 depend on the thread count). A run that diverges or leaves its track is marked, keeps its
 data up to that point (NaN after) and is no longer stepped; the others go on. A caller's
-stop rule (:class:`smcsim.loops.StopRule`) may end runs early in the same way (status
+stop rule (:class:`smcsim.sim.loops.StopRule`) may end runs early in the same way (status
 ``stopped``).
 """
 
@@ -18,12 +18,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from smcsim import fused, kernels, mjlog
+from smcsim import kernels
 from smcsim._validate import substeps
-from smcsim.controllers import ControllerState, ControlOutput
-from smcsim.loops import Loop, SizedStopRule, StopRule, run_compiled, run_python
+from smcsim.control.controllers import ControllerState, ControlOutput
+from smcsim.plants import mjlog
 from smcsim.result import SIGNALS, SimResult, Status
-from smcsim.spec import SimSpec
+from smcsim.sim import fused
+from smcsim.sim.loops import Loop, SizedStopRule, StopRule, run_compiled, run_python
+from smcsim.sim.spec import SimSpec
 
 __all__ = [
     "MAX_TRACE_BYTES",
@@ -103,7 +105,7 @@ def simulate(
     cart-pole run ``left_track`` once ``|x|`` comes within ``spec.track_margin`` of it.
     ``progress`` is called with the fraction done, about 20 times. ``compiled``: compute a
     library law (any reaching law, or the PID) in one compiled call per period, and run an
-    analytic plant's whole closed loop compiled (:mod:`smcsim.fused`); ``None`` does so
+    analytic plant's whole closed loop compiled (:mod:`smcsim.sim.fused`); ``None`` does so
     where supported, ``True`` insists (``ValueError`` for other controllers), ``False``
     keeps every step in Python/numpy. ``stop`` (:class:`StopRule`) ends runs early: they
     keep their samples up to there, with status ``stopped``.

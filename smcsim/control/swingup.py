@@ -41,7 +41,12 @@ from typing import NamedTuple
 import numpy as np
 
 from smcsim._validate import check_range
-from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
+from smcsim.control.controllers import (
+    ControllerState,
+    ControlOutput,
+    PIDController,
+    SlidingModeController,
+)
 from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
 
 __all__ = [

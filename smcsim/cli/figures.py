@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from smcsim import scenarios as sc
+from smcsim.cli.report import format_value
 from smcsim.io import atomic_write_bytes
-from smcsim.report import format_value
 from smcsim.result import SimResult
 
 __all__ = ["FIGURES", "draw", "write_figures"]

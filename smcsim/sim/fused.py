@@ -2,9 +2,9 @@
 
 For a Python-level loop the per-period overhead of a small batch dominates an analytic
 plant (a few microseconds of physics per period). When the controller is one of the
-library's laws (any reaching law of :mod:`smcsim.laws`, or the PID) its per-period law
+library's laws (any reaching law of :mod:`smcsim.control.laws`, or the PID) its per-period law
 runs in one compiled call (:class:`CompiledController`, any plant), and with an analytic
-plant :func:`smcsim.engine.simulate` runs the whole closed loop compiled
+plant :func:`smcsim.sim.engine.simulate` runs the whole closed loop compiled
 (:data:`smcsim.kernels.RUN_CHUNK`). The arithmetic mirrors the Python laws term for term;
 ``tests/sim/test_fused.py`` holds the paths to the same trajectories on every signal.
 """
@@ -14,8 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from smcsim import kernels
-from smcsim.controllers import ControllerState, ControlOutput, PIDController, SlidingModeController
-from smcsim.laws import Saturation
+from smcsim.control.controllers import (
+    ControllerState,
+    ControlOutput,
+    PIDController,
+    SlidingModeController,
+)
+from smcsim.control.laws import Saturation
 from smcsim.plants.base import CompiledNominal, Plant
 
 __all__ = ["CompiledController", "compilable", "law_table", "supported"]
@@ -27,7 +32,7 @@ def law_table(controller: PIDController | SlidingModeController, n: int) -> tupl
     """Per-run law parameters ``(n, len(LAW_COLUMNS))`` and the relative degree.
 
     A reaching law enters through its coefficients of the general form
-    ``-k s - ksc |s|^alpha sw(s)`` (:meth:`smcsim.laws.ConstantRate.coefficients` and
+    ``-k s - ksc |s|^alpha sw(s)`` (:meth:`smcsim.control.laws.ConstantRate.coefficients` and
     siblings), so a new law of that family needs no change here.
     """
     table = np.zeros((n, len(kernels.LAW_COLUMNS)))

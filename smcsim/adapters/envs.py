@@ -59,7 +59,7 @@ from dm_control.utils import rewards
 
 from smcsim import scenarios as sc
 from smcsim._validate import select_rows, substeps
-from smcsim.controllers import CHOICE_KEYS, GAIN_KEYS
+from smcsim.control.controllers import CHOICE_KEYS, GAIN_KEYS
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
 from smcsim.plants.mjcf import tip_length
 from smcsim.result import SimResult, Status
@@ -247,8 +247,8 @@ def load(
 def rollout(env: control.Environment, act) -> SimResult:
     """Run one episode with ``act(time_step) -> action``; the trace as a :class:`SimResult`.
 
-    The result feeds :func:`smcsim.metrics.compute_metrics` and
-    :func:`smcsim.metrics.swingup_metrics`, so an agent and our controllers are scored alike.
+    The result feeds :func:`smcsim.sim.metrics.compute_metrics` and
+    :func:`smcsim.sim.metrics.swingup_metrics`, so an agent and our controllers are scored alike.
     """
     physics = env.physics
     spec = env.action_spec()

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from smcsim.result import SimResult
-from smcsim.spec import SimSpec
+from smcsim.sim.spec import SimSpec
 
 __all__ = ["METRIC_UNITS", "applicable", "format_value", "unit_of"]
 

@@ -13,10 +13,10 @@ import mujoco
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 from smcsim.plants.cartpole import CartPoleNominal, wrap_angle
 from smcsim.plants.mjcf import CartPoleGeometry, read_cartpole
-from smcsim.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 
 __all__ = [
     "PAPER_GAINS",

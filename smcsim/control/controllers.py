@@ -19,7 +19,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from smcsim._validate import check_range
-from smcsim.laws import (
+from smcsim.control.laws import (
     REACHING_LAWS,
     ConstantRate,
     PowerRateExponential,
