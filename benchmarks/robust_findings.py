@@ -20,6 +20,7 @@ import argparse
 import time
 
 from smcsim.io import atomic_write_json
+from smcsim.scenarios import SCENARIOS
 from smcsim.study import Study, run_study, summarize
 from smcsim.study.plot import plot_study
 
@@ -60,7 +61,7 @@ def controllers(scenario: str) -> tuple[str, ...]:
 
 
 def primary(scenario: str) -> str:
-    return "final_max_abs_theta_rad" if scenario == "cartpole-swingup" else "final_max_abs_error"
+    return SCENARIOS[scenario].primary_metric
 
 
 # how a table names the scenario's own setting where other rows of it change it

@@ -23,6 +23,7 @@ import argparse
 import numpy as np
 
 from smcsim.io import atomic_write_json
+from smcsim.scenarios import SCENARIOS
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
 from smcsim.study import Study, run_study, summarize
 from smcsim.study.envelopes import CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE
@@ -72,7 +73,7 @@ def main() -> None:
             seed=args.seed,
         )
         out = run_study(study)
-        summary = summarize(out.rows, out.design, names, "final_max_abs_theta_rad")
+        summary = summarize(out.rows, out.design, names, SCENARIOS[study.scenario].primary_metric)
         for name in names:
             s = summary[name]
             lo, hi = s["success_rate_95ci"]
@@ -99,7 +100,8 @@ def main() -> None:
             seed=args.seed,
         )
         out = run_study(study)
-        s = summarize(out.rows, out.design, ("pid-smc",), "final_max_abs_error")["pid-smc"]
+        primary = SCENARIOS[study.scenario].primary_metric
+        s = summarize(out.rows, out.design, ("pid-smc",), primary)["pid-smc"]
         lo, hi = s["success_rate_95ci"]
         rows.append(
             [

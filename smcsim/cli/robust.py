@@ -105,11 +105,6 @@ def add_robust_parser(sub) -> None:
     p.set_defaults(func=cmd_robust)
 
 
-def primary_metric(config: sc.ScenarioConfig) -> str:
-    """The metric the worst samples are ranked by."""
-    return "final_max_abs_theta_rad" if config.scenario.swingup_criteria else "final_max_abs_error"
-
-
 def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.1f}"
 
@@ -208,7 +203,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
                 on_note=note,
             )
             progress.update(total - progress.n)
-        primary = primary_metric(config)
+        primary = config.scenario.primary_metric
         summary = summarize(outcome.rows, outcome.design, controllers, primary)
         spec = sc.build(*controller_config(config, controllers[0])).spec
         _print_summary(outcome, summary, primary, unit_of(primary, spec) or "-")

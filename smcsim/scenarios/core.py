@@ -123,6 +123,12 @@ class Scenario:
         return self.family.name
 
     @property
+    def primary_metric(self) -> str:
+        """The metric a study ranks its worst samples by: the largest |theta| over the
+        success window for a swing-up, the largest |e| over it otherwise."""
+        return "final_max_abs_theta_rad" if self.swingup_criteria else "final_max_abs_error"
+
+    @property
     def controllers(self) -> tuple[str, ...]:
         """Controller names this scenario accepts (the library's, then the family's own)."""
         return (*CONTROLLERS, *self.family.controllers)

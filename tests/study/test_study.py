@@ -249,7 +249,9 @@ def test_every_sample_keeps_its_invariants():
             assert not row["success"]
         if row["success"]:
             assert row["status"] == "ok" and row["final_max_abs_theta_rad"] < 0.05
-    summary = summarize(out.rows, out.design, study.controllers, "final_max_abs_theta_rad")
+    summary = summarize(
+        out.rows, out.design, study.controllers, sc.SCENARIOS[study.scenario].primary_metric
+    )
     s = summary["swingup+pid-smc"]
     assert s["samples"] == 8 and 0 <= s["success_rate"] <= 1
     lo, hi = s["success_rate_95ci"]
