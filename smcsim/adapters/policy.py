@@ -13,19 +13,20 @@ import mujoco
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.control.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import CONTROLLERS, DEFAULT_GAINS, PAPER_GAINS, build_controller
 from smcsim.control.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 from smcsim.plants.cartpole import CartPoleNominal, wrap_angle
 from smcsim.plants.mjcf import CartPoleGeometry, read_cartpole
 
 __all__ = [
+    "DEFAULT_GAINS",
     "PAPER_GAINS",
     "Policy",
     "make_policy",
     "run_policy",
 ]
 
-SWINGUP_BALANCE_GAINS: dict[str, float] = {**PAPER_GAINS, "k": SWINGUP_K}
+SWINGUP_BALANCE_GAINS: dict[str, float] = {**DEFAULT_GAINS, "k": SWINGUP_K}
 
 
 class Policy:
@@ -115,7 +116,7 @@ def make_policy(
     law = balance_law if controller == "swingup" else controller
     if law not in CONTROLLERS:
         raise ValueError(f"balance_law must be one of {', '.join(CONTROLLERS)}, got {law!r}")
-    base = SWINGUP_BALANCE_GAINS if controller == "swingup" else PAPER_GAINS
+    base = SWINGUP_BALANCE_GAINS if controller == "swingup" else DEFAULT_GAINS
     all_gains = {**base, **(gains or {})}
     nominal = CartPoleNominal(geometry.params)
     limits = None

@@ -33,7 +33,9 @@ from smcsim.plants.base import NominalModel
 
 __all__ = [
     "CONTROLLERS",
+    "DEFAULT_GAINS",
     "GAIN_KEYS",
+    "OUR_GAINS",
     "PAPER_GAINS",
     "ControlOutput",
     "ControllerState",
@@ -197,14 +199,11 @@ class PIDController:
         return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
 
 
-# the paper's gains kp ki kd k ksc (cart-pole; the tank and Van der Pol change Ki), and our
-# own values where the paper gives none: alpha, phi, the 1-SMC's lam and the PID's gains
-PAPER_GAINS: dict[str, float] = {
-    "kp": 105.0,
-    "ki": 4.0,
-    "kd": 0.8,
-    "k": 35.0,
-    "ksc": 1.5,
+# the paper's gains (cart-pole; the tank and Van der Pol change Ki)
+PAPER_GAINS: dict[str, float] = {"kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5}
+# our values where the paper gives none: the reaching law's power alpha and boundary
+# layer phi, the 1-SMC's surface slope lam and the PID baseline's gains
+OUR_GAINS: dict[str, float] = {
     "alpha": 0.5,
     "phi": 0.5,
     "lam": 10.0,
@@ -212,6 +211,8 @@ PAPER_GAINS: dict[str, float] = {
     "pid_ki": 10.0,
     "pid_kd": 4.0,
 }
+# every gain's default: the paper's where it gives one, ours elsewhere
+DEFAULT_GAINS: dict[str, float] = {**PAPER_GAINS, **OUR_GAINS}
 
 CONTROLLERS: dict[str, str] = {
     "pid": "plain PID on the error (model-free baseline)",

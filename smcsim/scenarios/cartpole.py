@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from smcsim.control.controllers import CONTROLLERS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import CONTROLLERS, DEFAULT_GAINS, PAPER_GAINS, build_controller
 from smcsim.control.swingup import (
     GAIN_RANGES,
     PLAIN_SWINGUP,
@@ -95,10 +95,10 @@ def params() -> dict[str, Param]:
         ),
         "integrator": Param("Euler", "MuJoCo integrator", choices=INTEGRATOR_NAMES, kind=str),
         "pid_kp": gain(
-            PAPER_GAINS["pid_kp"], "PID baseline Kp (N/rad; ours, the paper gives none)", low=0.0
+            DEFAULT_GAINS["pid_kp"], "PID baseline Kp (N/rad; ours, the paper gives none)", low=0.0
         ),
-        "pid_ki": gain(PAPER_GAINS["pid_ki"], "PID baseline Ki (N/(rad s); ours)", low=0.0),
-        "pid_kd": gain(PAPER_GAINS["pid_kd"], "PID baseline Kd (N s/rad; ours)", low=0.0),
+        "pid_ki": gain(DEFAULT_GAINS["pid_ki"], "PID baseline Ki (N/(rad s); ours)", low=0.0),
+        "pid_kd": gain(DEFAULT_GAINS["pid_kd"], "PID baseline Kd (N s/rad; ours)", low=0.0),
         **{
             f"swing_{name}": gain(
                 getattr(SwingUpGains(), name),

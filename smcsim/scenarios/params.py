@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import check_range, interval, out_of_range
-from smcsim.control.controllers import PAPER_GAINS
+from smcsim.control.controllers import DEFAULT_GAINS
 from smcsim.control.laws import REACHING_LAWS
 
 __all__ = ["GAIN_MAX", "Param", "common_params", "gain", "noise", "state", "true_param"]
@@ -132,8 +132,9 @@ def noise(state_doc: str) -> Param:
 
 
 def common_params(duration: float, control_period: float, physics_step: float) -> dict[str, Param]:
-    """The parameters of every scenario; the gains default to the paper's cart-pole gains."""
-    g = PAPER_GAINS
+    """The parameters of every scenario; the gains default to the paper's cart-pole gains
+    (ours where the paper gives none: ``smcsim.control.controllers.OUR_GAINS``)."""
+    g = DEFAULT_GAINS
     return {
         "duration": Param(duration, "simulated time (s)", low=0.0, low_open=True),
         "control_period": Param(

@@ -378,3 +378,15 @@ def test_phi_is_ours_and_barely_matters_with_the_papers_gains(name, metric, rel)
         figures[phi] = metrics[metric]
     for phi in (0.05, 10.0):
         assert figures[phi] == pytest.approx(figures[0.5], rel=rel), figures
+
+
+def test_the_papers_gains_are_kept_apart_from_ours():
+    """PAPER_GAINS holds only the gains the paper prints; the values it does
+    not give are ours, and a scenario's defaults are the two together."""
+    from smcsim.control.controllers import DEFAULT_GAINS, OUR_GAINS, PAPER_GAINS
+
+    assert PAPER_GAINS == {"kp": 105.0, "ki": 4.0, "kd": 0.8, "k": 35.0, "ksc": 1.5}
+    assert not set(PAPER_GAINS) & set(OUR_GAINS)
+    config = sc.load("cartpole-balance")
+    for key, value in DEFAULT_GAINS.items():
+        assert config[key] == value, key
