@@ -9,7 +9,12 @@ folder, marks where a table goes:
     (the rendered table)
     <!-- /results -->
 
-``python benchmarks/render_results.py`` rewrites every marked block from its JSON;
+A number quoted in prose is marked the same way, inline, and comes from the file's
+``values`` (``{"KEY": "text"}``), in a paragraph that names the command:
+
+    ... a swing-up of <!-- value: NAME/KEY -->1.44 s<!-- /value --> ...
+
+``python benchmarks/render_results.py`` rewrites every marked block and value from its JSON;
 ``--check`` writes nothing and exits 1, naming each block that differs from the rendering
 of its JSON (a table typed by hand, or a JSON re-measured and not rendered). A test runs
 the check.
@@ -32,6 +37,11 @@ BLOCK = re.compile(
 )
 
 
+VALUE = re.compile(
+    r"(<!-- value: (?P<file>[\w-]+)/(?P<table>[\w.-]+) -->)(?P<body>[^<\n]*)(<!-- /value -->)"
+)
+
+
 def render(data: dict, table: str) -> str:
     """One table of a results file as Markdown, with the command that measured it."""
     spec = data["tables"][table]
@@ -48,14 +58,19 @@ def render(data: dict, table: str) -> str:
 
 
 def blocks(page: str, results: Path):
-    """``(match, rendered)`` of every marked block of a page (JSON files in ``results``)."""
-    for match in BLOCK.finditer(page):
+    """``(match, rendered)`` of every marked table and value of a page, in page order
+    (JSON files in ``results``)."""
+    matches = sorted([*BLOCK.finditer(page), *VALUE.finditer(page)], key=lambda m: m.start())
+    for match in matches:
         path = results / f"{match['file']}.json"
         try:
             data = json.loads(path.read_text())
-            rendered = render(data, match["table"])
+            if match.re is VALUE:
+                rendered = str(data["values"][match["table"]])
+            else:
+                rendered = render(data, match["table"])
         except (OSError, ValueError, KeyError) as err:
-            why = f"render_results: {path.name}, table {match['table']}: {err}"
+            why = f"render_results: {path.name}, {match['table']}: {err}"
             raise SystemExit(why) from None
         yield match, rendered
 

@@ -8,7 +8,7 @@ the track and |theta| <= 0.05 rad over the last 2 s; swing-up: its criteria; tan
 
 ``--json PATH`` writes the tables for ``benchmarks/render_results.py`` (the docs' tables
 come from ``docs/results/robust_findings.json``): one per scenario, a row per parameter
-value.
+value; and, as ``values``, where each law first fails along each axis.
 
 Usage: ``python benchmarks/robust_findings.py [--figures DIR] [--json PATH]`` (about a
 minute on 2 cores).
@@ -83,8 +83,31 @@ LABELS = {
 }
 
 
-def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> list[list[str]]:
-    """Print one sweep's table; its rows ``[setting, parameter, value, rates...]``."""
+def slug(text: str) -> str:
+    """A value key's part: lower case, words joined by ``-``."""
+    return "-".join("".join(c if c.isalnum() else " " for c in text.lower()).split())
+
+
+def thresholds(key: str, points: list, values: dict) -> None:
+    """Where a law stops succeeding along one axis, either side of the nominal value:
+    ``KEY.fails_above`` (the first value above it where a run fails), ``KEY.holds_to``
+    (the last one before that) and ``KEY.fails_below``; ``none`` where it never fails.
+    ``points``: ``(value, shown, success_rate, nominal)`` in grid order."""
+    above = [p for p in points if p[0] > p[3]]
+    below = [p for p in reversed(points) if p[0] < p[3]]
+    first = next((p for p in above if p[2] < 1.0), None)
+    values[f"{key}.fails_above"] = first[1] if first else "none"
+    held = [p for p in above if first is None or p[0] < first[0]]
+    values[f"{key}.holds_to"] = held[-1][1] if held else "none"
+    low = next((p for p in below if p[2] < 1.0), None)
+    values[f"{key}.fails_below"] = low[1] if low else "none"
+
+
+def sweep(
+    scenario: str, overrides: dict, vary: str, samples: int | None, values: dict
+) -> list[list[str]]:
+    """Print one sweep's table; its rows ``[setting, parameter, value, rates...]``. Each
+    law's thresholds along the axis go into ``values`` (:func:`thresholds`)."""
     names = controllers(scenario)
     study = Study(scenario, overrides, names, (vary,), samples, seed=0)
     out = run_study(study)
@@ -115,6 +138,11 @@ def sweep(scenario: str, overrides: dict, vary: str, samples: int | None) -> lis
         print(f"| {cell[axis]:g} | " + " | ".join(rates) + " |")
         extra = f"{setting}: " if setting != "defaults" else DEFAULT_SETTING.get(scenario, "")
         table.append([f"{extra}{label}", shown(cell[axis], nominal), *rates])
+    for n in names:
+        cells = summary[n]["cells"]
+        points = [(c[axis], table[k][1], c["success_rate"], nominal) for k, c in enumerate(cells)]
+        key = f"{scenario}.{n.removeprefix('swingup+')}.{slug(table[0][0])}"
+        thresholds(key, points, values)
     return table
 
 
@@ -143,11 +171,11 @@ def main() -> None:
     ap.add_argument("--json", metavar="PATH", help="write the tables for the docs")
     args = ap.parse_args()
     start = time.perf_counter()
-    tables = {}
+    tables, values = {}, {}
     for scenario, sweeps in SWEEPS.items():
         rows = []
         for overrides, vary, samples in sweeps:
-            rows += sweep(scenario, overrides, vary, samples)
+            rows += sweep(scenario, overrides, vary, samples, values)
         laws = [n.removeprefix("swingup+") for n in controllers(scenario)]
         tables[scenario] = {"columns": ["varied", "value", *laws], "rows": rows}
     for scenario in MAPS:
@@ -157,7 +185,11 @@ def main() -> None:
         command = "python benchmarks/robust_findings.py --figures docs/figures --json "
         atomic_write_json(
             args.json,
-            {"command": command + "docs/results/robust_findings.json", "tables": tables},
+            {
+                "command": command + "docs/results/robust_findings.json",
+                "tables": tables,
+                "values": values,
+            },
         )
         print(f"wrote {args.json}")
 

@@ -39,3 +39,23 @@ def test_a_table_edited_by_hand_fails_the_check_and_rendering_mends_it(tmp_path)
     assert subprocess.run(argv, capture_output=True, timeout=60).returncode == 0
     assert page.read_text() == text
     assert _check(docs).returncode == 0
+
+
+def test_a_number_in_prose_edited_by_hand_fails_the_check(tmp_path):
+    docs = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", docs)
+    page = docs / "robustness.md"
+    text = page.read_text()
+    marker = (
+        "<!-- value: robust_findings/cartpole-balance.pid-smc.d-10-sin-t-pole-mass.holds_to -->"
+    )
+    start = text.index(marker) + len(marker)
+    end = text.index("<!-- /value -->", start)
+    assert text[start:end]  # the rendered value is there
+    page.write_text(text[:start] + "+99.0 %" + text[end:])
+    proc = _check(docs)
+    assert proc.returncode == 1
+    assert "robustness.md: robust_findings/cartpole-balance.pid-smc" in proc.stderr
+    argv = [sys.executable, str(RENDER), "--docs", str(docs)]
+    assert subprocess.run(argv, capture_output=True, timeout=60).returncode == 0
+    assert page.read_text() == text
