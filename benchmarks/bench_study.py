@@ -19,7 +19,7 @@ Each configuration is timed twice (the cluster comparison three times), alternat
 the faster time is kept.
 
 ``--json PATH`` writes the ratios for ``benchmarks/render_results.py`` (the docs' table
-comes from ``docs/results/bench_study.json``).
+comes from ``docs/results/bench_study.json``), and as values the wall times the docs quote.
 
 Usage: ``python benchmarks/bench_study.py [--samples 1000] [--cluster-samples 1000]
 [--json PATH]``
@@ -195,7 +195,15 @@ def main() -> None:
         ]
         table = {"columns": ["", "ratio", "target"], "rows": rows}
         command = "python benchmarks/bench_study.py --json docs/results/bench_study.json"
-        atomic_write_json(args.json, {"command": command, "tables": {"ratios": table}})
+        values = {
+            "study_s": f"{wall:.1f} s",
+            "set_models_s": f"{per_model:.1f} s",
+            "per_call_s": f"{per_call:.0f} s",
+            "local_s": f"{local:.1f} s",
+            "cluster_extra_s": f"{cluster - local:.1f} s",
+        }
+        data = {"command": command, "tables": {"ratios": table}, "values": values}
+        atomic_write_json(args.json, data)
         print(f"wrote {args.json}")
 
 

@@ -166,7 +166,9 @@ def main() -> None:
             ],
         ]
         table = {"columns": ["", "measured", "target"], "rows": rows}
-        atomic_write_json(args.json, {"command": COMMAND, "tables": {"speed": table}})
+        values = {"periods_simulated": f"{share:.1f} %"}
+        data = {"command": COMMAND, "tables": {"speed": table}, "values": values}
+        atomic_write_json(args.json, data)
         print(f"wrote {args.json}")
 
 

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import time
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -38,7 +40,18 @@ COMMAND = "python benchmarks/compare_tables.py --json docs/results/compare_table
 
 
 def run(name: str, overrides: dict[str, Any] | None = None) -> dict[str, tuple[Any, dict]]:
-    """``{label: (result, metrics)}`` of ``smcsim compare NAME --set overrides``."""
+    """``{label: (result, metrics)}`` of ``smcsim compare NAME --set overrides`` (each run
+    once: the tables and the values share them)."""
+    key = (name, tuple(sorted((overrides or {}).items())))
+    if key not in _RUNS:
+        _RUNS[key] = _compare(name, overrides)
+    return _RUNS[key]
+
+
+_RUNS: dict[tuple, dict[str, tuple[Any, dict]]] = {}
+
+
+def _compare(name: str, overrides: dict[str, Any] | None) -> dict[str, tuple[Any, dict]]:
     config = sc.load(name).with_overrides(overrides or {})
     out = {}
     for label, run_config, controller in compare_runs(config):
@@ -222,6 +235,60 @@ def swingup_laws() -> dict:
     return {"columns": columns, "rows": rows}
 
 
+def sci(x: float, digits: int) -> str:
+    """``x`` to ``digits`` significant digits, an exponent written ``4.1e4``."""
+    text = f"{x:.{digits}g}"
+    return re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m[1] == "-" else "") + m[2], text)
+
+
+def _overshoots(result) -> list[float]:
+    """How far the level passes each set point (cm), one per set point."""
+    level, ref = result.output[0], result.reference[0]
+    edges = [0, *(np.flatnonzero(np.diff(ref)) + 1), ref.size]
+    return [float(max(np.max(level[a:b] - ref[a]), 0.0)) for a, b in pairwise(edges)]
+
+
+def values() -> dict[str, str]:
+    """The figures docs/paper.md quotes, from the same runs as the tables (and two more:
+    the balance law from hanging, and Table 2's run measured after 0.2 s)."""
+    out = {}
+    balance = run("cartpole-balance")
+    for law, (_, m) in balance.items():
+        out[f"table2.{law}.cart_travel_m"] = f"{sci(m['max_abs_cart_position_m'], 3)} m"
+        out[f"table2.{law}.settling_s"] = format_value("settling_time_s", m["settling_time_s"])
+    m = balance["pid-smc"][1]
+    out["table2.pid-smc.control_tv_n"] = f"{m['control_tv']:.0f} N"
+    out["table2.pid-smc.control_tv_steady_n"] = f"{m['control_tv_steady']:.0f} N"
+    smc = balance["smc"][0]
+    out["table2.smc.final_theta_rad"] = f"{sci(smc.output[0, -1], 3)} rad"
+    out["table2.pid-smc-eq.final_theta_rad"] = (
+        f"{sci(balance['pid-smc-eq'][0].output[0, -1], 2)} rad"
+    )
+    late = run("cartpole-balance", {"transient": 0.2})["pid-smc"][1]
+    out["table2.pid-smc.rmse_after_0.2_s"] = f"{sci(late['rmse'], 2)} rad"
+    out["table2.pid-smc.max_error_after_0.2_s"] = f"{sci(late['max_abs_error'], 2)} rad"
+    hanging = run("cartpole-balance", {"theta0": 3.14159})["pid-smc"][1]
+    out["hanging.pid-smc.settling_s"] = format_value("settling_time_s", hanging["settling_time_s"])
+    out["hanging.pid-smc.max_u_n"] = f"{sci(hanging['max_abs_u'], 2)} N"
+    out["hanging.pid-smc.cart_travel_km"] = f"{sci(hanging['max_abs_cart_position_m'] / 1e3, 2)} km"
+    vdp = run("vdp-track")
+    out["vdp.pid-smc.rmse"] = f"{sci(vdp['pid-smc'][1]['rmse'], 2)}"
+    out["vdp.pid-smc.max_u"] = f"{sci(vdp['pid-smc'][1]['max_abs_u'], 3)}"
+    out["vdp.pid-smc-eq.rmse"] = f"{sci(vdp['pid-smc-eq'][1]['rmse'], 2)}"
+    for setting in ("on", "off"):
+        tank = run("tank-leak", {"anti_windup": setting})["pid-smc"]
+        shoots = _overshoots(tank[0])  # the steps to 30 cm and to 35 cm
+        out[f"tank.anti_windup_{setting}.overshoots_cm"] = " and ".join(
+            f"{sci(x, 2)}" for x in shoots
+        )
+        out[f"tank.anti_windup_{setting}.ise"] = f"{tank[1]['ise']:.0f} cm² s"
+    impulse = run("cartpole-impulse")["pid-smc"]
+    theta = impulse[0].output[0, : int(impulse[0].valid_samples[0])]
+    out["impulse.pid-smc.peak_rad"] = f"{sci(np.max(np.abs(theta)), 2)} rad"
+    out["impulse.pid-smc.max_u_n"] = f"{sci(impulse[1]['max_abs_u'], 1)} N"
+    return out
+
+
 TABLES = {
     "table2": table2,
     "table2-variants": table2_variants,
@@ -243,8 +310,11 @@ def main() -> None:
         print(" | ".join(tables[name]["columns"]))
         for row in tables[name]["rows"]:
             print(" | ".join(row))
+    figures = values()
+    for key, value in figures.items():
+        print(f"{key}: {value}")
     if args.json:
-        atomic_write_json(args.json, {"command": COMMAND, "tables": tables})
+        atomic_write_json(args.json, {"command": COMMAND, "tables": tables, "values": figures})
         print(f"wrote {args.json}")
 
 

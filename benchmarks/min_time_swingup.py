@@ -14,7 +14,12 @@ local, so the result is an upper bound on the true minimum; it starts from two f
 guesses, the force histories of our default swing-up and of the plain swing-up with fast
 tuned gains, and keeps the better.
 
-Usage: ``python benchmarks/min_time_swingup.py`` (a few minutes on 2 cores).
+``--json PATH`` writes the figures for ``benchmarks/render_results.py``
+(``docs/results/min_time_swingup.json``): the time found from each first guess, the best,
+the longest time tried below it that was not found, and our swing-up's and the plain
+swing-up's times from rest.
+
+Usage: ``python benchmarks/min_time_swingup.py [--json PATH]`` (a few minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from mujoco import rollout
 from scipy.optimize import least_squares
 
 from smcsim import scenarios as sc
+from smcsim.io import atomic_write_json
 from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
 from smcsim.plants.mjcf import build_model
 from smcsim.scenarios.cartpole import PLAIN_SWINGUP_SETTINGS
@@ -121,8 +127,9 @@ def reached(r: np.ndarray) -> bool:
     return abs(r[0]) < 0.01 and abs(r[1] / 0.2) < 0.05 and r[3] < 1e-6 and r[4] < 1e-6
 
 
-def _bisect(guess: np.ndarray, entry: int, low: int) -> float:
-    """The shortest swing-up time (s) the optimiser finds from ``guess`` (up at ``entry``)."""
+def _bisect(guess: np.ndarray, entry: int, low: int) -> tuple[float, float]:
+    """The shortest swing-up time (s) the optimiser finds from ``guess`` (up at ``entry``),
+    and the longest time tried below it that it did not find (s)."""
     lo, hi, best = low, entry, entry * PERIOD
     while hi - lo > 3:
         mid = (lo + hi) // 2
@@ -138,12 +145,13 @@ def _bisect(guess: np.ndarray, entry: int, low: int) -> float:
             hi, best, guess, entry = mid, mid * PERIOD, u, mid
         else:
             lo = mid
-    return best
+    return best, lo * PERIOD
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--low", type=float, default=1.0, help="shortest time tried (s)")
+    ap.add_argument("--json", metavar="PATH", help="write the figures for the docs")
     args = ap.parse_args()
     config = sc.load("cartpole-swingup")
     guesses = {
@@ -151,7 +159,7 @@ def main() -> None:
         "the plain swing-up with fast tuned gains": config.with_overrides(FAST),
     }
     start = time.perf_counter()
-    best, ours = np.inf, None
+    best, ours, missed, found = np.inf, None, None, {}
     for label, guess_config in guesses.items():
         run = sc.run(guess_config)
         metrics = sc.scenario_metrics(guess_config, run)
@@ -161,7 +169,9 @@ def main() -> None:
             raise SystemExit(f"{label} does not swing up; nothing to improve on")
         entry = round(metrics["swingup_time_s"] / PERIOD)
         print(f"first guess: {label}, {entry * PERIOD:.2f} s")
-        best = min(best, _bisect(run.applied[0], entry, round(args.low / PERIOD)))
+        found[label], below = _bisect(run.applied[0], entry, round(args.low / PERIOD))
+        if found[label] < best:
+            best, missed = found[label], below
     print(
         f"fastest swing-up found on the nominal model (|F| <= {FORCE:g} N, |x| <= {TRACK:g} m, "
         f"{PERIOD * 1e3:g} ms hold, |theta| < {BAND:g} rad from then on): {best:.2f} s, "
@@ -170,6 +180,21 @@ def main() -> None:
     print(
         f"our swing-up (smcsim run cartpole-swingup): swingup_time_s {ours['swingup_time_s']:.2f} s"
     )
+    if args.json:
+        plain_config = config.with_overrides(dict(PLAIN_SWINGUP_SETTINGS))
+        plain = sc.scenario_metrics(plain_config, sc.run(plain_config))["swingup_time_s"]
+        values = {
+            "best_s": f"{best:.2f} s",
+            "not_found_s": f"{missed:.2f} s",
+            "from_ours_s": f"{found['our swing-up']:.2f} s",
+            "from_fast_s": f"{found['the plain swing-up with fast tuned gains']:.2f} s",
+            "ours_s": f"{ours['swingup_time_s']:.2f} s",
+            "plain_s": f"{plain:.2f} s",
+            "ours_above_pct": f"{100 * (ours['swingup_time_s'] / best - 1):.0f} %",
+        }
+        command = "python benchmarks/min_time_swingup.py --json docs/results/min_time_swingup.json"
+        atomic_write_json(args.json, {"command": command, "tables": {}, "values": values})
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

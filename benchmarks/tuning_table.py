@@ -38,10 +38,82 @@ COMMAND = "python benchmarks/tuning_table.py --json docs/results/tuning_table.js
 
 
 def save(path: str, done: dict) -> None:
-    """The runs so far and the table they make, in one atomic write."""
-    atomic_write_json(
-        path, {"command": COMMAND, "tables": {"optimisers": table(done)}, "runs": done}
-    )
+    """The runs so far and the tables and values they make, in one atomic write."""
+    tables = {"optimisers": table(done), "gains": gains_table(done)}
+    data = {"command": COMMAND, "tables": tables, "values": values(done), "runs": done}
+    atomic_write_json(path, data)
+
+
+def _runs(done: dict, name: str, method: str) -> list[dict]:
+    return [v for k, v in done.items() if k.split("|")[:2] == [name, method]]
+
+
+GAINS = ("kp", "ki", "kd", "k", "ksc")  # the gains table's columns
+
+
+def gains_table(done: dict) -> dict:
+    """Each method's mean best gains beside the paper's, per scenario ("–": not tuned)."""
+    rows = []
+    for name in SCENARIOS:
+        if not any(k.startswith(name + "|") for k in done):
+            continue
+        paper = smcsim.load(name)
+        tuned = PARAMS[name]
+        rows.append(
+            [
+                f"`{name}`",
+                "paper's gains",
+                *(f"{paper[k]:.4g}" if k in tuned else "–" for k in GAINS),
+            ]
+        )
+        for method in METHODS:
+            runs = _runs(done, name, method)
+            if runs:
+                mean = {k: np.mean([r["best_gains"][k] for r in runs]) for k in tuned}
+                rows.append(["", method, *(f"{mean[k]:.4g}" if k in tuned else "–" for k in GAINS)])
+    return {"columns": ["scenario", "gains", "Kp", "Ki", "Kd", "k", "ksc"], "rows": rows}
+
+
+def values(done: dict) -> dict:
+    """The figures the docs quote: MPSO against PSO and the literal schedule, how much the
+    tuned gains cut the tuning ISE, and how their held-out ISE compares with the paper's."""
+    out = {}
+    for name in SCENARIOS:
+        means = {
+            m: np.mean([r["best_cost"] for r in _runs(done, name, m)])
+            for m in METHODS
+            if _runs(done, name, m)
+        }
+        if not means:
+            continue
+        paper = next(v for k, v in done.items() if k.startswith(name + "|"))
+        if "mpso" in means and "pso" in means:
+            out[f"{name}.mpso_vs_pso"] = f"{100 * (means['mpso'] / means['pso'] - 1):+.1f} %"
+        if "mpso" in means and "mpso-literal" in means:
+            ratio = means["mpso-literal"] / means["mpso"] - 1
+            out[f"{name}.literal_vs_mpso"] = f"{100 * ratio:+.1f} %"
+        cut = 1 - np.array(list(means.values())) / paper["paper_cost"]
+        out[f"{name}.tuning_cut"] = f"{100 * cut.min():.0f} – {100 * cut.max():.0f} %"
+        paper_median = np.median(paper["paper_validation_cases"])
+        medians = [
+            np.mean([np.median(r["validation_cases"]) for r in _runs(done, name, m)]) for m in means
+        ]
+        lo, hi = min(medians) / paper_median, max(medians) / paper_median
+        out[f"{name}.held_out_vs_paper"] = f"{lo:.2g} – {hi:.2g}x"
+        for i, cost in enumerate(paper["paper_validation_cases"]):
+            out[f"{name}.paper_case_{i}"] = f"{cost:.3g}"
+        keys = PARAMS[name]
+        for k in keys:
+            tuned = [r["best_gains"][k] for m in means for r in _runs(done, name, m)]
+            out[f"{name}.{k}"] = f"{min(tuned):.3g} – {max(tuned):.3g}"
+        if "kd" in keys:
+            ratio = [
+                r["best_gains"]["kp"] / r["best_gains"]["kd"]
+                for m in means
+                for r in _runs(done, name, m)
+            ]
+            out[f"{name}.kp_over_kd"] = f"{min(ratio):.3g} – {max(ratio):.3g}"
+    return out
 
 
 def run_all(path: str, scenarios, seeds, iters: int, methods=METHODS) -> dict:
