@@ -461,7 +461,7 @@ def _closed_loop(kind):
                 e = r - y
                 e_dot = r_dot - y_dot
                 u, u_eq, u_sw, s, direction = law_row(
-                    affine,  # kind is a constant here: numba keeps only this plant's model
+                    affine,  # kind is a constant here: the compiler folds to this plant's model
                     kind,
                     y,
                     y_dot,
