@@ -65,12 +65,27 @@ def test_list_params_of_an_unknown_scenario_prints_only_the_error(capsys):
     assert "unknown scenario 'nosuch'" in captured.err
 
 
+@pytest.fixture(scope="module")
+def interpreter_start_s() -> float:
+    """How long this machine's Python takes to start with this environment's site
+    packages (the editable install's finder included), before any of smcsim runs: a
+    signal within it meets Python's own start-up, which no program can answer."""
+    argv = [sys.executable, "-c", "pass"]
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True)
+        walls.append(time.perf_counter() - t0)
+    return max(walls)
+
+
 @pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 0.8, 0.9, 1.0, 2.0])
-def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay):
-    """From start-up (numpy, numba and MuJoCo still importing) to the simulation."""
+def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay, interpreter_start_s):
+    """From start-up (numpy, numba and MuJoCo still importing) to the simulation: each
+    delay counts from the moment the interpreter hands over to smcsim."""
     argv = [sys.executable, "-m", "smcsim", "run", "cartpole-balance", "--set", "duration=1000"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
+    time.sleep(interpreter_start_s + delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
