@@ -205,6 +205,7 @@ def _check_common(v: Values) -> None:
         raise ValueError("control_period must not exceed duration")
 
 
+
 # ----------------------------------------------------------------------------- building
 
 

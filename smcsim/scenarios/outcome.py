@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from smcsim.plants.cartpole import wrap_angle
 from smcsim.result import SimResult
 from smcsim.scenarios.core import ScenarioConfig
 from smcsim.sim.metrics import compute_metrics, swingup_metrics
@@ -62,8 +63,13 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
     does not apply is ``None``.
     """
     out: dict[str, Any] = compute_metrics(
-        result, i, transient_s=config["transient"], step_response=config.scenario.step_response
+        result,
+        i,
+        transient_s=config["transient"],
+        step_response=config.scenario.step_response,
+        chatter_hz=config["chatter_hz"],
     )
+    out.update(_final_activity(config, result, i))
     if config.scenario.swingup_criteria:
         track = result.meta.get("true_track_limit")
         out.update(
@@ -78,6 +84,28 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
         )
     else:
         out.update(_settled(config, result, i))
+    return out
+
+
+def _final_activity(config: ScenarioConfig, result: SimResult, i: int) -> dict[str, Any]:
+    """Over the final success window (:func:`final_window`): the output's peak-to-peak
+    (``final_output_ptp``; a swing-up's angle wrapped to ``(-pi, pi]``), which shows a
+    limit cycle the success tolerance allows, and the mean applied ``|u|``
+    (``final_mean_abs_u``); ``None`` where the window holds no valid sample."""
+    out: dict[str, Any] = {"final_output_ptp": None, "final_mean_abs_u": None}
+    window = final_window(config)
+    if window is None:
+        return out
+    nv = int(result.valid_samples[i])
+    t = result.time[:nv]
+    inside = (t >= window[0] - 1e-9) & (t < window[1] - 1e-9)
+    if not inside.any():
+        return out
+    y = result.output[i, :nv][inside]
+    if config.scenario.swingup_criteria:
+        y = wrap_angle(y)
+    out["final_output_ptp"] = float(np.ptp(y))
+    out["final_mean_abs_u"] = float(np.mean(np.abs(result.applied[i, :nv][inside])))
     return out
 
 

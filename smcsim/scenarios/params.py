@@ -142,6 +142,12 @@ def common_params(duration: float, control_period: float, physics_step: float) -
         ),
         "physics_step": Param(physics_step, "integration step (s)", low=1e-5),
         "transient": Param(1.0, "time after which rmse and max_abs_error are taken (s)", low=0.0),
+        "chatter_hz": Param(
+            2.0,
+            "chatter_power_fraction: the command's power above this frequency (Hz; ours)",
+            low=0.0,
+            low_open=True,
+        ),
         "kp": gain(g["kp"], "surface gain Kp", low=0.0, low_open=True),
         "ki": gain(g["ki"], "surface gain Ki", low=0.0),
         "kd": gain(g["kd"], "surface gain Kd (unused for the tank)", low=0.0, low_open=True),

@@ -19,6 +19,11 @@ control_tv                     total variation ``sum |u[k+1] - u[k]|`` (control 
 control_tv_steady              the same after ``transient_s``: the steady chattering,
                                without the sampled transient (control units)
 max_abs_u                      largest applied ``|u|`` (control units)
+mean_abs_u_steady              mean applied ``|u|`` after ``transient_s`` (control units)
+chatter_power_fraction         share of the applied command's power after ``transient_s``
+                               (its mean removed) above ``chatter_hz``: a limit cycle or
+                               chattering shows as power at high frequency (0 for a
+                               constant command)
 saturated_fraction             share of samples with ``u`` at an actuator limit
 reaching_time_s                first time with ``|s| <= phi`` (s)
 lyapunov_decrease_fraction     share of samples with ``|s| > phi`` where ``V' = s s' <= 0``
@@ -50,6 +55,8 @@ METRIC_KEYS = (
     "control_tv",
     "control_tv_steady",
     "max_abs_u",
+    "mean_abs_u_steady",
+    "chatter_power_fraction",
     "saturated_fraction",
     "reaching_time_s",
     "lyapunov_decrease_fraction",
@@ -103,11 +110,15 @@ def compute_metrics(
     *,
     transient_s: float = 1.0,
     step_response: bool = True,
+    chatter_hz: float = 2.0,
 ) -> dict[str, float | None]:
     """The metrics of run ``i`` over its valid samples.
 
     ``step_response=False`` (sinusoidal references) leaves rise, settling time and
     overshoot ``None``; they mean little there (``docs/paper.md``, scenario protocols).
+    ``chatter_hz`` (Hz) splits the steady command's spectrum for
+    ``chatter_power_fraction`` (``None`` at or above the control period's Nyquist
+    frequency).
     """
     nv = int(result.valid_samples[i])
     m: dict[str, float | None] = dict.fromkeys(METRIC_KEYS)
@@ -133,6 +144,9 @@ def compute_metrics(
     if steady.size > 1:
         m["control_tv_steady"] = _num(np.sum(np.abs(np.diff(steady))))
     m["max_abs_u"] = _num(np.max(np.abs(u)))
+    if steady.size:
+        m["mean_abs_u_steady"] = _num(np.mean(np.abs(steady)))
+    m["chatter_power_fraction"] = power_above(steady, dt, chatter_hz)
     if result.control_limits is not None and np.all(np.isfinite(result.control_limits)):
         lo, hi = result.control_limits
         tol = 1e-9 * max(1.0, abs(lo), abs(hi))
@@ -156,6 +170,20 @@ def compute_metrics(
             np.max(np.abs(result.state_of("cart_position_m")[i, :nv]))
         )
     return m
+
+
+def power_above(u: np.ndarray, dt: float, hz: float) -> float | None:
+    """Share of the power of ``u`` (samples ``dt`` s apart, its mean removed) at
+    frequencies above ``hz``; 0 for a constant ``u``, ``None`` for fewer than 8 samples or
+    ``hz`` at or above the Nyquist frequency ``1 / (2 dt)`` (nothing lies above it)."""
+    if u.size < 8 or not np.all(np.isfinite(u)) or hz >= 0.5 / dt:
+        return None
+    power = np.abs(np.fft.rfft(u - np.mean(u))) ** 2
+    total = float(np.sum(power[1:]))
+    if total <= 1e-300:
+        return 0.0
+    freq = np.fft.rfftfreq(u.size, dt)
+    return _num(np.sum(power[1:][freq[1:] > hz]) / total)
 
 
 SWINGUP_KEYS = (

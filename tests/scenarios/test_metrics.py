@@ -119,3 +119,44 @@ def test_inapplicable_metrics_are_none_not_zero():
     assert never["rise_time_s"] is None and never["settling_time_s"] is None
     sine = compute_metrics(make_result(np.sin(np.arange(100) * 0.1) + 1), step_response=False)
     assert sine["rise_time_s"] is None and sine["ise"] is not None
+
+
+def test_chatter_power_is_the_share_of_the_command_above_the_stated_frequency():
+    from smcsim.sim.metrics import power_above
+
+    dt = 0.01
+    t = np.arange(1000) * dt
+    slow, fast = np.sin(2 * np.pi * 0.5 * t), np.sin(2 * np.pi * 10.0 * t)
+    assert power_above(3.0 + slow, dt, 2.0) == pytest.approx(0.0, abs=1e-12)
+    assert power_above(fast, dt, 2.0) == pytest.approx(1.0, abs=1e-12)
+    # powers add: amplitudes 1 and 2 at 0.5 Hz and 10 Hz give 4 / 5 above 2 Hz
+    assert power_above(slow + 2 * fast, dt, 2.0) == pytest.approx(0.8, abs=1e-9)
+    assert power_above(np.full(100, 7.0), dt, 2.0) == 0.0
+    assert power_above(fast, dt, 50.0) is None  # at the Nyquist frequency: nothing above
+
+
+def test_a_limit_cycle_shows_in_the_final_activity_metrics_the_success_rule_lets_through():
+    """A 10 Hz command dither and a 0.01 rad output cycle pass |e| <= 0.05 rad; the final
+    window's peak-to-peak, mean |u| and chatter power report them."""
+    import dataclasses
+
+    from smcsim import scenarios as sc
+
+    config = sc.load("cartpole-balance", {"dist": "none"})
+    result = sc.run(config)
+    t = result.time
+    cycle = 0.005 * np.sin(2 * np.pi * 10.0 * t)
+    dithered = dataclasses.replace(
+        result,
+        output=result.output + cycle,
+        error=result.error - cycle,
+        applied=result.applied + 2.0 * np.sign(np.sin(2 * np.pi * 10.0 * t)),
+    )
+    quiet, noisy = sc.scenario_metrics(config, result), sc.scenario_metrics(config, dithered)
+    assert quiet["success"] and noisy["success"]
+    assert quiet["final_output_ptp"] < 1e-3 and noisy["final_output_ptp"] == pytest.approx(
+        0.01, rel=0.05
+    )
+    assert noisy["final_mean_abs_u"] > 1.9 > 10 * quiet["final_mean_abs_u"]
+    assert noisy["chatter_power_fraction"] > 0.9
+    assert noisy["mean_abs_u_steady"] > 1.9
