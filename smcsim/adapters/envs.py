@@ -31,7 +31,7 @@ Every scenario parameter ``overrides`` sets reaches the environment or is refuse
   ``noise_x``, ``noise_theta``, ``noise_x_dot``, ``noise_theta_dot`` is added to the
   observation (drawn from the task's random state), never to the physics;
 - the scenario's disturbance enters as in the batched engine, held over each control
-  step; ``transient``, ``success_tol`` and ``success_window`` stay on
+  step; ``transient``, ``chatter_hz``, ``success_tol`` and ``success_window`` stay on
   ``env.task.config`` for :func:`smcsim.scenario_metrics` of a :func:`rollout`;
 - a controller's gains and options (``kp`` ... ``pid_kd``, ``reaching_law``,
   ``switching``, ``anti_windup``, ``balance_law``, ``swing_*``) are refused: the agent is

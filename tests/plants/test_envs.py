@@ -227,6 +227,7 @@ def test_every_parameter_is_handled_or_refused():
         "control_period",
         "physics_step",
         "transient",
+        "chatter_hz",
         "integrator",
         "theta0",
         "theta_dot0",
