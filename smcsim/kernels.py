@@ -70,7 +70,8 @@ assert PLANT_COLUMNS[TANK].index("leak_step") == TP_LEAK_STEP
 assert MODEL_COLUMNS[VDP].index("input_gain") == VDP_GAIN
 
 # one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s), with
-# sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd)
+# sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd),
+# is_fl the feedback-linearising law u = (y_r^(r) - f + ki z + kp e + kd e') / g (the LQR)
 LAW_COLUMNS = (
     "kp",
     "ki",
@@ -81,10 +82,11 @@ LAW_COLUMNS = (
     "phi",
     "use_sat",
     "is_pid",
+    "is_fl",
     "aw_lo",
     "aw_hi",
 )
-KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, AW_LO, AW_HI = (
+KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI = (
     LAW_COLUMNS.index(c) for c in LAW_COLUMNS
 )
 
@@ -280,14 +282,20 @@ def law_row(
     ``(f, g)`` from ``model_fn(model, ...)``): the PID, or ``u = (a - R(s)) / b``;
     ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
 
-    The arithmetic is that of :class:`smcsim.control.controllers.SlidingModeController` and
-    :class:`smcsim.control.controllers.PIDController`, term for term.
+    The arithmetic is that of :class:`smcsim.control.controllers.SlidingModeController`,
+    :class:`smcsim.control.controllers.PIDController` and
+    :class:`smcsim.control.lqr.LinearisingLQR`, term for term.
     """
     kp, ki, kd = laws[i, KP], laws[i, KI], laws[i, KD]
     if laws[i, IS_PID] > 0.5:
         u = input_sign * (kp * e + ki * z + kd * e_dot)
         return u, u, 0.0, np.nan, input_sign
     f, g = model_fn(model, y, y_dot, nominal, i)
+    if laws[i, IS_FL] > 0.5:
+        top = r_ddot if relative_degree == 2 else r_dot
+        linear = ki * z + kp * e + (kd * e_dot if relative_degree == 2 else 0.0)
+        u = (top - f + linear) / g
+        return u, u, 0.0, np.nan, np.sign(g)
     if relative_degree == 2:
         s = kp * e + kd * e_dot + ki * z
         a = ki * e + kp * e_dot + kd * (r_ddot - f)

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.control.controllers import CARTPOLE_LQR_KEYS, ERROR_LQR_KEYS
 from smcsim.result import SimResult, Status
 from smcsim.sim.engine import check_trace_size
 from smcsim.sim.metrics import swingup_metrics
@@ -72,6 +73,15 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "swing_cart_kv": (0.1, 30.0, True),
     "swing_lean_kx": (0.01, 1.0, True),
     "swing_lean_kv": (0.01, 1.0, True),
+    # the LQR's weights, relative to one another: the scale of the others is lqr_r's
+    "lqr_q_x": (1e-3, 1e4, True),
+    "lqr_q_theta": (1e-3, 1e6, True),
+    "lqr_q_x_dot": (1e-3, 1e4, True),
+    "lqr_q_theta_dot": (1e-3, 1e4, True),
+    "lqr_q_int": (1e-6, 1e6, True),
+    "lqr_q_e": (1e-3, 1e6, True),
+    "lqr_q_e_dot": (1e-3, 1e4, True),
+    "lqr_r": (1e-6, 1e3, True),
 }
 # the paper's search box, [-5, 5] for every parameter (Section III). It cannot hold the
 # paper's own Kp = 105 or k = 35, and half of it is infeasible (negative gains).
@@ -83,11 +93,17 @@ CONTROLLER_PARAMS = {
     "smc": ("lam", "ksc"),
     "pid": ("pid_kp", "pid_ki", "pid_kd"),
     "swingup": ("swing_energy_gain", "swing_cart_kx", "swing_cart_kv", "k"),
+    # the LQR's weights: those of the scenario's family (cart-pole state, or the error's)
+    "lqr": (*CARTPOLE_LQR_KEYS, *ERROR_LQR_KEYS, "lqr_r"),
 }
 
 
-def default_params(controller: str) -> tuple[str, ...]:
-    return CONTROLLER_PARAMS[controller]
+def default_params(controller: str, config: sc.ScenarioConfig | None = None) -> tuple[str, ...]:
+    """The gains of ``controller`` tuned by default (on ``config``, those it has)."""
+    names = CONTROLLER_PARAMS[controller]
+    if config is None:
+        return names
+    return tuple(k for k in names if k in config.values)
 
 
 @dataclass(frozen=True)

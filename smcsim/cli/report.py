@@ -35,7 +35,7 @@ METRIC_UNITS: dict[str, str] = {
     "max_abs_u": "{u}",
     "mean_abs_u_steady": "{u}",
     "chatter_power_fraction": "",
-    "final_output_ptp": "{y}",
+    "final_error_ptp": "{y}",
     "final_mean_abs_u": "{u}",
     "saturated_fraction": "",
     "reaching_time_s": "s",

@@ -161,7 +161,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     config = sc.load(args.scenario, parse_sets(args.set))
     config, controller = sc.resolve_controller(config, args.controller)
-    params = args.params.split(",") if args.params else list(default_params(controller))
+    params = args.params.split(",") if args.params else list(default_params(controller, config))
     log = args.log.split(",") if args.log else None
     cost = args.cost or ("swingup" if config.scenario.swingup_criteria else "ise")
     cases = [parse_pairs(group, "--case") for group in args.case] or [{}]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from smcsim.control.laws import (
     make_reaching_law,
 )
 from smcsim.plants.base import NominalModel
+
+if TYPE_CHECKING:
+    from smcsim.control.lqr import CartPoleLQR, LinearisingLQR
 
 __all__ = [
     "CONTROLLERS",
@@ -222,17 +225,63 @@ CONTROLLERS: dict[str, str] = {
     "with ksc times Kd)",
     "pid-smc": "the paper's law: PID surface, power-rate exponential reaching law, sat(s/phi)"
     " (eq. 29, sign corrected)",
+    "lqr": "discrete LQR on the nominal model (ours): full state about upright on the "
+    "cart-pole, feedback linearisation with an LQR-designed linear part elsewhere",
 }
 
 
-GAIN_KEYS = ("kp", "ki", "kd", "k", "ksc", "alpha", "phi", "lam", "pid_kp", "pid_ki", "pid_kd")
+# the LQR's weights: on the cart-pole's state (x, theta, x', theta'), elsewhere on the
+# error's integral, the error and its rate; lqr_r on the command
+CARTPOLE_LQR_KEYS = ("lqr_q_x", "lqr_q_theta", "lqr_q_x_dot", "lqr_q_theta_dot")
+ERROR_LQR_KEYS = ("lqr_q_int", "lqr_q_e", "lqr_q_e_dot")
+GAIN_KEYS = (
+    "kp",
+    "ki",
+    "kd",
+    "k",
+    "ksc",
+    "alpha",
+    "phi",
+    "lam",
+    "pid_kp",
+    "pid_ki",
+    "pid_kd",
+    *CARTPOLE_LQR_KEYS,
+    *ERROR_LQR_KEYS,
+    "lqr_r",
+)
 CHOICE_KEYS = {"switching": ("sat", "sign"), "reaching_law": REACHING_LAWS}
 _NEEDED = {
     "pid": ("pid_kp", "pid_ki", "pid_kd"),
     "smc": ("lam", "ksc", "phi"),
     "pid-smc-eq": ("kp", "ki", "kd", "ksc", "phi"),
     "pid-smc": ("kp", "ki", "kd", "k", "ksc", "alpha", "phi"),
+    "lqr": ("lqr_r",),
 }
+
+
+def _build_lqr(
+    model: NominalModel,
+    gains: Mapping[str, float | np.ndarray | str],
+    period: float,
+    windup_limits: tuple[float, float] | None,
+) -> CartPoleLQR | LinearisingLQR:
+    # lqr builds on this module's state and integration: imported here, not at the top
+    from smcsim.control.lqr import CartPoleLQR, LinearisingLQR
+    from smcsim.plants.cartpole import CartPoleNominal
+
+    if isinstance(model, CartPoleNominal):
+        keys = CARTPOLE_LQR_KEYS
+    else:
+        keys = ERROR_LQR_KEYS[: model.relative_degree + 1]
+    missing = [k for k in keys if k not in gains]
+    if missing:
+        raise ValueError(f"gains for lqr lack {', '.join(missing)}")
+    weights = tuple(gains[k] for k in keys)
+    effort = gains["lqr_r"]
+    if isinstance(model, CartPoleNominal):
+        return CartPoleLQR(model.params, period, weights, effort)
+    return LinearisingLQR(model, period, weights, effort, windup_limits)
 
 
 def check_gains(gains: Mapping[str, object]) -> None:
@@ -258,11 +307,13 @@ def build_controller(
     control_period: float,
     input_sign: float,
     windup_limits: tuple[float, float] | None = None,
-) -> SlidingModeController | PIDController:
+) -> SlidingModeController | PIDController | CartPoleLQR | LinearisingLQR:
     """A controller by CLI name (one of ``CONTROLLERS``) from a flat gain dictionary.
 
     Keys used: ``kp, ki, kd, k, ksc, alpha, phi, lam, switching, reaching_law`` for the
-    sliding-mode laws and ``pid_kp, pid_ki, pid_kd`` for the PID. ``windup_limits``: the
+    sliding-mode laws, ``pid_kp, pid_ki, pid_kd`` for the PID, and for the LQR ``lqr_r``
+    with ``lqr_q_x ... lqr_q_theta_dot`` on a cart-pole model, ``lqr_q_int, lqr_q_e``
+    (and ``lqr_q_e_dot`` at relative degree 2) elsewhere. ``windup_limits``: the
     actuator's limits for conditional integration (``None``: off, as in the paper).
     """
     if name not in CONTROLLERS:
@@ -272,6 +323,8 @@ def build_controller(
     if missing:
         raise ValueError(f"gains for {name} lack {', '.join(missing)}")
     period = control_period
+    if name == "lqr":
+        return _build_lqr(model, gains, period, windup_limits)
     if name == "pid":
         return PIDController(
             kp=gains["pid_kp"],

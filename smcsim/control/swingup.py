@@ -47,7 +47,8 @@ from smcsim.control.controllers import (
     PIDController,
     SlidingModeController,
 )
-from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
+from smcsim.control.lqr import CartPoleLQR
+from smcsim.plants.cartpole import CartPoleParams, wrap_angle
 
 __all__ = [
     "MODES",
@@ -209,13 +210,14 @@ class SwingUpState(NamedTuple):
 class SwingUpController:
     """Hybrid swing-up and balance controller for the cart-pole; output is the cart force (N).
 
-    ``params`` is the controller's model, ``balance`` any balance law on ``theta``,
+    ``params`` is the controller's model, ``balance`` any balance law on ``theta`` (leaning
+    its reference to centre the cart) or a full-state law (the LQR, which centres it),
     ``slider_damping`` (N s/m) is compensated in the force. ``track_limit`` (m) of ``None``
     means an unlimited track (the braking override is then off).
     """
 
     params: CartPoleParams
-    balance: SlidingModeController | PIDController
+    balance: SlidingModeController | PIDController | CartPoleLQR
     force_limit: float
     track_limit: float | None = None
     slider_damping: float = 0.0
@@ -276,24 +278,9 @@ class SwingUpController:
         """Discrete LQR gain ``K`` (``F = -K z``, ``z = (x, theta, x', theta')``) of the
         nominal model linearised about upright, zero-order hold over the control period;
         ``(4,)``, or ``(n, 4)`` for a per-run model."""
-        import scipy.linalg  # loaded with the first capture LQR, not with smcsim
-
         p, g = self.params, self.gains
-        columns = np.broadcast_arrays(
-            *(
-                np.atleast_1d(np.asarray(v, dtype=float))
-                for v in (p.cart_mass, p.pole_mass, p.pole_com, p.hinge_inertia, p.gravity)
-            )
-        )
-        q, r = np.diag(g.lqr_weights), np.array([[g.lqr_effort]])
-        gains = []
-        for row in zip(*columns, strict=True):
-            a, b = upright_linearisation(*row)
-            hold = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * self.control_period)
-            ad, bd = hold[:4, :4], hold[:4, 4:]
-            riccati = scipy.linalg.solve_discrete_are(ad, bd, q, r)
-            gains.append(np.linalg.solve(r + bd.T @ riccati @ bd, bd.T @ riccati @ ad)[0])
-        return gains[0] if len(gains) == 1 else np.stack(gains)
+        lqr = CartPoleLQR(p, self.control_period, tuple(g.lqr_weights), g.lqr_effort)
+        return lqr.gain
 
     def _a_max(self):
         p = self.params
@@ -368,9 +355,14 @@ class SwingUpController:
         xi = np.where((mode == BALANCE) & ~held, xi + x * self.control_period, xi)
         theta_ref = np.where(mode == BALANCE, self._lean(x, x_dot, push), captured)
         integral = np.where(state.mode == SWING, 0.0, state.integral)  # fresh on capture
-        out, new = self.balance.step(
-            ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
-        )
+        if self.balance.needs_plant_state:  # a full-state law (the LQR) centres the cart
+            out, new = self.balance.step(
+                ControllerState(integral), t, theta, theta_dot, (0.0, 0.0, 0.0), plant_state
+            )
+        else:
+            out, new = self.balance.step(
+                ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
+            )
         # the sign of theta' flips only once theta' leaves the dead band (sensor noise)
         rate_sign = np.where(
             np.abs(theta_dot) > g.rate_deadband, np.sign(theta_dot), state.rate_sign

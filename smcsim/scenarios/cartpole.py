@@ -13,7 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from smcsim.control.controllers import CONTROLLERS, DEFAULT_GAINS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import (
+    CARTPOLE_LQR_KEYS,
+    CONTROLLERS,
+    DEFAULT_GAINS,
+    PAPER_GAINS,
+    build_controller,
+)
 from smcsim.control.swingup import (
     GAIN_RANGES,
     PLAIN_SWINGUP,
@@ -35,7 +41,15 @@ from smcsim.scenarios.core import (
     true_value,
     windup_limits,
 )
-from smcsim.scenarios.params import GAIN_MAX, Param, gain, noise, state, true_param
+from smcsim.scenarios.params import (
+    GAIN_MAX,
+    Param,
+    gain,
+    lqr_weights,
+    noise,
+    state,
+    true_param,
+)
 from smcsim.sim.references import Constant
 from smcsim.sim.spec import SimSpec
 
@@ -99,6 +113,22 @@ def params() -> dict[str, Param]:
         ),
         "pid_ki": gain(DEFAULT_GAINS["pid_ki"], "PID baseline Ki (N/(rad s); ours)", low=0.0),
         "pid_kd": gain(DEFAULT_GAINS["pid_kd"], "PID baseline Kd (N s/rad; ours)", low=0.0),
+        # the swing-up's capture LQR weights: one design of the cart-pole's LQR
+        **lqr_weights(
+            dict(
+                zip(
+                    CARTPOLE_LQR_KEYS,
+                    zip(
+                        SwingUpGains().lqr_weights,
+                        ("x (1/m^2)", "theta (1/rad^2)", "x' (s^2/m^2)", "theta' (s^2/rad^2)"),
+                        strict=True,
+                    ),
+                    strict=True,
+                )
+            ),
+            SwingUpGains().lqr_effort,
+            "1/N^2",
+        ),
         **{
             f"swing_{name}": gain(
                 getattr(SwingUpGains(), name),

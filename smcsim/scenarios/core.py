@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.control.controllers import CONTROLLERS, build_controller
+from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
 from smcsim.sim.disturbances import (
@@ -205,7 +205,6 @@ def _check_common(v: Values) -> None:
         raise ValueError("control_period must not exceed duration")
 
 
-
 # ----------------------------------------------------------------------------- building
 
 
@@ -268,13 +267,11 @@ def true_value(v: Values, batch: Batch, key: str, nominal: float, n: int) -> np.
     return np.where(np.isnan(arr), nominal, arr)
 
 
-GAIN_NAMES = ("kp", "ki", "kd", "k", "ksc", "alpha", "phi", "lam", "pid_kp", "pid_ki", "pid_kd")
-
-
 def gains_of(v: Values, batch: Batch, n: int) -> dict[str, Any]:
-    """The controller's gains: scalars, or ``(n,)`` where the batch gives them per run."""
+    """The controller's gains: scalars, or ``(n,)`` where the batch gives them per run
+    (of :data:`smcsim.control.controllers.GAIN_KEYS`, those the family has)."""
     gains: dict[str, Any] = {
-        key: per_run(v, batch, key, n) if key in batch else v[key] for key in GAIN_NAMES
+        key: per_run(v, batch, key, n) if key in batch else v[key] for key in GAIN_KEYS if key in v
     }
     gains["reaching_law"] = v["reaching_law"]
     gains["switching"] = v["switching"]

@@ -88,11 +88,12 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
 
 
 def _final_activity(config: ScenarioConfig, result: SimResult, i: int) -> dict[str, Any]:
-    """Over the final success window (:func:`final_window`): the output's peak-to-peak
-    (``final_output_ptp``; a swing-up's angle wrapped to ``(-pi, pi]``), which shows a
-    limit cycle the success tolerance allows, and the mean applied ``|u|``
-    (``final_mean_abs_u``); ``None`` where the window holds no valid sample."""
-    out: dict[str, Any] = {"final_output_ptp": None, "final_mean_abs_u": None}
+    """Over the final success window (:func:`final_window`): the peak-to-peak of the
+    output about its reference, i.e. of the error (``final_error_ptp``; a swing-up's
+    angle wrapped to ``(-pi, pi]``), which shows a limit cycle the success tolerance
+    allows, and the mean applied ``|u|`` (``final_mean_abs_u``); ``None`` where the window
+    holds no valid sample."""
+    out: dict[str, Any] = {"final_error_ptp": None, "final_mean_abs_u": None}
     window = final_window(config)
     if window is None:
         return out
@@ -101,10 +102,10 @@ def _final_activity(config: ScenarioConfig, result: SimResult, i: int) -> dict[s
     inside = (t >= window[0] - 1e-9) & (t < window[1] - 1e-9)
     if not inside.any():
         return out
-    y = result.output[i, :nv][inside]
+    e = result.error[i, :nv][inside]
     if config.scenario.swingup_criteria:
-        y = wrap_angle(y)
-    out["final_output_ptp"] = float(np.ptp(y))
+        e = wrap_angle(e)
+    out["final_error_ptp"] = float(np.ptp(e))
     out["final_mean_abs_u"] = float(np.mean(np.abs(result.applied[i, :nv][inside])))
     return out
 

@@ -124,6 +124,20 @@ def true_param(doc: str, nominal: str | float, **kw: Any) -> Param:
     )
 
 
+def lqr_weights(weights: dict[str, tuple[float, str]], effort: float, units: str) -> dict:
+    """The ``lqr`` controller's weights (ours): ``{key: (default, what it weighs)}`` on the
+    state and ``lqr_r`` on the command (``units``); per run like the other gains (each run
+    then solves its own Riccati equation)."""
+    out = {
+        key: gain(value, f"lqr: weight on {what} (ours)", low=0.0)
+        for key, (value, what) in weights.items()
+    }
+    out["lqr_r"] = gain(
+        effort, f"lqr: weight on the command squared ({units}; ours)", low=0.0, low_open=True
+    )
+    return out
+
+
 def noise(state_doc: str) -> Param:
     """Sensor noise std on one measured state, per run (units of that state)."""
     return Param(

@@ -20,7 +20,7 @@ from smcsim.scenarios.core import (
     register,
     true_value,
 )
-from smcsim.scenarios.params import Param, gain, noise, true_param
+from smcsim.scenarios.params import Param, gain, lqr_weights, noise, true_param
 from smcsim.sim.references import Steps
 from smcsim.sim.spec import SimSpec
 
@@ -53,6 +53,11 @@ def params() -> dict[str, Param]:
         "pid_kp": gain(20.0, "PID baseline Kp ((L/h)/cm; ours, the paper gives none)", low=0.0),
         "pid_ki": gain(0.5, "PID baseline Ki ((L/h)/(cm s); ours)", low=0.0),
         "pid_kd": gain(0.0, "PID baseline Kd ((L/h) s/cm; ours)", low=0.0),
+        **lqr_weights(
+            {"lqr_q_int": (1e-4, "int e (1/(cm^2 s^2))"), "lqr_q_e": (1.0, "e (1/cm^2)")},
+            100.0,
+            "s^2/cm^2",
+        ),
     }
 
 

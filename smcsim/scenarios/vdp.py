@@ -23,7 +23,7 @@ from smcsim.scenarios.core import (
     register,
     true_value,
 )
-from smcsim.scenarios.params import Param, gain, noise, state, true_param
+from smcsim.scenarios.params import Param, gain, lqr_weights, noise, state, true_param
 from smcsim.sim.references import Sine
 from smcsim.sim.spec import SimSpec
 
@@ -44,6 +44,15 @@ def params() -> dict[str, Param]:
         "pid_kp": gain(100.0, "PID baseline Kp (ours, the paper gives none)", low=0.0),
         "pid_ki": gain(50.0, "PID baseline Ki (ours)", low=0.0),
         "pid_kd": gain(20.0, "PID baseline Kd (ours)", low=0.0),
+        **lqr_weights(
+            {
+                "lqr_q_int": (1e4, "int e (1/s^2)"),
+                "lqr_q_e": (1e4, "e"),
+                "lqr_q_e_dot": (10.0, "e' (s^2)"),
+            },
+            1e-3,
+            "s^4",
+        ),
     }
 
 

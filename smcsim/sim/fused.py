@@ -2,7 +2,8 @@
 
 For a Python-level loop the per-period overhead of a small batch dominates an analytic
 plant (a few microseconds of physics per period). When the controller is one of the
-library's laws (any reaching law of :mod:`smcsim.control.laws`, or the PID) its per-period law
+library's laws (any reaching law of :mod:`smcsim.control.laws`, the PID, or the LQR's
+feedback-linearising law) its per-period law
 runs in one compiled call (:class:`CompiledController`, any plant), and with an analytic
 plant :func:`smcsim.sim.engine.simulate` runs the whole closed loop compiled
 (:data:`smcsim.kernels.RUN_CHUNK`). The arithmetic mirrors the Python laws term for term;
@@ -21,6 +22,7 @@ from smcsim.control.controllers import (
     SlidingModeController,
 )
 from smcsim.control.laws import Saturation
+from smcsim.control.lqr import LinearisingLQR
 from smcsim.plants.base import CompiledNominal, Plant
 
 __all__ = ["CompiledController", "compilable", "law_table", "supported"]
@@ -28,7 +30,9 @@ __all__ = ["CompiledController", "compilable", "law_table", "supported"]
 _COL = {name: j for j, name in enumerate(kernels.LAW_COLUMNS)}
 
 
-def law_table(controller: PIDController | SlidingModeController, n: int) -> tuple[np.ndarray, int]:
+def law_table(
+    controller: PIDController | SlidingModeController | LinearisingLQR, n: int
+) -> tuple[np.ndarray, int]:
     """Per-run law parameters ``(n, len(LAW_COLUMNS))`` and the relative degree.
 
     A reaching law enters through its coefficients of the general form
@@ -50,6 +54,13 @@ def law_table(controller: PIDController | SlidingModeController, n: int) -> tupl
         put("kd", controller.kd)
         put("is_pid", 1.0)
         return table, 2
+    if isinstance(controller, LinearisingLQR):
+        k_z, k_e, k_d = controller.gains
+        put("kp", k_e)
+        put("ki", k_z)
+        put("kd", k_d)
+        put("is_fl", 1.0)
+        return table, controller.model.relative_degree
     surface, law = controller.surface, controller.reaching_law
     put("kp", surface.kp)
     put("ki", surface.ki)
@@ -68,6 +79,8 @@ def compilable(controller) -> bool:
     """Whether a controller's law has a compiled form (any plant)."""
     if isinstance(controller, PIDController):
         return True
+    if type(controller) is LinearisingLQR:
+        return isinstance(controller.model, CompiledNominal)
     if type(controller) is not SlidingModeController:
         return False
     return isinstance(controller.model, CompiledNominal) and hasattr(

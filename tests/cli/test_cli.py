@@ -26,7 +26,7 @@ def test_run_prints_metrics_and_writes_json(tmp_path, capsys):
     data = json.loads(path.read_text())
     assert data["scenario"] == "vdp-track" and data["controller"] == "pid-smc"
     assert data["parameters"]["kp"] == 90.0 and data["status"] == "ok"
-    final = ("final_output_ptp", "final_mean_abs_u", "final_max_abs_error", "success")
+    final = ("final_error_ptp", "final_mean_abs_u", "final_max_abs_error", "success")
     assert tuple(data["metrics"]) == (*METRIC_KEYS, *final)
     assert data["metrics"]["rise_time_s"] is None  # sinusoidal reference: not applicable
     assert not list(tmp_path.glob(".*.tmp"))

@@ -154,7 +154,7 @@ def test_a_limit_cycle_shows_in_the_final_activity_metrics_the_success_rule_lets
     )
     quiet, noisy = sc.scenario_metrics(config, result), sc.scenario_metrics(config, dithered)
     assert quiet["success"] and noisy["success"]
-    assert quiet["final_output_ptp"] < 1e-3 and noisy["final_output_ptp"] == pytest.approx(
+    assert quiet["final_error_ptp"] < 1e-3 and noisy["final_error_ptp"] == pytest.approx(
         0.01, rel=0.05
     )
     assert noisy["final_mean_abs_u"] > 1.9 > 10 * quiet["final_mean_abs_u"]

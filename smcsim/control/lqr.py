@@ -1,0 +1,216 @@
+"""Linear-quadratic regulators on the nominal model, sampled with a zero-order hold.
+
+The strong model-based baseline of every plant (``lqr``):
+
+- on the cart-pole, a full-state discrete LQR of the model linearised about upright,
+  ``F = -K (x, theta - theta_r, x', theta' - theta_r')`` (:class:`CartPoleLQR`);
+- on the tank and Van der Pol, the feedback-linearising law on the nominal model,
+  ``u = (y_r^(r) - f + K xi) / g``, which leaves the error the chain of integrators
+  ``e^(r) = -K xi`` with ``xi = (int e, e[, e'])``, and ``K`` the discrete LQR of that
+  chain (:class:`LinearisingLQR`). The integral state rejects a constant disturbance.
+
+``K`` minimises ``sum z' Q z + u' R u`` over the sampled loop: the continuous model is
+held over the control period (the matrix exponential of ``[[A, B], [0, 0]] T``) and the
+discrete algebraic Riccati equation solved (:func:`discrete_lqr`). A test checks the
+gain against a DARE solved independently, by iterating the Riccati difference equation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from smcsim._validate import check_range
+from smcsim.control.controllers import ControllerState, ControlOutput, integrate
+from smcsim.plants.base import NominalModel
+from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
+
+__all__ = ["CartPoleLQR", "LinearisingLQR", "discrete_lqr", "zero_order_hold"]
+
+
+def zero_order_hold(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad, Bd)`` of ``z' = A z + B u`` with ``u`` held over ``period`` s."""
+    import scipy.linalg  # loaded with the first LQR, not with smcsim
+
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    hold = scipy.linalg.expm(block * period)
+    return hold[:n, :n], hold[:n, n:]
+
+
+def discrete_lqr(
+    a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray, period: float
+) -> np.ndarray:
+    """The gain ``K`` (``u = -K z``) of the discrete LQR of ``z' = A z + B u`` sampled
+    with a zero-order hold over ``period``, weights ``Q`` on the state and ``R`` on ``u``."""
+    import scipy.linalg
+
+    ad, bd = zero_order_hold(a, b, period)
+    riccati = scipy.linalg.solve_discrete_are(ad, bd, q, r)
+    return np.linalg.solve(r + bd.T @ riccati @ bd, bd.T @ riccati @ ad)
+
+
+def _weights(values, count: int, name: str) -> None:
+    """Each weight a scalar or ``(n,)`` array, >= 0."""
+    if len(values) != count:
+        raise ValueError(f"{name} must be {count} weights, got {values!r}")
+    for v in values:
+        check_range(v, name, low=0.0)
+
+
+@dataclass(frozen=True)
+class CartPoleLQR:
+    """Full-state discrete LQR of the cart-pole about upright (``lqr`` on the cart-pole).
+
+    ``params`` is the controller's model; ``weights`` weigh ``(x, theta, x', theta')``
+    (SI units) and ``effort`` ``F^2``. The gain is one per run where the model or a weight
+    is per run (a ``(n,)`` array).
+    The command regulates the cart to ``x = 0`` as well: it needs the whole plant state.
+    """
+
+    params: CartPoleParams
+    control_period: float
+    weights: tuple = (3.0, 300.0, 10.0, 3.0)
+    effort: float | np.ndarray = 0.1
+
+    mode_names: ClassVar[tuple[str, ...]] = ("control",)
+    needs_plant_state: ClassVar[bool] = True
+    boundary_layer: ClassVar[float] = float("nan")
+
+    def __post_init__(self) -> None:
+        check_range(self.control_period, "control_period", low=0.0, low_open=True)
+        _weights(self.weights, 4, "lqr weights (x, theta, x', theta')")
+        check_range(self.effort, "lqr_r", low=0.0, low_open=True)
+        object.__setattr__(self, "_gain", self._design())
+
+    def _design(self) -> np.ndarray:
+        p = self.params
+        columns = np.broadcast_arrays(
+            *(
+                np.atleast_1d(np.asarray(v, dtype=float))
+                for v in (
+                    p.cart_mass,
+                    p.pole_mass,
+                    p.pole_com,
+                    p.hinge_inertia,
+                    p.gravity,
+                    *self.weights,
+                    self.effort,
+                )
+            )
+        )
+        gains = [
+            discrete_lqr(
+                *upright_linearisation(*row[:5]),
+                np.diag(row[5:9]),
+                np.array([[row[9]]]),
+                self.control_period,
+            )[0]
+            for row in zip(*columns, strict=True)
+        ]
+        return gains[0] if len(gains) == 1 else np.stack(gains)
+
+    @property
+    def gain(self) -> np.ndarray:
+        """``K``, ``(4,)`` or ``(n, 4)``: ``F = -K z``, ``z = (x, theta, x', theta')``."""
+        return self._gain  # type: ignore[attr-defined]
+
+    def init(self, n: int) -> ControllerState:
+        return ControllerState(integral=np.zeros(n))
+
+    def command(self, z: np.ndarray) -> np.ndarray:
+        """``F = -K z`` for the states ``z`` ``(n, 4)``."""
+        return -np.sum(self.gain * z, axis=-1)
+
+    def step(
+        self,
+        state: ControllerState,
+        t: float,
+        y: np.ndarray,
+        y_dot: np.ndarray,
+        ref: tuple[float, float, float],
+        plant_state: np.ndarray,
+    ) -> tuple[ControlOutput, ControllerState]:
+        x, x_dot = plant_state[:, 0], plant_state[:, 2]
+        z = np.stack([x, wrap_angle(y - ref[0]), x_dot, y_dot - ref[1]], axis=-1)
+        u = self.command(z)
+        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), state
+
+
+@dataclass(frozen=True)
+class LinearisingLQR:
+    """Feedback linearisation on the nominal model with an LQR-designed linear part
+    (``lqr`` on the tank and Van der Pol).
+
+    ``u = (y_r^(r) - f + k_z z + k_e e + k_d e') / g`` (``k_d`` only for relative degree
+    2), ``z = int e dt``; the gains are the discrete LQR of the error's chain of integrators
+    with weights ``weights`` on ``(z, e[, e'])`` and ``effort`` on ``e^(r)`` (each a scalar
+    or per run, ``(n,)``: then the gains are per run).
+    ``windup_limits``: conditional integration, as for the sliding-mode laws.
+    """
+
+    model: NominalModel
+    control_period: float
+    weights: tuple
+    effort: float | np.ndarray
+    windup_limits: tuple[float, float] | None = None
+
+    mode_names: ClassVar[tuple[str, ...]] = ("control",)
+    needs_plant_state: ClassVar[bool] = False
+    boundary_layer: ClassVar[float] = float("nan")
+
+    def __post_init__(self) -> None:
+        check_range(self.control_period, "control_period", low=0.0, low_open=True)
+        rd = self.model.relative_degree
+        names = "(int e, e, e')" if rd == 2 else "(int e, e)"
+        _weights(self.weights, rd + 1, f"lqr weights {names}")
+        check_range(self.effort, "lqr_r", low=0.0, low_open=True)
+        object.__setattr__(self, "_gains", self._design())
+
+    def _design(self) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
+        rd = self.model.relative_degree
+        a = np.diag(np.ones(rd), 1)  # z' = e, e' = e_dot, (e_dot' = v)
+        b = np.zeros((rd + 1, 1))
+        b[-1, 0] = 1.0
+        columns = np.broadcast_arrays(
+            *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (*self.weights, self.effort))
+        )
+        rows = [
+            discrete_lqr(a, b, np.diag(row[:-1]), np.array([[row[-1]]]), self.control_period)[0]
+            for row in zip(*columns, strict=True)
+        ]
+        k = np.stack(rows)  # (runs, rd + 1)
+        k_d = k[:, 2] if rd == 2 else np.zeros(len(rows))
+        out = (k[:, 0], k[:, 1], k_d)
+        return tuple(float(c[0]) for c in out) if len(rows) == 1 else out  # type: ignore[return-value]
+
+    @property
+    def gains(self) -> tuple:
+        """``(k_z, k_e, k_d)`` of the command (``k_d = 0`` for relative degree 1), each a
+        float or ``(n,)``."""
+        return self._gains  # type: ignore[attr-defined]
+
+    def init(self, n: int) -> ControllerState:
+        return ControllerState(integral=np.zeros(n))
+
+    def step(
+        self,
+        state: ControllerState,
+        t: float,
+        y: np.ndarray,
+        y_dot: np.ndarray,
+        ref: tuple[float, float, float],
+    ) -> tuple[ControlOutput, ControllerState]:
+        e, e_dot = ref[0] - y, ref[1] - y_dot
+        k_z, k_e, k_d = self.gains
+        rd = self.model.relative_degree
+        top = ref[2] if rd == 2 else ref[1]
+        f, g = self.model.affine(t, y, y_dot)
+        linear = k_z * state.integral + k_e * e + (k_d * e_dot if rd == 2 else 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = (top - f + linear) / g
+        z = integrate(state.integral, e, self.control_period, u, np.sign(g), self.windup_limits)
+        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
