@@ -13,7 +13,13 @@ import mujoco
 import numpy as np
 
 from smcsim._validate import substeps
-from smcsim.control.controllers import CONTROLLERS, DEFAULT_GAINS, PAPER_GAINS, build_controller
+from smcsim.control.controllers import (
+    CARTPOLE_LQR_KEYS,
+    CONTROLLERS,
+    DEFAULT_GAINS,
+    PAPER_GAINS,
+    build_controller,
+)
 from smcsim.control.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 from smcsim.plants.cartpole import CartPoleNominal, wrap_angle
 from smcsim.plants.mjcf import CartPoleGeometry, read_cartpole
@@ -26,7 +32,12 @@ __all__ = [
     "run_policy",
 ]
 
-SWINGUP_BALANCE_GAINS: dict[str, float] = {**DEFAULT_GAINS, "k": SWINGUP_K}
+# the cart-pole LQR's weights: the swing-up capture's (one design, as in the scenarios)
+LQR_GAINS: dict[str, float] = {
+    **dict(zip(CARTPOLE_LQR_KEYS, SwingUpGains().lqr_weights, strict=True)),
+    "lqr_r": SwingUpGains().lqr_effort,
+}
+SWINGUP_BALANCE_GAINS: dict[str, float] = {**DEFAULT_GAINS, **LQR_GAINS, "k": SWINGUP_K}
 
 
 class Policy:
@@ -116,7 +127,7 @@ def make_policy(
     law = balance_law if controller == "swingup" else controller
     if law not in CONTROLLERS:
         raise ValueError(f"balance_law must be one of {', '.join(CONTROLLERS)}, got {law!r}")
-    base = SWINGUP_BALANCE_GAINS if controller == "swingup" else DEFAULT_GAINS
+    base = SWINGUP_BALANCE_GAINS if controller == "swingup" else {**DEFAULT_GAINS, **LQR_GAINS}
     all_gains = {**base, **(gains or {})}
     nominal = CartPoleNominal(geometry.params)
     limits = None

@@ -142,3 +142,23 @@ def test_lqr_is_tuned_over_its_own_weights():
 
     assert default_params("lqr", sc.load("tank-leak")) == ("lqr_q_int", "lqr_q_e", "lqr_r")
     assert default_params("lqr", sc.load("cartpole-balance"))[:2] == ("lqr_q_x", "lqr_q_theta")
+
+
+@pytest.mark.parametrize("name", ["long-geared-rk4", "flipped-hinge", "hanging-at-zero-damped"])
+def test_make_policy_builds_the_lqr_for_any_mujoco_cartpole(name):
+    """On each foreign model, from 0.1 rad off upright: the pole held within 0.005 rad and
+    the cart brought back within 0.1 m over the last 2 s of 10 s."""
+    from smcsim.adapters.policy import make_policy, run_policy
+    from smcsim.models.foreign import NAMES, foreign_models
+    from smcsim.plants.cartpole import wrap_angle
+    from smcsim.plants.mjcf import read_cartpole
+
+    model = foreign_models()[name]
+    geometry = read_cartpole(model, **NAMES)
+    policy = make_policy(model, "lqr", control_period=0.01, **NAMES)
+    qpos = np.zeros(model.nq)
+    qpos[geometry.hinge_qpos] = (0.1 - geometry.angle_offset) / geometry.angle_sign
+    out = run_policy(model, policy, duration=10.0, qpos0=qpos)
+    last = out["time"] >= out["time"][-1] - 2.0
+    assert np.max(np.abs(wrap_angle(out["state"][last, 1]))) < 0.005
+    assert np.max(np.abs(out["state"][last, 0])) < 0.1
