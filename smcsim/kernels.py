@@ -468,22 +468,42 @@ def _closed_loop(kind):
                 y_dot = xs[vi, b] if vi >= 0 else 0.0
                 e = r - y
                 e_dot = r_dot - y_dot
-                u, u_eq, u_sw, s, direction = law_row(
-                    affine,  # kind is a constant here: the compiler folds to this plant's model
-                    kind,
-                    y,
-                    y_dot,
-                    e,
-                    e_dot,
-                    z[b],
-                    r_dot,
-                    r_ddot,
-                    laws,
-                    nominal,
-                    i,
-                    relative_degree,
-                    input_sign,
-                )
+                # one call per plant, not affine(kind, ...): numba then types only this
+                # plant's model (the dispatch costs 0.1 s of every cold compile)
+                if kind == TANK:
+                    u, u_eq, u_sw, s, direction = law_row(
+                        tank_affine,
+                        kind,
+                        y,
+                        y_dot,
+                        e,
+                        e_dot,
+                        z[b],
+                        r_dot,
+                        r_ddot,
+                        laws,
+                        nominal,
+                        i,
+                        relative_degree,
+                        input_sign,
+                    )
+                else:
+                    u, u_eq, u_sw, s, direction = law_row(
+                        vdp_affine,
+                        kind,
+                        y,
+                        y_dot,
+                        e,
+                        e_dot,
+                        z[b],
+                        r_dot,
+                        r_ddot,
+                        laws,
+                        nominal,
+                        i,
+                        relative_degree,
+                        input_sign,
+                    )
                 z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
                 applied = min(max(u, lo), hi)
                 dmean = 0.0

@@ -138,7 +138,7 @@ def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig
     """``(label, config, controller)`` for each run of ``smcsim compare``.
 
     A swing-up scenario compares the balance laws used after capture; the others compare
-    the four controllers of the paper's Table 2.
+    the four controllers of the paper's Table 2 and the LQR baseline (every library law).
     """
     if config.scenario.default_controller == "swingup":
         return [

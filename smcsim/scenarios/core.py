@@ -21,8 +21,10 @@ import numpy as np
 
 from smcsim._validate import substeps
 from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
+from smcsim.control.prediction import DelayCompensated
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
+from smcsim.sim import fused
 from smcsim.sim.disturbances import (
     Disturbance,
     Impulse,
@@ -247,6 +249,22 @@ def sensor_noise_of(v: Values, batch: Batch, n: int, keys: tuple[str, ...]) -> S
     return SensorNoise(std, v["seed"], streams_of(v, batch, n))
 
 
+def _compensated(ctrl: Controller, v: Values, batch: Batch, n: int, spec: SimSpec) -> Controller:
+    """``ctrl`` predicting over its delay (``delay_comp=on``)."""
+    if "delay_steps" in batch or v["delay_steps"]:
+        raise ValueError("delay_comp=on predicts whole control periods: delay_steps must be 0")
+    periods = per_run(v, batch, "delay_periods", n).astype(np.int64)
+    # the delayed loop runs in Python: the wrapped law in one compiled call where it can
+    inner = fused.CompiledController(ctrl, n) if fused.compilable(ctrl) else ctrl
+    return DelayCompensated(
+        inner,
+        spec.nominal,
+        periods if "delay_periods" in batch else int(v["delay_periods"]),
+        spec.control_period,
+        spec.control_limits,
+    )
+
+
 def delay_of(v: Values, batch: Batch, n: int, nsub: int) -> np.ndarray | None:
     """Per-run control delay in physics steps, or ``None`` for none."""
     keys = ("delay_periods", "delay_steps")
@@ -366,6 +384,8 @@ def build(
             input_sign=spec.input_sign,
             windup_limits=windup_limits(v, spec),
         )
+    if v["delay_comp"] == "on":
+        ctrl = _compensated(ctrl, v, batch, n, spec)
     meta = {
         **spec.meta,
         "scenario": config.name,

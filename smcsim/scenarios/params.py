@@ -248,4 +248,11 @@ def common_params(duration: float, control_period: float, physics_step: float) -
             high=100_000,
             batchable=True,
         ),
+        "delay_comp": Param(
+            "off",
+            "predict the state over delay_periods with the nominal model and the commands in "
+            "flight before computing the command (on; whole periods only)",
+            choices=("off", "on"),
+            kind=str,
+        ),
     }

@@ -72,10 +72,20 @@ def test_compiled_divergence_matches_python():
     assert_same_trajectories(fast, slow)
 
 
-@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize("controller", [c for c in CONTROLLERS if c != "lqr"])
 def test_compiled_law_on_the_mujoco_plant_equals_the_python_law(controller):
     fast, slow = both("cartpole-balance", controller, {"duration": 2.0, "true_pole_mass": 0.12})
     assert_same_trajectories(fast, slow)
+
+
+def test_the_cartpole_lqr_has_no_compiled_form_and_says_so():
+    """Its law is one matrix product a period (no model calls to compile): it runs in
+    numpy, and insisting on a compiled law is a clear error."""
+    setup = sc.build(sc.load("cartpole-balance", {"duration": 0.5}), "lqr")
+    assert not fused.compilable(setup.controller)
+    with pytest.raises(ValueError, match="no compiled form"):
+        simulate(setup.spec, setup.controller, compiled=True)
+    assert simulate(setup.spec, setup.controller).status[0].value == "ok"
 
 
 def test_compiled_cartpole_model_matches_numpy():

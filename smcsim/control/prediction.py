@@ -1,0 +1,166 @@
+"""Delay compensation (``delay_comp=on``): a law that predicts the state over its known
+delay with its nominal model before computing the command.
+
+A command computed at period ``k`` acts from period ``k + D``; the ``D`` commands still
+in flight are the law's own last ``D``, which it keeps. Before each step the measured
+state is carried ``D`` periods ahead through the nominal model with those commands held
+period by period (clipped to the actuator's limits, as the plant gets them; RK4 with
+:data:`SUBSTEPS` steps a period), and the wrapped law computes its command on that
+prediction, as if there were no delay. On the nominal model without disturbance the
+prediction is exact to the integrator's error, so the loop is the undelayed one shifted
+by ``D`` periods (``tests/control/test_prediction.py``).
+
+A law on the output alone is predicted through ``y^(r) = f + g u`` (the
+:class:`~smcsim.plants.base.NominalModel`); a full-state law on the cart-pole (the LQR,
+the swing-up) through the cart-pole's accelerations. The reference is the current
+period's (exact for set points held over the delay). Whole periods only: the delay's
+extra physics steps (``delay_steps``) are not predicted and are refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from smcsim import kernels
+from smcsim._validate import check_range
+from smcsim.plants.base import CompiledNominal, NominalModel
+from smcsim.plants.cartpole import CartPoleNominal
+
+__all__ = ["SUBSTEPS", "DelayCompensated", "PredictorState"]
+
+SUBSTEPS = 2  # RK4 steps per control period of the prediction
+
+
+class PredictorState(NamedTuple):
+    """The wrapped law's state, the commands in flight, oldest first ``(n, D)``, and the
+    nominal model's parameter rows for its kernel (``None`` for a model without one)."""
+
+    inner: Any
+    in_flight: np.ndarray
+    rows: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class DelayCompensated:
+    """``law`` with its measurement predicted ``periods`` control periods ahead.
+
+    ``periods``: the delay in whole periods, a number or ``(n,)`` per run; ``model``: the
+    nominal model the prediction uses (a :class:`CartPoleNominal` for a law that needs the
+    plant state); ``limits``: the actuator's, applied to the commands in flight.
+    """
+
+    law: Any
+    model: NominalModel
+    periods: int | np.ndarray
+    control_period: float
+    limits: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        check_range(self.control_period, "control_period", low=0.0, low_open=True)
+        periods = np.asarray(self.periods)
+        if periods.size and (np.any(periods < 0) or np.any(periods != np.round(periods))):
+            raise ValueError(f"delay_comp: periods must be whole numbers >= 0, got {self.periods}")
+        if self.law.needs_plant_state and not isinstance(self.model, CartPoleNominal):
+            raise ValueError("delay_comp: a full-state law is predicted on a cart-pole model only")
+
+    @property
+    def needs_plant_state(self) -> bool:
+        return bool(self.law.needs_plant_state)
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return self.law.mode_names
+
+    @property
+    def boundary_layer(self):
+        return self.law.boundary_layer
+
+    def init(self, n: int) -> PredictorState:
+        depth = int(np.max(self.periods)) if np.size(self.periods) else 0
+        rows = self.model.row_params(n) if isinstance(self.model, CompiledNominal) else None
+        return PredictorState(self.law.init(n), np.zeros((n, depth)), rows)
+
+    def _affine(self, t, y, y_dot, state: PredictorState):
+        """The nominal ``(f, g)``: its kernel on the cached rows where it has one (the
+        prediction calls it several times a period)."""
+        if state.rows is None:
+            return self.model.affine(t, y, y_dot)
+        kind = self.model.kernel  # type: ignore[attr-defined]
+        y, y_dot = np.ascontiguousarray(y), np.ascontiguousarray(y_dot)
+        return kernels.affine_batch(kind, y, y_dot, state.rows)
+
+    def _held(self, state: PredictorState, j: int) -> np.ndarray:
+        """The command acting over the ``j``-th predicted period of each run (0 where its
+        own delay is shorter: the prediction has already ended there)."""
+        periods = np.broadcast_to(np.asarray(self.periods), state.in_flight.shape[:1])
+        start = state.in_flight.shape[1] - periods  # each run's oldest command in flight
+        column = np.clip(start + j, 0, max(state.in_flight.shape[1] - 1, 0))
+        u = state.in_flight[np.arange(column.size), column]
+        return np.where(j < periods, u, np.nan)
+
+    def _predict_output(self, t, y, y_dot, state):
+        depth, h = state.in_flight.shape[1], self.control_period / SUBSTEPS
+        for j in range(depth):
+            u = self._held(state, j)
+            active = np.isfinite(u)
+            u = np.where(active, u, 0.0)
+
+            def rate(y, v, u=u):
+                f, g = self._affine(t, y, v, state)
+                return v, f + g * u
+
+            for _ in range(SUBSTEPS):
+                y_new, v_new = _rk4(rate, y, y_dot, h)
+                y, y_dot = np.where(active, y_new, y), np.where(active, v_new, y_dot)
+        return y, y_dot
+
+    def _predict_state(self, x, state):
+        depth, h = state.in_flight.shape[1], self.control_period / SUBSTEPS
+        model: CartPoleNominal = self.model  # type: ignore[assignment]
+        q, v = x[:, :2].copy(), x[:, 2:].copy()  # (x, theta), (x', theta')
+        for j in range(depth):
+            u = self._held(state, j)
+            active = np.isfinite(u)
+            u = np.where(active, u, 0.0)
+
+            def rate(q, v, u=u):
+                x_acc, theta_acc = model.accelerations(q[:, 1], v[:, 1], u)
+                return v, np.stack([x_acc, theta_acc], axis=-1)
+
+            for _ in range(SUBSTEPS):
+                q_new, v_new = _rk4(rate, q, v, h)
+                q = np.where(active[:, None], q_new, q)
+                v = np.where(active[:, None], v_new, v)
+        return np.concatenate([q, v], axis=1)
+
+    def step(self, state: PredictorState, t, y, y_dot, ref, plant_state=None):
+        if self.needs_plant_state:
+            predicted = self._predict_state(np.asarray(plant_state, dtype=np.float64), state)
+            out, inner = self.law.step(
+                state.inner, t, predicted[:, 1], predicted[:, 3], ref, plant_state=predicted
+            )
+        else:
+            y_p, y_dot_p = self._predict_output(
+                t, np.asarray(y, dtype=np.float64), np.asarray(y_dot, dtype=np.float64), state
+            )
+            out, inner = self.law.step(state.inner, t, y_p, y_dot_p, ref)
+        applied = out.u if self.limits is None else np.clip(out.u, *self.limits)
+        in_flight = np.concatenate([state.in_flight[:, 1:], applied[:, None]], axis=1)
+        if state.in_flight.shape[1] == 0:
+            in_flight = state.in_flight
+        return out, PredictorState(inner, in_flight, state.rows)
+
+
+def _rk4(rate, q, v, h):
+    """One RK4 step of ``(q, v)' = rate(q, v)``."""
+    k1q, k1v = rate(q, v)
+    k2q, k2v = rate(q + 0.5 * h * k1q, v + 0.5 * h * k1v)
+    k3q, k3v = rate(q + 0.5 * h * k2q, v + 0.5 * h * k2v)
+    k4q, k4v = rate(q + h * k3q, v + h * k3v)
+    return (
+        q + h * (k1q + 2 * k2q + 2 * k3q + k4q) / 6.0,
+        v + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0,
+    )
