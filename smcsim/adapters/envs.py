@@ -33,9 +33,10 @@ Every scenario parameter ``overrides`` sets reaches the environment or is refuse
 - the scenario's disturbance enters as in the batched engine, held over each control
   step; ``transient``, ``chatter_hz``, ``success_tol`` and ``success_window`` stay on
   ``env.task.config`` for :func:`smcsim.scenario_metrics` of a :func:`rollout`;
-- a controller's gains and options (``kp`` ... ``pid_kd``, ``reaching_law``,
-  ``switching``, ``anti_windup``, ``balance_law``, ``swing_*``) are refused: the agent is
-  the controller (:func:`smcsim.make_policy` builds one of ours for the environment).
+- a controller's gains and options (``kp`` ... ``pid_kd``, ``lqr_*``, ``reaching_law``,
+  ``switching``, ``anti_windup``, ``balance_law``, ``delay_comp``, ``swing_*``) are
+  refused: the agent is the controller (:func:`smcsim.make_policy` builds one of ours
+  for the environment).
 
 Rendering is not needed: unless ``MUJOCO_GL`` is set or a display is present, it is set
 to ``disable`` before dm_control is imported, so nothing opens a window.
@@ -69,7 +70,7 @@ __all__ = ["ENVIRONMENTS", "CartPoleTask", "LoopPhysics", "controller_keys", "lo
 ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
 DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
 _PARAM_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping")
-_CONTROLLER_OPTIONS = ("anti_windup", "balance_law")
+_CONTROLLER_OPTIONS = ("anti_windup", "balance_law", "delay_comp")
 SENSOR_NOISE_KEYS = ("noise_x", "noise_theta", "noise_x_dot", "noise_theta_dot")
 
 

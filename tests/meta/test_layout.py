@@ -50,7 +50,7 @@ LAYERS = [
     ["sim.engine"],
     ["sim.spec", "sim.fused", "sim.loops"],
     ["sim.metrics", "sim.disturbances", "sim.references"],
-    ["control.swingup", "control.controllers", "control.laws"],
+    ["control.swingup", "control.prediction", "control.lqr", "control.controllers", "control.laws"],
     ["plants.mujoco_cartpole", "plants.mjcf", "plants.mujoco_fields", "models"],
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base", "plants.mjlog"],

@@ -119,8 +119,8 @@ def test_a_trace_too_large_for_memory_is_refused_before_running():
 def test_unknown_scenario_and_controller():
     with pytest.raises(ValueError, match="unknown scenario 'x'; scenarios: cartpole-balance"):
         sc.load("x")
-    with pytest.raises(ValueError, match="unknown controller 'lqr'"):
-        sc.run(short("vdp-track"), "lqr")
+    with pytest.raises(ValueError, match="unknown controller 'mpc'"):
+        sc.run(short("vdp-track"), "mpc")
 
 
 def test_batch_keys_are_checked():

@@ -172,7 +172,7 @@ def test_nonsensical_models_fail_clearly():
     with pytest.raises(ValueError, match="integer multiple"):
         make_policy(model, control_period=0.015, **NAMES)
     with pytest.raises(ValueError, match="controller must be one of"):
-        make_policy(model, "lqr", **NAMES)
+        make_policy(model, "mpc", **NAMES)
     with pytest.raises(ValueError, match=r"must be a compiled mujoco\.MjModel"):
         make_policy("cartpole.xml")
     with pytest.raises(ValueError, match="release_angle"):
