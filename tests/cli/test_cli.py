@@ -38,7 +38,8 @@ def test_compare_shows_the_paper_beside_ours(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "paper rise_time_s" in out and "0.35" in out
     data = json.loads(path.read_text())
-    assert set(data["controllers"]) == {"pid", "smc", "pid-smc-eq", "pid-smc"}
+    assert set(data["controllers"]) == {"pid", "smc", "pid-smc-eq", "pid-smc", "lqr"}
+    assert data["controllers"]["lqr"]["paper"] is None  # ours: the paper has no LQR
     assert data["controllers"]["pid-smc"]["paper"]["settling_time_s"] == 0.02
 
 
@@ -46,7 +47,7 @@ def test_compare_shows_the_paper_beside_ours(tmp_path, capsys):
     ("argv", "message"),
     [
         (["run", "nope"], "unknown scenario 'nope'"),
-        (["run", "vdp-track", "--controller", "lqr"], "unknown controller 'lqr'"),
+        (["run", "vdp-track", "--controller", "mpc"], "unknown controller 'mpc'"),
         (["run", "vdp-track", "--set", "kd=0"], "kd must lie in"),
         (["run", "vdp-track", "--set", "kd"], "--set expects key=value"),
         (

@@ -83,5 +83,9 @@ def test_build_controller_validates_before_running():
         )
     with pytest.raises(ValueError, match="controller must be one of"):
         build_controller(
+            "mpc", model=VanDerPolNominal(), gains=gains, control_period=0.01, input_sign=1.0
+        )
+    with pytest.raises(ValueError, match="gains for lqr lack lqr_r"):
+        build_controller(
             "lqr", model=VanDerPolNominal(), gains=gains, control_period=0.01, input_sign=1.0
         )
