@@ -190,7 +190,9 @@ class TuningProblem:
     errors); batchable ones vary per run inside one engine call, the others make one call
     per distinct configuration. Case ``j`` draws noise stream ``j`` (``run_index``) for
     every point, unless it sets ``run_index`` itself. ``weights``: ``reach``, ``tv``,
-    ``effort``.
+    ``effort``, and ``chatter`` on the control's total variation after the scenario's
+    transient (``control_tv_steady``: the steady chattering, without the sampled
+    transient); ``chatter`` and ``reach`` count as 0 in the cost cap, which stays exact.
     """
 
     config: sc.ScenarioConfig
@@ -209,9 +211,11 @@ class TuningProblem:
             raise ValueError(f"cost must be ise or swingup, got {self.cost!r}")
         if self.cost == "swingup" and not self.config.scenario.swingup_criteria:
             raise ValueError("cost swingup needs a scenario with swing-up criteria")
-        bad = set(self.weights) - {"reach", "tv", "effort"}
+        bad = set(self.weights) - {"reach", "tv", "effort", "chatter"}
         if bad:
-            raise ValueError(f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort")
+            raise ValueError(
+                f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort, chatter"
+            )
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario
@@ -334,6 +338,10 @@ class TuningProblem:
             cost = quadratic_cost(
                 result.error, result.applied, dt, w.get("tv", 0.0), w.get("effort", 0.0)
             )
+            if w.get("chatter"):
+                late = result.time >= config["transient"]
+                u = np.where(np.isnan(result.applied), 0.0, result.applied)[:, late]
+                cost = cost + w["chatter"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
             if w.get("reach"):
                 phi = result.boundary_layer[:, None]
                 with np.errstate(invalid="ignore"):

@@ -85,7 +85,7 @@ def add_tune_parser(sub) -> None:
         action="append",
         default=[],
         metavar="TERM=W",
-        help="extra cost terms: reach, tv, effort",
+        help="extra cost terms: reach, tv, effort, chatter (the control TV after the transient)",
     )
     p.add_argument(
         "--case",

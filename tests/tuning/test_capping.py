@@ -68,7 +68,9 @@ def test_a_stop_rule_returning_the_wrong_shape_is_refused():
         )
 
 
-@pytest.mark.parametrize("weights", [{}, {"tv": 0.01, "effort": 1e-4}])
+@pytest.mark.parametrize(
+    "weights", [{}, {"tv": 0.01, "effort": 1e-4}, {"chatter": 0.01, "effort": 1e-4}]
+)
 def test_a_capped_point_costs_more_than_its_bound_and_the_others_their_full_cost(weights):
     # two cases that need separate engine calls (noise is not per run): a point past its
     # bound after the first skips the second
@@ -86,7 +88,11 @@ def test_a_capped_point_costs_more_than_its_bound_and_the_others_their_full_cost
     low = bound < full
     assert np.all(capped[low] > bound[low]) and np.all(capped[low] <= full[low])
     assert np.array_equal(capped[~low], full[~low])  # common random numbers: same noise
-    assert problem.stopped_points - before == np.count_nonzero(low)
+    stopped = problem.stopped_points - before
+    if "chatter" in weights:  # counted as 0 by the cap: a point may pass its bound only late
+        assert stopped <= np.count_nonzero(low)
+    else:
+        assert stopped == np.count_nonzero(low)
 
 
 def test_capped_tuning_takes_exactly_the_uncapped_steps():
@@ -199,3 +205,19 @@ def test_a_cost_cap_is_checked_before_any_work():
         CostCap([1.0], 0.01, tv=-1.0)
     with pytest.raises(ValueError, match="cost cap group must be a whole number >= 1"):
         CostCap([1.0], 0.01, group=0)
+
+
+def test_the_chatter_weight_adds_the_steady_control_variation_to_the_cost():
+    """cost(chatter = w) - cost() is w times the run's control_tv_steady, the metric that
+    leaves out the sampled transient (sign switching, so there is chattering to weigh)."""
+    config = smcsim.load("vdp-track", {"duration": 4.0, "switching": "sign"})
+    space = Space.make(["kp", "k"])
+    values = np.array([[105.0, 35.0]])
+    plain = TuningProblem(config, "pid-smc", space, [{}]).score(values)
+    weighed = TuningProblem(config, "pid-smc", space, [{}], weights={"chatter": 0.5}).score(values)
+    setup = smcsim.build(config.with_overrides({"kp": 105.0, "k": 35.0}), "pid-smc")
+    metrics = smcsim.scenario_metrics(config, simulate(setup.spec, setup.controller))
+    assert metrics["control_tv_steady"] > 1.0
+    assert weighed[0] - plain[0] == pytest.approx(0.5 * metrics["control_tv_steady"], rel=1e-9)
+    with pytest.raises(ValueError, match="weights: reach, tv, effort, chatter"):
+        TuningProblem(config, "pid-smc", space, [{}], weights={"wobble": 1.0})
