@@ -88,13 +88,14 @@ def slug(text: str) -> str:
     return "-".join("".join(c if c.isalnum() else " " for c in text.lower()).split())
 
 
-def thresholds(key: str, points: list, values: dict) -> None:
+def thresholds(key: str, points: list, nominal: float, values: dict) -> None:
     """Where a law stops succeeding along one axis, either side of the nominal value:
     ``KEY.fails_above`` (the first value above it where a run fails), ``KEY.holds_to``
     (the last one before that) and ``KEY.fails_below``; ``none`` where it never fails.
-    ``points``: ``(value, shown, success_rate, nominal)`` in grid order."""
-    above = [p for p in points if p[0] > p[3]]
-    below = [p for p in reversed(points) if p[0] < p[3]]
+    ``points``: ``(value, shown, success_rate)`` in grid order, ``nominal`` among them or
+    not."""
+    above = [p for p in points if p[0] > nominal]
+    below = [p for p in reversed(points) if p[0] < nominal]
     first = next((p for p in above if p[2] < 1.0), None)
     values[f"{key}.fails_above"] = first[1] if first else "none"
     held = [p for p in above if first is None or p[0] < first[0]]
@@ -140,9 +141,9 @@ def sweep(
         table.append([f"{extra}{label}", shown(cell[axis], nominal), *rates])
     for n in names:
         cells = summary[n]["cells"]
-        points = [(c[axis], table[k][1], c["success_rate"], nominal) for k, c in enumerate(cells)]
+        points = [(c[axis], table[k][1], c["success_rate"]) for k, c in enumerate(cells)]
         key = f"{scenario}.{n.removeprefix('swingup+')}.{slug(table[0][0])}"
-        thresholds(key, points, values)
+        thresholds(key, points, nominal, values)
     return table
 
 

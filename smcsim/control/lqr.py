@@ -61,6 +61,12 @@ def _weights(values, count: int, name: str) -> None:
         check_range(v, name, low=0.0)
 
 
+def _rows(*values) -> list[tuple[float, ...]]:
+    """The runs' rows of ``values``, each a scalar or ``(n,)``: one design per row."""
+    columns = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in values))
+    return list(zip(*columns, strict=True))
+
+
 @dataclass(frozen=True)
 class CartPoleLQR:
     """Full-state discrete LQR of the cart-pole about upright (``lqr`` on the cart-pole).
@@ -88,19 +94,14 @@ class CartPoleLQR:
 
     def _design(self) -> np.ndarray:
         p = self.params
-        columns = np.broadcast_arrays(
-            *(
-                np.atleast_1d(np.asarray(v, dtype=float))
-                for v in (
-                    p.cart_mass,
-                    p.pole_mass,
-                    p.pole_com,
-                    p.hinge_inertia,
-                    p.gravity,
-                    *self.weights,
-                    self.effort,
-                )
-            )
+        rows = _rows(
+            p.cart_mass,
+            p.pole_mass,
+            p.pole_com,
+            p.hinge_inertia,
+            p.gravity,
+            *self.weights,
+            self.effort,
         )
         gains = [
             discrete_lqr(
@@ -109,7 +110,7 @@ class CartPoleLQR:
                 np.array([[row[9]]]),
                 self.control_period,
             )[0]
-            for row in zip(*columns, strict=True)
+            for row in rows
         ]
         return gains[0] if len(gains) == 1 else np.stack(gains)
 
@@ -175,12 +176,9 @@ class LinearisingLQR:
         a = np.diag(np.ones(rd), 1)  # z' = e, e' = e_dot, (e_dot' = v)
         b = np.zeros((rd + 1, 1))
         b[-1, 0] = 1.0
-        columns = np.broadcast_arrays(
-            *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (*self.weights, self.effort))
-        )
         rows = [
             discrete_lqr(a, b, np.diag(row[:-1]), np.array([[row[-1]]]), self.control_period)[0]
-            for row in zip(*columns, strict=True)
+            for row in _rows(*self.weights, self.effort)
         ]
         k = np.stack(rows)  # (runs, rd + 1)
         k_d = k[:, 2] if rd == 2 else np.zeros(len(rows))

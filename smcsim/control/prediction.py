@@ -101,39 +101,41 @@ class DelayCompensated:
         u = state.in_flight[np.arange(column.size), column]
         return np.where(j < periods, u, np.nan)
 
-    def _predict_output(self, t, y, y_dot, state):
-        depth, h = state.in_flight.shape[1], self.control_period / SUBSTEPS
-        for j in range(depth):
+    def _carry(self, state: PredictorState, q: np.ndarray, v: np.ndarray, accel):
+        """``(q, v)`` carried over each run's commands in flight, ``q'' = accel(q, v, u)``
+        (RK4, :data:`SUBSTEPS` steps a period); ``q`` and ``v`` are ``(n,)`` or ``(n, k)``."""
+        h = self.control_period / SUBSTEPS
+        for j in range(state.in_flight.shape[1]):
             u = self._held(state, j)
             active = np.isfinite(u)
-            u = np.where(active, u, 0.0)
-
-            def rate(y, v, u=u):
-                f, g = self._affine(t, y, v, state)
-                return v, f + g * u
-
-            for _ in range(SUBSTEPS):
-                y_new, v_new = _rk4(rate, y, y_dot, h)
-                y, y_dot = np.where(active, y_new, y), np.where(active, v_new, y_dot)
-        return y, y_dot
-
-    def _predict_state(self, x, state):
-        depth, h = state.in_flight.shape[1], self.control_period / SUBSTEPS
-        model: CartPoleNominal = self.model  # type: ignore[assignment]
-        q, v = x[:, :2].copy(), x[:, 2:].copy()  # (x, theta), (x', theta')
-        for j in range(depth):
-            u = self._held(state, j)
-            active = np.isfinite(u)
+            keep = active if q.ndim == 1 else active[:, None]
             u = np.where(active, u, 0.0)
 
             def rate(q, v, u=u):
-                x_acc, theta_acc = model.accelerations(q[:, 1], v[:, 1], u)
-                return v, np.stack([x_acc, theta_acc], axis=-1)
+                return v, accel(q, v, u)
 
             for _ in range(SUBSTEPS):
                 q_new, v_new = _rk4(rate, q, v, h)
-                q = np.where(active[:, None], q_new, q)
-                v = np.where(active[:, None], v_new, v)
+                q, v = np.where(keep, q_new, q), np.where(keep, v_new, v)
+        return q, v
+
+    def _predict_output(self, t, y, y_dot, state):
+        """``(y, y')`` ahead through ``y'' = f + g u``."""
+
+        def accel(y, v, u):
+            f, g = self._affine(t, y, v, state)
+            return f + g * u
+
+        return self._carry(state, y, y_dot, accel)
+
+    def _predict_state(self, x, state):
+        """The cart-pole's ``(x, theta, x', theta')`` ahead through its accelerations."""
+        model: CartPoleNominal = self.model  # type: ignore[assignment]
+
+        def accel(q, v, u):
+            return np.stack(model.accelerations(q[:, 1], v[:, 1], u), axis=-1)
+
+        q, v = self._carry(state, x[:, :2].copy(), x[:, 2:].copy(), accel)
         return np.concatenate([q, v], axis=1)
 
     def step(self, state: PredictorState, t, y, y_dot, ref, plant_state=None):
@@ -147,10 +149,10 @@ class DelayCompensated:
                 t, np.asarray(y, dtype=np.float64), np.asarray(y_dot, dtype=np.float64), state
             )
             out, inner = self.law.step(state.inner, t, y_p, y_dot_p, ref)
-        applied = out.u if self.limits is None else np.clip(out.u, *self.limits)
-        in_flight = np.concatenate([state.in_flight[:, 1:], applied[:, None]], axis=1)
-        if state.in_flight.shape[1] == 0:
-            in_flight = state.in_flight
+        in_flight = state.in_flight
+        if in_flight.shape[1]:  # the oldest command has reached the actuator: shift it out
+            applied = out.u if self.limits is None else np.clip(out.u, *self.limits)
+            in_flight = np.concatenate([in_flight[:, 1:], applied[:, None]], axis=1)
         return out, PredictorState(inner, in_flight, state.rows)
 
 

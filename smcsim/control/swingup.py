@@ -274,13 +274,17 @@ class SwingUpController:
         )
 
     @functools.cached_property
+    def capture(self) -> CartPoleLQR:
+        """The capture's discrete LQR of the nominal model linearised about upright,
+        zero-order hold over the control period (``F = -K z``, ``z = (x, theta, x',
+        theta')``)."""
+        g = self.gains
+        return CartPoleLQR(self.params, self.control_period, tuple(g.lqr_weights), g.lqr_effort)
+
+    @property
     def capture_gain(self) -> np.ndarray:
-        """Discrete LQR gain ``K`` (``F = -K z``, ``z = (x, theta, x', theta')``) of the
-        nominal model linearised about upright, zero-order hold over the control period;
-        ``(4,)``, or ``(n, 4)`` for a per-run model."""
-        p, g = self.params, self.gains
-        lqr = CartPoleLQR(p, self.control_period, tuple(g.lqr_weights), g.lqr_effort)
-        return lqr.gain
+        """The capture LQR's gain ``K``: ``(4,)``, or ``(n, 4)`` for a per-run model."""
+        return self.capture.gain
 
     def _a_max(self):
         p = self.params
@@ -377,7 +381,7 @@ class SwingUpController:
         if g.capture_lqr:
             z = np.stack([x, theta, x_dot, theta_dot], axis=-1)
             lqr = mode == CAPTURE
-            law = np.where(lqr, -np.sum(self.capture_gain * z, axis=-1), law)
+            law = np.where(lqr, self.capture.command(z), law)
             law_eq, law_sw = np.where(lqr, law, law_eq), np.where(lqr, 0.0, law_sw)
         damping = self.slider_damping * x_dot
         force = np.clip(
