@@ -69,9 +69,11 @@ assert PLANT_COLUMNS[TANK].index("level_floor_cm") == TP_FLOOR
 assert PLANT_COLUMNS[TANK].index("leak_step") == TP_LEAK_STEP
 assert MODEL_COLUMNS[VDP].index("input_gain") == VDP_GAIN
 
-# one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s), with
-# sw = sat(s / phi) if use_sat else sign(s); is_pid selects the plain PID on (kp, ki, kd),
-# is_fl the feedback-linearising law u = (y_r^(r) - f + ki z + kp e + kd e') / g (the LQR)
+# one row of the law table: the general reaching law -k s - ksc |s|^alpha sw(s) + v, with
+# sw = sat(s / phi) if use_sat else sign(s) and the super-twisting state v' = -k2 sign(s)
+# (k2 = 0: v stays 0); hold adds to kd in the rate split (the discrete law's Kp T / 2);
+# is_pid selects the plain PID on (kp, ki, kd), is_fl the feedback-linearising law
+# u = (y_r^(r) - f + ki z + kp e + kd e') / g (the LQR)
 LAW_COLUMNS = (
     "kp",
     "ki",
@@ -85,8 +87,10 @@ LAW_COLUMNS = (
     "is_fl",
     "aw_lo",
     "aw_hi",
+    "k2",
+    "hold",
 )
-KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI = (
+KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI, K2, HOLD = (
     LAW_COLUMNS.index(c) for c in LAW_COLUMNS
 )
 
@@ -270,6 +274,7 @@ def law_row(
     e,
     e_dot,
     z,
+    w,
     r_dot,
     r_ddot,
     laws,
@@ -279,8 +284,9 @@ def law_row(
     input_sign,
 ):
     """``(u, u_eq, u_sw, s, direction)`` of run ``i`` (rows ``laws[i]``, ``nominal[i]``,
-    ``(f, g)`` from ``model_fn(model, ...)``): the PID, or ``u = (a - R(s)) / b``;
-    ``direction`` is the sign of ``du/dz`` (for the anti-windup, :func:`next_integral`).
+    ``(f, g)`` from ``model_fn(model, ...)``, error integral ``z``, super-twisting state
+    ``w``): the PID, or ``u = (a - R(s) - w) / b``; ``direction`` is the sign of ``du/dz``
+    (for the anti-windup, :func:`next_integral`; ``du/dw`` is ``-direction``).
 
     The arithmetic is that of :class:`smcsim.control.controllers.SlidingModeController`,
     :class:`smcsim.control.controllers.PIDController` and
@@ -298,8 +304,9 @@ def law_row(
         return u, u, 0.0, np.nan, np.sign(g)
     if relative_degree == 2:
         s = kp * e + kd * e_dot + ki * z
-        a = ki * e + kp * e_dot + kd * (r_ddot - f)
-        b = kd * g
+        kd_rate = kd + laws[i, HOLD]
+        a = ki * e + kp * e_dot + kd_rate * (r_ddot - f)
+        b = kd_rate * g
     else:
         s = kp * e + ki * z
         a = ki * e + kp * (r_dot - f)
@@ -308,7 +315,7 @@ def law_row(
         sw = min(max(s / laws[i, PHI], -1.0), 1.0)
     else:
         sw = np.sign(s)
-    reach = -laws[i, K] * s - laws[i, KSC] * np.abs(s) ** laws[i, ALPHA] * sw
+    reach = -laws[i, K] * s - laws[i, KSC] * np.abs(s) ** laws[i, ALPHA] * sw + w
     u_eq = a / b
     u_sw = -reach / b
     return u_eq + u_sw, u_eq, u_sw, s, np.sign(b)
@@ -324,11 +331,34 @@ def next_integral(z, e, period, u, direction, lo, hi):
     return z + step
 
 
+@numba.njit(cache=True, inline="always")
+def next_twist(w, s, period, u, direction, laws, i):
+    """The super-twisting state after a period, ``w - k2 T sign(s)``, held as
+    :func:`next_integral` holds ``z`` (``du/dw = -direction``); unchanged where ``k2 = 0``."""
+    k2 = laws[i, K2]
+    if k2 == 0.0:
+        return w
+    return next_integral(w, -k2 * np.sign(s), period, u, -direction, laws[i, AW_LO], laws[i, AW_HI])
+
+
 @numba.njit(cache=True, error_model="numpy")
 def law_batch(
-    model, y, y_dot, z, r, r_dot, r_ddot, laws, nominal, relative_degree, input_sign, period, out
+    model,
+    y,
+    y_dot,
+    z,
+    w,
+    r,
+    r_dot,
+    r_ddot,
+    laws,
+    nominal,
+    relative_degree,
+    input_sign,
+    period,
+    out,
 ):
-    """One control period of ``n`` runs: rows ``u, u_eq, u_sw, s, z_next`` of ``out``."""
+    """One control period of ``n`` runs: rows ``u, u_eq, u_sw, s, z_next, w_next`` of ``out``."""
     for i in range(y.shape[0]):
         e = r - y[i]
         e_dot = r_dot - y_dot[i]
@@ -340,6 +370,7 @@ def law_batch(
             e,
             e_dot,
             z[i],
+            w[i],
             r_dot,
             r_ddot,
             laws,
@@ -350,6 +381,7 @@ def law_batch(
         )
         out[0, i], out[1, i], out[2, i], out[3, i] = u, u_eq, u_sw, s
         out[4, i] = next_integral(z[i], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
+        out[5, i] = next_twist(w[i], s, period, u, direction, laws, i)
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -364,6 +396,7 @@ ChunkArgs = namedtuple(
         "live",
         "xs",
         "z",
+        "w",
         "command",
         "p",
         "k_start",
@@ -407,7 +440,8 @@ def _closed_loop(kind):
         the last period gives its slot up at the next chunk's start).
 
         The block holds its runs in slots: slot ``b < live`` is run ``rows[b]`` of the batch,
-        with its state column ``xs[:, b]``, error integral ``z[b]``, held command
+        with its state column ``xs[:, b]``, error integral ``z[b]``, super-twisting state
+        ``w[b]``, held command
         ``command[b]`` and plant parameters ``p[:, b]``, all carried between chunks. The slots
         of runs that have ended (``alive`` false: they ran away here, or the caller stopped
         them) are closed up at the next period, so only live runs are stepped. Rows of
@@ -425,6 +459,7 @@ def _closed_loop(kind):
         live = args.live
         xs = args.xs
         z = args.z
+        w = args.w
         command = args.command
         p = args.p
         k_start = args.k_start
@@ -452,7 +487,7 @@ def _closed_loop(kind):
         ended = True  # the caller may have stopped runs since the last chunk
         for k in range(k_start, k_stop):
             if ended:
-                live = _compact(live, rows, xs, z, command, p, alive)
+                live = _compact(live, rows, xs, z, w, command, p, alive)
                 ended = False
                 if live == 0:
                     return 0
@@ -479,6 +514,7 @@ def _closed_loop(kind):
                         e,
                         e_dot,
                         z[b],
+                        w[b],
                         r_dot,
                         r_ddot,
                         laws,
@@ -496,6 +532,7 @@ def _closed_loop(kind):
                         e,
                         e_dot,
                         z[b],
+                        w[b],
                         r_dot,
                         r_ddot,
                         laws,
@@ -505,6 +542,7 @@ def _closed_loop(kind):
                         input_sign,
                     )
                 z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
+                w[b] = next_twist(w[b], s, period, u, direction, laws, i)
                 applied = min(max(u, lo), hi)
                 dmean = 0.0
                 for j in range(nsub):
@@ -554,14 +592,14 @@ def _drop(b, i, k, xs, command, valid, alive):
 
 
 @numba.njit(cache=True, inline="always")
-def _compact(live, rows, xs, z, command, p, alive):
+def _compact(live, rows, xs, z, w, command, p, alive):
     """Close the gaps ended runs leave in the first ``live`` slots, in order; the number of
     slots still in use."""
     kept = 0
     for b in range(live):
         if alive[rows[b]]:
             if kept != b:
-                rows[kept], z[kept], command[kept] = rows[b], z[b], command[b]
+                rows[kept], z[kept], w[kept], command[kept] = rows[b], z[b], w[b], command[b]
                 for c in range(xs.shape[0]):
                     xs[c, kept] = xs[c, b]
                 for c in range(p.shape[0]):

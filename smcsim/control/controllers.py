@@ -21,12 +21,12 @@ import numpy as np
 from smcsim._validate import check_range
 from smcsim.control.laws import (
     REACHING_LAWS,
-    ConstantRate,
-    PowerRateExponential,
+    DiscreteRate,
     ReachingLaw,
     Saturation,
     Sign,
     SlidingSurface,
+    SuperTwisting,
     make_reaching_law,
 )
 from smcsim.plants.base import NominalModel
@@ -52,9 +52,16 @@ __all__ = [
 
 
 class ControllerState(NamedTuple):
-    """Integral of the error ``z = int e dt`` (units of y times s), ``(n,)``."""
+    """Integral of the error ``z = int e dt`` (units of y times s), ``(n,)``, and the
+    super-twisting law's integral part ``v`` (units of s per s; ``None`` or zeros for
+    the other laws, which pass it on unchanged)."""
 
     integral: np.ndarray
+    twist: np.ndarray | None = None
+
+    @classmethod
+    def zeros(cls, n: int) -> ControllerState:
+        return cls(integral=np.zeros(n), twist=np.zeros(n))
 
 
 class ControlOutput(NamedTuple):
@@ -104,11 +111,15 @@ class SlidingModeController:
     """``u = u_eq + u_sw`` with ``u_eq = a / b`` (eq. 20) and ``u_sw = -R(s) / b``.
 
     ``a`` and ``b`` come from the surface and the nominal model (``s' = a - b u``), ``R``
-    is the reaching law. ``boundary_layer`` is the ``phi`` used to report reaching and
-    Lyapunov metrics, whether or not the reaching law saturates. ``control_period`` in s
-    integrates ``z`` with the rectangle rule, as a sampled controller does;
-    ``windup_limits`` (the actuator's) hold ``z`` while the command is saturated in the
-    direction ``z`` would push it (:func:`integrate`), ``None`` never (the paper).
+    is the reaching law: with the super-twisting law ``R`` adds the state ``v`` and
+    ``v`` integrates ``-k2 sgn(s)`` at the control period (held, as ``z`` is, while the
+    command is saturated the way the step would push it); with the discrete law ``a, b``
+    are the period's increment on the nominal model (:meth:`SlidingSurface.rate_split`).
+    ``boundary_layer`` is the ``phi`` used to report reaching and Lyapunov metrics,
+    whether or not the reaching law saturates. ``control_period`` in s integrates ``z``
+    with the rectangle rule, as a sampled controller does; ``windup_limits`` (the
+    actuator's) hold ``z`` while the command is saturated in the direction ``z`` would
+    push it (:func:`integrate`), ``None`` never (the paper).
     """
 
     surface: SlidingSurface
@@ -129,9 +140,22 @@ class SlidingModeController:
             )
         check_range(self.control_period, "control_period", low=0.0, low_open=True)
         check_range(self.boundary_layer, "phi", low=0.0, low_open=True)
+        if self.reaching_law.discrete and self.reaching_law.period != self.control_period:
+            raise ValueError(
+                f"the discrete reaching law's period {self.reaching_law.period} s is not the "
+                f"control period {self.control_period} s"
+            )
+
+    @property
+    def hold(self) -> float | np.ndarray:
+        """The rate split's ``hold`` (:meth:`SlidingSurface.rate_split`): the discrete
+        law's ``Kp T / 2`` at relative degree 2, else 0."""
+        if self.reaching_law.discrete:
+            return self.surface.hold_gain(self.control_period)
+        return 0.0
 
     def init(self, n: int) -> ControllerState:
-        return ControllerState(integral=np.zeros(n))
+        return ControllerState.zeros(n)
 
     def step(
         self,
@@ -145,13 +169,18 @@ class SlidingModeController:
         s = self.surface.value(e, e_dot, state.integral)
         ref_top = ref[2] if self.surface.relative_degree == 2 else ref[1]
         drift, gain = self.model.affine(t, y, y_dot)
-        a, b = self.surface.rate_split(e, e_dot, ref_top, drift, gain)
+        a, b = self.surface.rate_split(e, e_dot, ref_top, drift, gain, self.hold)
+        law = self.reaching_law
+        v = state.twist if state.twist is not None else np.zeros_like(s)
         with np.errstate(divide="ignore", invalid="ignore"):
             u_eq = a / b
-            u_sw = -self.reaching_law(s) / b
+            u_sw = -(law(s) + v) / b
         u = u_eq + u_sw
-        z = integrate(state.integral, e, self.control_period, u, np.sign(b), self.windup_limits)
-        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z)
+        period, limits = self.control_period, self.windup_limits
+        z = integrate(state.integral, e, period, u, np.sign(b), limits)
+        # du/dv = -1/b; with k2 = 0 (the memoryless laws) v stays where it is
+        v = integrate(v, -law.twist_gain * np.sign(s), period, u, -np.sign(b), limits)
+        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z, twist=v)
 
 
 @dataclass(frozen=True)
@@ -183,7 +212,7 @@ class PIDController:
         check_range(self.control_period, "control_period", low=0.0, low_open=True)
 
     def init(self, n: int) -> ControllerState:
-        return ControllerState(integral=np.zeros(n))
+        return ControllerState.zeros(n)
 
     def step(
         self,
@@ -199,7 +228,8 @@ class PIDController:
         z = integrate(
             state.integral, e, self.control_period, u, self.input_sign, self.windup_limits
         )
-        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
+        out = ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan))
+        return out, ControllerState(z, state.twist)
 
 
 # the paper's gains (cart-pole; the tank and Van der Pol change Ki)
@@ -213,6 +243,13 @@ OUR_GAINS: dict[str, float] = {
     "pid_kp": 40.0,
     "pid_ki": 10.0,
     "pid_kd": 4.0,
+    # super-twisting (ours): Moreno's k1 = 1.5 L^(1/2), k2 = 1.1 L, rounded up, for the
+    # paper's disturbances on s' (|d(Kd d)/dt| <= L = 0.8 * 10 * 1 = 8 per s^2)
+    "st_k1": 5.0,
+    "st_k2": 10.0,
+    # Gao's discrete law (ours): q T of the paper's k = 35 at 10 ms, eps above Kd d_max = 8
+    "gao_qt": 0.35,
+    "gao_eps": 10.0,
 }
 # every gain's default: the paper's where it gives one, ours elsewhere
 DEFAULT_GAINS: dict[str, float] = {**PAPER_GAINS, **OUR_GAINS}
@@ -246,18 +283,69 @@ GAIN_KEYS = (
     "pid_kp",
     "pid_ki",
     "pid_kd",
+    "st_k1",
+    "st_k2",
+    "gao_qt",
+    "gao_eps",
     *CARTPOLE_LQR_KEYS,
     *ERROR_LQR_KEYS,
     "lqr_r",
 )
-CHOICE_KEYS = {"switching": ("sat", "sign"), "reaching_law": REACHING_LAWS}
-_NEEDED = {
-    "pid": ("pid_kp", "pid_ki", "pid_kd"),
-    "smc": ("lam", "ksc", "phi"),
-    "pid-smc-eq": ("kp", "ki", "kd", "ksc", "phi"),
-    "pid-smc": ("kp", "ki", "kd", "k", "ksc", "alpha", "phi"),
-    "lqr": ("lqr_r",),
+# "default": each controller's own (pid-smc: power-exponential with sat; smc and
+# pid-smc-eq: constant with sign); the reaching law and switching of the sliding laws only
+SWITCHINGS = ("default", "sat", "sign")
+CHOICE_KEYS = {"switching": SWITCHINGS, "reaching_law": REACHING_LAWS}
+SLIDING_CONTROLLERS = ("smc", "pid-smc-eq", "pid-smc")
+_SURFACE = {"pid": ("pid_kp", "pid_ki", "pid_kd"), "smc": ("lam",), "lqr": ("lqr_r",)}
+_OWN_LAW = {"smc": "constant", "pid-smc-eq": "constant", "pid-smc": "power-exponential"}
+# the gains each reaching law reads (phi where it switches with sat)
+LAW_GAINS = {
+    "constant": ("ksc",),
+    "exponential": ("k", "ksc"),
+    "power": ("ksc", "alpha"),
+    "power-exponential": ("k", "ksc", "alpha"),
+    "super-twisting": ("st_k1", "st_k2"),
+    "discrete": ("gao_qt", "gao_eps"),
 }
+
+
+def reaching_law_of(name: str, gains: Mapping[str, object]) -> tuple[str, str]:
+    """``(reaching law, switching)`` a sliding controller uses under ``gains`` (their
+    ``reaching_law`` and ``switching``, ``default`` being the controller's own).
+
+    ``ValueError`` for a reaching law or switching on a controller without one (``pid``,
+    ``lqr``), and for ``sat`` with a law that switches with ``sgn`` by definition
+    (super-twisting, discrete)."""
+    law = str(gains.get("reaching_law", "default"))
+    switching = str(gains.get("switching", "default"))
+    if name not in SLIDING_CONTROLLERS:
+        if law != "default" or switching != "default":
+            raise ValueError(
+                f"reaching_law and switching apply to {', '.join(SLIDING_CONTROLLERS)}, "
+                f"not {name} (leave them at default)"
+            )
+        return "", ""
+    if law == "default":
+        law = _OWN_LAW[name]
+    if law in ("super-twisting", "discrete"):
+        if switching == "sat":
+            raise ValueError(
+                f"reaching_law={law} switches with sign by definition: switching "
+                "must be default or sign"
+            )
+        return law, "sign"
+    if switching == "default":
+        switching = "sat" if name == "pid-smc" else "sign"
+    return law, switching
+
+
+def needed_gains(name: str, gains: Mapping[str, object]) -> tuple[str, ...]:
+    """The gains controller ``name`` reads under ``gains``' reaching law and switching."""
+    law, _ = reaching_law_of(name, gains)
+    if name not in SLIDING_CONTROLLERS:
+        return _SURFACE[name]
+    surface = _SURFACE["smc"] if name == "smc" else ("kp", "ki", "kd")
+    return (*surface, *LAW_GAINS[law], "phi")
 
 
 def _build_lqr(
@@ -310,16 +398,18 @@ def build_controller(
 ) -> SlidingModeController | PIDController | CartPoleLQR | LinearisingLQR:
     """A controller by CLI name (one of ``CONTROLLERS``) from a flat gain dictionary.
 
-    Keys used: ``kp, ki, kd, k, ksc, alpha, phi, lam, switching, reaching_law`` for the
-    sliding-mode laws, ``pid_kp, pid_ki, pid_kd`` for the PID, and for the LQR ``lqr_r``
-    with ``lqr_q_x ... lqr_q_theta_dot`` on a cart-pole model, ``lqr_q_int, lqr_q_e``
+    Keys used: ``kp, ki, kd`` (``lam`` for ``smc``), ``phi``, ``switching``,
+    ``reaching_law`` and the reaching law's own (:data:`LAW_GAINS`: ``k, ksc, alpha``,
+    ``st_k1, st_k2`` or ``gao_qt, gao_eps``) for the sliding-mode laws, ``pid_kp,
+    pid_ki, pid_kd`` for the PID, and for the LQR ``lqr_r`` with ``lqr_q_x ...
+    lqr_q_theta_dot`` on a cart-pole model, ``lqr_q_int, lqr_q_e``
     (and ``lqr_q_e_dot`` at relative degree 2) elsewhere. ``windup_limits``: the
     actuator's limits for conditional integration (``None``: off, as in the paper).
     """
     if name not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
     check_gains(gains)
-    missing = [k for k in _NEEDED[name] if k not in gains]
+    missing = [k for k in needed_gains(name, gains) if k not in gains]
     if missing:
         raise ValueError(f"gains for {name} lack {', '.join(missing)}")
     period = control_period
@@ -342,22 +432,23 @@ def build_controller(
         surface = SlidingSurface(
             kp=gains["lam"] if rd == 2 else 1.0, ki=0.0, kd=1.0, relative_degree=rd
         )
-        law: ReachingLaw = ConstantRate(eps=gains["ksc"], switching=Sign())
-    elif name == "pid-smc-eq":
-        surface = SlidingSurface(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], relative_degree=rd)
-        law = ConstantRate(eps=gains["ksc"], switching=Sign())
     else:
         surface = SlidingSurface(kp=gains["kp"], ki=gains["ki"], kd=gains["kd"], relative_degree=rd)
-        switching = Saturation(phi) if gains.get("switching", "sat") == "sat" else Sign()
-        law_name = str(gains.get("reaching_law", "power-exponential"))
-        if law_name == "power-exponential":
-            law = PowerRateExponential(
-                k=gains["k"], ksc=gains["ksc"], alpha=gains["alpha"], switching=switching
-            )
-        else:
-            law = make_reaching_law(
-                law_name, k=gains["k"], ksc=gains["ksc"], alpha=gains["alpha"], switching=switching
-            )
+    law_name, switching_name = reaching_law_of(name, gains)
+    law: ReachingLaw
+    if law_name == "super-twisting":
+        law = SuperTwisting(k1=gains["st_k1"], k2=gains["st_k2"])
+    elif law_name == "discrete":
+        law = DiscreteRate(qt=gains["gao_qt"], eps=gains["gao_eps"], period=period)
+    else:
+        switching = Saturation(phi) if switching_name == "sat" else Sign()
+        law = make_reaching_law(
+            law_name,
+            k=gains.get("k", 0.0),
+            ksc=gains["ksc"],
+            alpha=gains.get("alpha", 0.0),
+            switching=switching,
+        )
     return SlidingModeController(
         surface=surface,
         reaching_law=law,

@@ -6,11 +6,19 @@ Every piece is a small frozen class that works on batches: gains may be scalars 
 Sign convention (``docs/paper.md``, control law): the plant is ``y^(r) = f + g u + d`` with
 relative degree ``r`` in {1, 2}, the error is ``e = y_r - y`` (eq. 5) and a reaching law
 ``R(s)`` is the *target* of ``s'``, negative for positive ``s``.
+
+Beside the paper's laws (of the general form ``-k s - ksc |s|^alpha sw(s)``, given by
+``coefficients()``) there are two of ours: the super-twisting law, whose integral part ``v``
+is state the controller carries (``twist_gain`` ``k2``: ``v' = -k2 sgn s``; 0 for the
+memoryless laws), and Gao's discrete-time reaching law, which targets ``s[k+1]`` rather
+than ``s'`` and so is realised on the nominal model discretised over the control period
+(``discrete``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -18,6 +26,7 @@ from smcsim._validate import check_range
 
 __all__ = [
     "ConstantRate",
+    "DiscreteRate",
     "Exponential",
     "PowerRate",
     "PowerRateExponential",
@@ -25,6 +34,7 @@ __all__ = [
     "Saturation",
     "Sign",
     "SlidingSurface",
+    "SuperTwisting",
     "make_reaching_law",
 ]
 
@@ -59,6 +69,8 @@ class ConstantRate:
 
     eps: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
+    twist_gain: ClassVar[float] = 0.0  # memoryless
+    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "eps", check_range(self.eps, "ksc", low=0.0))
@@ -78,6 +90,8 @@ class Exponential:
     k: float | np.ndarray
     eps: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
+    twist_gain: ClassVar[float] = 0.0  # memoryless
+    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
@@ -102,6 +116,8 @@ class PowerRate:
     ksc: float | np.ndarray
     alpha: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
+    twist_gain: ClassVar[float] = 0.0  # memoryless
+    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ksc", check_range(self.ksc, "ksc", low=0.0))
@@ -126,6 +142,8 @@ class PowerRateExponential:
     ksc: float | np.ndarray
     alpha: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
+    twist_gain: ClassVar[float] = 0.0  # memoryless
+    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
@@ -140,9 +158,99 @@ class PowerRateExponential:
         return self.k, self.ksc, self.alpha
 
 
-ReachingLaw = ConstantRate | Exponential | PowerRate | PowerRateExponential
+@dataclass(frozen=True)
+class SuperTwisting:
+    """Super-twisting law (ours): ``s' = -k1 |s|^(1/2) sgn(s) + v`` with ``v' = -k2 sgn(s)``.
 
-REACHING_LAWS = ("constant", "exponential", "power", "power-exponential")
+    A continuous second-order sliding law: ``v`` integrates the switching, so the command
+    is continuous and, for a disturbance on ``s'`` whose rate is bounded by ``L`` (and
+    ``k2 > L``, ``k1`` large enough), ``s`` and ``s'`` reach 0 in finite time. Calling the
+    law gives its memoryless part; ``v`` is the controller's state, integrated at the
+    control period (``twist_gain``). Switching is ``sgn`` by definition.
+    """
+
+    k1: float | np.ndarray
+    k2: float | np.ndarray
+
+    discrete: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k1", check_range(self.k1, "st_k1", low=0.0))
+        object.__setattr__(self, "k2", check_range(self.k2, "st_k2", low=0.0))
+
+    @property
+    def switching(self) -> Sign:
+        return Sign()
+
+    @property
+    def twist_gain(self) -> float | np.ndarray:
+        """``k2`` of ``v' = -k2 sgn(s)``."""
+        return self.k2
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -self.k1 * np.abs(s) ** 0.5 * np.sign(s)
+
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the memoryless part's general form."""
+        return 0.0, self.k1, 0.5
+
+
+@dataclass(frozen=True)
+class DiscreteRate:
+    """Gao's discrete-time reaching law (ours): ``s[k+1] = (1 - q T) s[k] - eps T sgn(s[k])``.
+
+    ``qt`` is the per-period decay ``q T`` in ``[0, 1)`` and ``eps`` the switching rate (units
+    of ``s`` per s). Divided by ``T`` the target is ``(s[k+1] - s[k]) / T = -q s - eps sgn(s)``,
+    which calling the law gives; the controller realises it on the nominal model
+    discretised over the period (:meth:`SlidingSurface.rate_split`'s ``hold``). On the
+    nominal model the state then enters the quasi-sliding band ``|s| <= eps T / (1 - q T)``
+    and settles on the 2-cycle ``s = +-eps T / (2 - q T)`` (Gao, Wang & Homaifa 1995).
+    """
+
+    qt: float | np.ndarray
+    eps: float | np.ndarray
+    period: float
+
+    twist_gain: ClassVar[float] = 0.0
+    discrete: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        qt = check_range(self.qt, "gao_qt", low=0.0, high=1.0, high_open=True)
+        object.__setattr__(self, "qt", qt)
+        object.__setattr__(self, "eps", check_range(self.eps, "gao_eps", low=0.0))
+        check_range(self.period, "control_period", low=0.0, low_open=True)
+
+    @property
+    def switching(self) -> Sign:
+        return Sign()
+
+    def band(self) -> tuple[np.ndarray, np.ndarray]:
+        """The quasi-sliding band ``eps T / (1 - q T)`` and the 2-cycle's ``eps T / (2 - q T)``."""
+        step = np.asarray(self.eps) * self.period
+        return step / (1.0 - np.asarray(self.qt)), step / (2.0 - np.asarray(self.qt))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return -(self.qt / self.period) * s - self.eps * np.sign(s)
+
+    def coefficients(self) -> tuple:
+        """``(k, ksc, alpha)`` of the per-period target's general form."""
+        return self.qt / self.period, self.eps, 0.0
+
+
+ReachingLaw = (
+    ConstantRate | Exponential | PowerRate | PowerRateExponential | SuperTwisting | DiscreteRate
+)
+
+# "default": each controller's own (controllers.build_controller)
+REACHING_LAWS = (
+    "default",
+    "constant",
+    "exponential",
+    "power",
+    "power-exponential",
+    "super-twisting",
+    "discrete",
+)
 
 
 def make_reaching_law(
@@ -153,7 +261,8 @@ def make_reaching_law(
     alpha: float | np.ndarray,
     switching: Switching,
 ) -> ReachingLaw:
-    """Reaching law by name (one of ``REACHING_LAWS``) from the paper's gain names."""
+    """One of the paper's reaching laws by name (``constant``, ``exponential``, ``power``,
+    ``power-exponential``) from the paper's gain names."""
     if name == "constant":
         return ConstantRate(eps=ksc, switching=switching)
     if name == "exponential":
@@ -162,7 +271,8 @@ def make_reaching_law(
         return PowerRate(ksc=ksc, alpha=alpha, switching=switching)
     if name == "power-exponential":
         return PowerRateExponential(k=k, ksc=ksc, alpha=alpha, switching=switching)
-    raise ValueError(f"reaching_law must be one of {', '.join(REACHING_LAWS)}, got {name!r}")
+    paper = ("constant", "exponential", "power", "power-exponential")
+    raise ValueError(f"reaching_law must be one of {', '.join(paper)}, got {name!r}")
 
 
 @dataclass(frozen=True)
@@ -207,16 +317,28 @@ class SlidingSurface:
         ref_top: np.ndarray,
         drift: np.ndarray,
         input_gain: np.ndarray,
+        hold: float | np.ndarray = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``s' = a - b u`` on the nominal model with ``d = 0``: return ``(a, b)``.
 
         ``ref_top`` is the reference's r-th derivative (``y_r''`` for degree 2). For degree
         2, ``a = Ki e + Kp e' + Kd (y_r'' - f)`` and ``b = Kd g`` (eq. 19); for degree 1,
         ``a = Ki e + Kp (y_r' - f)`` and ``b = Kp g``.
+
+        ``hold`` (degree 2) adds to ``Kd`` in ``a`` and ``b``: with ``hold = Kp T / 2`` the
+        pair is that of the period's increment, ``s[k+1] - s[k] = T (a - b u)``, with ``u``
+        held, ``f``, ``g`` and ``y_r''`` taken constant over the period and ``z`` integrated
+        by the rectangle rule (:meth:`hold_gain`); at degree 1 that increment needs none.
         """
         if self.relative_degree == 2:
-            return self.ki * e + self.kp * e_dot + self.kd * (ref_top - drift), self.kd * input_gain
+            kd = self.kd + hold
+            return self.ki * e + self.kp * e_dot + kd * (ref_top - drift), kd * input_gain
         return self.ki * e + self.kp * (ref_top - drift), self.kp * input_gain
+
+    def hold_gain(self, period: float) -> float | np.ndarray:
+        """The ``hold`` of :meth:`rate_split` that makes it a period's increment (``Kp T / 2``
+        at degree 2: ``e[k+1] = e + T e' + T^2 / 2 e''``; 0 at degree 1)."""
+        return self.kp * period / 2.0 if self.relative_degree == 2 else 0.0
 
     def poles(self) -> np.ndarray:
         """Poles of the sliding dynamics of ``z = int e`` in 1/s, ``(..., 2)`` or ``(..., 1)``."""

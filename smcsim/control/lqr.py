@@ -120,7 +120,7 @@ class CartPoleLQR:
         return self._gain  # type: ignore[attr-defined]
 
     def init(self, n: int) -> ControllerState:
-        return ControllerState(integral=np.zeros(n))
+        return ControllerState.zeros(n)
 
     def command(self, z: np.ndarray) -> np.ndarray:
         """``F = -K z`` for the states ``z`` ``(n, 4)``."""
@@ -192,7 +192,7 @@ class LinearisingLQR:
         return self._gains  # type: ignore[attr-defined]
 
     def init(self, n: int) -> ControllerState:
-        return ControllerState(integral=np.zeros(n))
+        return ControllerState.zeros(n)
 
     def step(
         self,
@@ -211,4 +211,5 @@ class LinearisingLQR:
         with np.errstate(divide="ignore", invalid="ignore"):
             u = (top - f + linear) / g
         z = integrate(state.integral, e, self.control_period, u, np.sign(g), self.windup_limits)
-        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(z)
+        out = ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan))
+        return out, ControllerState(z, state.twist)

@@ -204,6 +204,7 @@ class SwingUpState(NamedTuple):
     cart_integral: np.ndarray  # integral of x in balance mode (m s)
     cart_rate: np.ndarray  # measured x' at the previous period (m/s)
     weight: np.ndarray  # theta' cos theta at the previous period (rad/s)
+    twist: np.ndarray  # the balance law's super-twisting state v (0 for the others)
 
 
 @dataclass(frozen=True)
@@ -251,6 +252,7 @@ class SwingUpController:
             cart_integral=np.zeros(n),
             cart_rate=np.zeros(n),
             weight=np.zeros(n),
+            twist=np.zeros(n),
         )
 
     def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -358,15 +360,14 @@ class SwingUpController:
         held = ((np.abs(push) >= g.lean_max) & (push * x > 0)) | (np.abs(x) > g.lean_zone)
         xi = np.where((mode == BALANCE) & ~held, xi + x * self.control_period, xi)
         theta_ref = np.where(mode == BALANCE, self._lean(x, x_dot, push), captured)
-        integral = np.where(state.mode == SWING, 0.0, state.integral)  # fresh on capture
+        fresh = state.mode == SWING  # the balance law starts afresh on capture
+        inner = ControllerState(
+            np.where(fresh, 0.0, state.integral), np.where(fresh, 0.0, state.twist)
+        )
         if self.balance.needs_plant_state:  # a full-state law (the LQR) centres the cart
-            out, new = self.balance.step(
-                ControllerState(integral), t, theta, theta_dot, (0.0, 0.0, 0.0), plant_state
-            )
+            out, new = self.balance.step(inner, t, theta, theta_dot, (0.0, 0.0, 0.0), plant_state)
         else:
-            out, new = self.balance.step(
-                ControllerState(integral), t, theta, theta_dot, (theta_ref, 0.0, 0.0)
-            )
+            out, new = self.balance.step(inner, t, theta, theta_dot, (theta_ref, 0.0, 0.0))
         # the sign of theta' flips only once theta' leaves the dead band (sensor noise)
         rate_sign = np.where(
             np.abs(theta_dot) > g.rate_deadband, np.sign(theta_dot), state.rate_sign
@@ -391,13 +392,16 @@ class SwingUpController:
         u_sw = np.where(balancing, law_sw, 0.0)
         s = np.where(balancing, out.s, np.nan)
         integral = np.where(balancing, new.integral, 0.0)
+        twist = np.where(balancing, new.twist, 0.0)
         if self.gains.energy_observer:  # the losses over the coming period
             period = self.control_period
             observed = observed - loss * theta_dot**2 * period
             swept = swept + theta_dot**2 * period
         return (
             ControlOutput(force, u_eq, u_sw, s, mode),
-            SwingUpState(integral, mode, observed, rate_sign, loss, swept, xi, x_dot, weight),
+            SwingUpState(
+                integral, mode, observed, rate_sign, loss, swept, xi, x_dot, weight, twist
+            ),
         )
 
     def _energy(self, state: SwingUpState, theta, theta_dot, mode, rate_sign, x_dot, weight):

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import check_range, interval, out_of_range
-from smcsim.control.controllers import DEFAULT_GAINS
+from smcsim.control.controllers import DEFAULT_GAINS, SWITCHINGS
 from smcsim.control.laws import REACHING_LAWS
 
 __all__ = ["GAIN_MAX", "Param", "common_params", "gain", "noise", "state", "true_param"]
@@ -36,6 +36,7 @@ class Param:
     low: float | None = None
     high: float | None = None
     low_open: bool = False
+    high_open: bool = False
     choices: tuple[str, ...] | None = None
     kind: type = float
     batchable: bool = False
@@ -74,6 +75,7 @@ class Param:
             low=self.low,
             high=self.high,
             low_open=self.low_open,
+            high_open=self.high_open,
             allow_nan=self.allow_nan,
             allow_inf=self.allow_inf,
         )
@@ -87,12 +89,19 @@ class Param:
                 low=self.low,
                 high=self.high,
                 low_open=self.low_open,
+                high_open=self.high_open,
                 allow_inf=self.allow_inf,
             )
         return ~bad & ~np.isnan(values)
 
     def interval(self) -> str:
-        return interval(self.low, self.high, low_open=self.low_open, allow_inf=self.allow_inf)
+        return interval(
+            self.low,
+            self.high,
+            low_open=self.low_open,
+            high_open=self.high_open,
+            allow_inf=self.allow_inf,
+        )
 
     def describe(self) -> str:
         if self.choices:
@@ -177,8 +186,25 @@ def common_params(duration: float, control_period: float, physics_step: float) -
             low_open=True,
         ),
         "lam": gain(g["lam"], "1-SMC surface slope lambda (1/s; ours)", low=0.0, low_open=True),
+        "st_k1": gain(g["st_k1"], "super-twisting: gain k1 on |s|^(1/2) sgn(s) (ours)", low=0.0),
+        "st_k2": gain(g["st_k2"], "super-twisting: gain k2 of v' = -k2 sgn(s) (ours)", low=0.0),
+        "gao_qt": gain(
+            g["gao_qt"],
+            "discrete reaching law: decay per period q T (dimensionless; ours)",
+            low=0.0,
+            high=1.0,
+            high_open=True,
+        ),
+        "gao_eps": gain(
+            g["gao_eps"], "discrete reaching law: switching rate eps (units of s/s; ours)", low=0.0
+        ),
         "reaching_law": Param(
-            "power-exponential", "reaching law of pid-smc", choices=REACHING_LAWS, kind=str
+            "default",
+            "reaching law of smc, pid-smc-eq and pid-smc (default: each one's own, constant "
+            "for smc and pid-smc-eq, power-exponential for pid-smc; super-twisting and "
+            "discrete are ours)",
+            choices=REACHING_LAWS,
+            kind=str,
         ),
         "anti_windup": Param(
             "on",
@@ -188,7 +214,11 @@ def common_params(duration: float, control_period: float, physics_step: float) -
             kind=str,
         ),
         "switching": Param(
-            "sat", "switching function of pid-smc", choices=("sat", "sign"), kind=str
+            "default",
+            "switching function of the reaching law (default: sat for pid-smc, sign for "
+            "smc and pid-smc-eq; super-twisting and discrete switch with sign)",
+            choices=SWITCHINGS,
+            kind=str,
         ),
         "dist": Param(
             "none",

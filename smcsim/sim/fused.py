@@ -37,7 +37,8 @@ def law_table(
 
     A reaching law enters through its coefficients of the general form
     ``-k s - ksc |s|^alpha sw(s)`` (:meth:`smcsim.control.laws.ConstantRate.coefficients` and
-    siblings), so a new law of that family needs no change here.
+    siblings), its ``twist_gain`` (the super-twisting ``k2``) and the controller's rate-split
+    ``hold`` (the discrete law's), so a new law of that family needs no change here.
     """
     table = np.zeros((n, len(kernels.LAW_COLUMNS)))
 
@@ -69,6 +70,8 @@ def law_table(
     put("k", k)
     put("ksc", ksc)
     put("alpha", alpha)
+    put("k2", law.twist_gain)
+    put("hold", controller.hold)
     if isinstance(law.switching, Saturation):
         put("phi", law.switching.phi)
         put("use_sat", 1.0)
@@ -114,13 +117,13 @@ class CompiledController:
             self.model_kind = controller.model.kernel
         self.input_sign = float(getattr(controller, "input_sign", 1.0))
         self.period = float(controller.control_period)
-        self._out = np.empty((5, n))
+        self._out = np.empty((6, n))
 
     def __getattr__(self, name: str):
         return getattr(self.inner, name)
 
     def init(self, n: int) -> ControllerState:
-        return ControllerState(integral=np.zeros(n))
+        return ControllerState.zeros(n)
 
     def step(self, state, t, y, y_dot, ref):
         out = self._out
@@ -129,6 +132,7 @@ class CompiledController:
             np.ascontiguousarray(y, dtype=np.float64),
             np.ascontiguousarray(y_dot, dtype=np.float64),
             state.integral,
+            state.twist if state.twist is not None else np.zeros_like(state.integral),
             float(ref[0]),
             float(ref[1]),
             float(ref[2]),
@@ -139,5 +143,5 @@ class CompiledController:
             self.period,
             out,
         )
-        u, u_eq, u_sw, s, z = out.copy()
-        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z)
+        u, u_eq, u_sw, s, z, w = out.copy()
+        return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z, twist=w)

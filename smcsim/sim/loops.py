@@ -96,13 +96,15 @@ def run_compiled(loop: Loop) -> None:
     threads = default_threads(n, chunk * nsub, getattr(plant, "nthread", 0))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
-    # state columns, error integrals, held commands and plant parameters (new C-ordered
-    # writable arrays: one compiled signature whatever the inputs' layout)
+    # state columns, error integrals, super-twisting states, held commands and plant
+    # parameters (new C-ordered writable arrays: one compiled signature whatever the
+    # inputs' layout)
     blocks = [
         [
             np.arange(a, b, dtype=np.int64),
             int(b - a),
             np.asarray(loop.x0[a:b], dtype=np.float64).T.copy(),
+            np.zeros(b - a),
             np.zeros(b - a),
             np.zeros(b - a),
             truth[a:b].T.copy(),
@@ -111,12 +113,13 @@ def run_compiled(loop: Loop) -> None:
     ]
 
     def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
-        rows, live, xs, z, command, p = block
+        rows, live, xs, z, w, command, p = block
         args = kernels.ChunkArgs(
             rows=rows,
             live=live,
             xs=xs,
             z=z,
+            w=w,
             command=command,
             p=p,
             k_start=k0,

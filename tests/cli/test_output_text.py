@@ -111,7 +111,9 @@ def test_unknown_gains_and_switching_are_refused():
             control_period=0.01,
             input_sign=-1.0,
         )
-    with pytest.raises(ValueError, match=r"switching must be one of sat, sign, got 'tanh'"):
+    with pytest.raises(
+        ValueError, match=r"switching must be one of default, sat, sign, got 'tanh'"
+    ):
         build_controller(
             "pid-smc",
             model=model,

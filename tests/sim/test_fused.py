@@ -56,6 +56,22 @@ def test_every_reaching_law_compiles_alike(law, switching):
     assert_same_trajectories(fast, slow)
 
 
+@pytest.mark.parametrize("law", ["super-twisting", "discrete"])
+@pytest.mark.parametrize("controller", ["smc", "pid-smc"])
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("vdp-track", {"duration": 3.0}),
+        # the tank's actuator limit holds the super-twisting state as it holds z
+        ("tank-leak", {"duration": 120.0, "leak_time": 60.0, "ref_times": "0,30"}),
+    ],
+)
+def test_super_twisting_and_discrete_laws_compile_alike(name, overrides, controller, law):
+    fast, slow = both(name, controller, {**overrides, "reaching_law": law})
+    assert_same_trajectories(fast, slow)
+    assert fast.status[0] == Status.OK
+
+
 def test_compiled_divergence_matches_python():
     # a non-finite command diverges at once; the other run goes on in both loops
     fast, slow = both(
