@@ -31,7 +31,13 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.control.controllers import CARTPOLE_LQR_KEYS, ERROR_LQR_KEYS
+from smcsim.control.controllers import (
+    CARTPOLE_LQR_KEYS,
+    ERROR_LQR_KEYS,
+    LAW_GAINS,
+    SLIDING_CONTROLLERS,
+    reaching_law_of,
+)
 from smcsim.result import SimResult, Status
 from smcsim.sim.engine import check_trace_size
 from smcsim.sim.metrics import swingup_metrics
@@ -49,6 +55,8 @@ __all__ = [
     "validation_cases",
 ]
 
+# the optional cost terms' weights (see TuningProblem)
+WEIGHTS = ("reach", "tv", "effort", "chatter", "ptp")
 INFEASIBLE = 4e18  # a point that cannot run (a gain out of range, NaN, Kd <= 0)
 DIVERGED = 1e18  # at least this for a run that diverged or left its track
 PENALTY = 1e17  # every penalty is at least this, every completed run's cost far below
@@ -82,6 +90,10 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "lqr_q_e": (1e-3, 1e6, True),
     "lqr_q_e_dot": (1e-3, 1e4, True),
     "lqr_r": (1e-6, 1e3, True),
+    "st_k1": (0.01, 100.0, True),
+    "st_k2": (0.01, 1000.0, True),
+    "gao_qt": (0.0, 0.99, False),
+    "gao_eps": (0.01, 100.0, True),
 }
 # the paper's search box, [-5, 5] for every parameter (Section III). It cannot hold the
 # paper's own Kp = 105 or k = 35, and half of it is infeasible (negative gains).
@@ -99,10 +111,17 @@ CONTROLLER_PARAMS = {
 
 
 def default_params(controller: str, config: sc.ScenarioConfig | None = None) -> tuple[str, ...]:
-    """The gains of ``controller`` tuned by default (on ``config``, those it has)."""
+    """The gains of ``controller`` tuned by default (on ``config``, those it has; under its
+    ``reaching_law``, that law's gains in place of the controller's own, ``alpha`` left
+    out as in the default)."""
     names = CONTROLLER_PARAMS[controller]
     if config is None:
         return names
+    law_name = config.values.get("reaching_law", "default")
+    if controller in SLIDING_CONTROLLERS and law_name != "default":
+        own = LAW_GAINS[reaching_law_of(controller, {})[0]]
+        law = tuple(k for k in LAW_GAINS[law_name] if k != "alpha")
+        names = (*(k for k in names if k not in own), *law)
     return tuple(k for k in names if k in config.values)
 
 
@@ -190,9 +209,11 @@ class TuningProblem:
     errors); batchable ones vary per run inside one engine call, the others make one call
     per distinct configuration. Case ``j`` draws noise stream ``j`` (``run_index``) for
     every point, unless it sets ``run_index`` itself. ``weights``: ``reach``, ``tv``,
-    ``effort``, and ``chatter`` on the control's total variation after the scenario's
+    ``effort``, ``chatter`` on the control's total variation after the scenario's
     transient (``control_tv_steady``: the steady chattering, without the sampled
-    transient); ``chatter`` and ``reach`` count as 0 in the cost cap, which stays exact.
+    transient) and ``ptp`` on the error's peak-to-peak over the final success window
+    (``final_error_ptp``: a limit cycle the success tolerance allows); ``chatter``,
+    ``ptp`` and ``reach`` count as 0 in the cost cap, which stays exact.
     """
 
     config: sc.ScenarioConfig
@@ -211,10 +232,12 @@ class TuningProblem:
             raise ValueError(f"cost must be ise or swingup, got {self.cost!r}")
         if self.cost == "swingup" and not self.config.scenario.swingup_criteria:
             raise ValueError("cost swingup needs a scenario with swing-up criteria")
-        bad = set(self.weights) - {"reach", "tv", "effort", "chatter"}
+        bad = set(self.weights) - set(WEIGHTS)
         if bad:
+            raise ValueError(f"unknown cost weights {sorted(bad)}; weights: {', '.join(WEIGHTS)}")
+        if self.weights.get("ptp") and sc.final_window(self.config) is None:
             raise ValueError(
-                f"unknown cost weights {sorted(bad)}; weights: reach, tv, effort, chatter"
+                f"weight ptp needs a final success window; {self.config.name} has none"
             )
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
@@ -342,6 +365,11 @@ class TuningProblem:
                 late = result.time >= config["transient"]
                 u = np.where(np.isnan(result.applied), 0.0, result.applied)[:, late]
                 cost = cost + w["chatter"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+            if w.get("ptp"):
+                start, stop = sc.final_window(config)
+                window = (result.time >= start - 1e-9) & (result.time < stop - 1e-9)
+                e = np.where(np.isnan(result.error), 0.0, result.error)[:, window]
+                cost = cost + w["ptp"] * np.ptp(e, axis=1)
             if w.get("reach"):
                 phi = result.boundary_layer[:, None]
                 with np.errstate(invalid="ignore"):

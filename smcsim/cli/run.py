@@ -12,27 +12,40 @@ from smcsim.cli.common import check_outputs, parse_sets, print_table, read_gains
 from smcsim.cli.progress import fraction_callback
 from smcsim.cli.report import applicable, format_value, metric_lines, unit_of
 from smcsim.cli.trace import Trace
-from smcsim.control.controllers import CONTROLLERS
+from smcsim.control.controllers import CONTROLLERS, SLIDING_CONTROLLERS
 from smcsim.io import atomic_write_json
 from smcsim.sim.engine import simulate
 
 __all__ = ["cmd_compare", "cmd_figures", "cmd_list", "cmd_run", "compare_runs"]
 
+# the steady chattering and limit-cycle measures every comparison shows
+STEADY_KEYS = ("mean_abs_u_steady", "chatter_power_fraction", "final_error_ptp")
+# our reaching laws, compared on the sliding laws they apply to
+LAW_VARIANTS = (("smc", "super-twisting"), ("pid-smc", "super-twisting"), ("pid-smc", "discrete"))
 TABLE_KEYS = (
     "rise_time_s",
     "settling_time_s",
     "ise",
     "control_tv",
     "control_tv_steady",
+    *STEADY_KEYS,
     "max_abs_u",
     "max_abs_cart_position_m",
 )
-TRACKING_TABLE_KEYS = ("rmse", "max_abs_error", "iae", "control_tv_steady", "max_abs_u")
+TRACKING_TABLE_KEYS = (
+    "rmse",
+    "max_abs_error",
+    "iae",
+    "control_tv_steady",
+    *STEADY_KEYS,
+    "max_abs_u",
+)
 SWINGUP_TABLE_KEYS = (
     "swingup_time_s",
     "max_abs_cart_position_m",
     "success",
     "control_tv_steady",
+    *STEADY_KEYS,
     "max_abs_u",
 )
 
@@ -138,14 +151,44 @@ def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig
     """``(label, config, controller)`` for each run of ``smcsim compare``.
 
     A swing-up scenario compares the balance laws used after capture; the others compare
-    the four controllers of the paper's Table 2 and the LQR baseline (every library law).
+    the four controllers of the paper's Table 2 and the LQR baseline (every library law),
+    then our reaching laws on the sliding laws they apply to (:data:`LAW_VARIANTS`,
+    labelled ``LAW (REACHING LAW)``). Each law runs with its own reaching law unless
+    ``config`` names one.
     """
+    own = {"reaching_law": "default", "switching": "default"}
+    chosen = config["reaching_law"] != "default" or config["switching"] != "default"
     if config.scenario.default_controller == "swingup":
-        return [
-            (f"swingup+{law}", config.with_overrides({"balance_law": law}), "swingup")
+        runs = [
+            (
+                f"swingup+{law}",
+                config.with_overrides(
+                    {"balance_law": law, **({} if law in SLIDING_CONTROLLERS else own)}
+                ),
+                "swingup",
+            )
             for law in CONTROLLERS
         ]
-    return [(name, config, name) for name in CONTROLLERS]
+        if not chosen:
+            runs += [
+                (
+                    f"swingup+{law} ({reaching})",
+                    config.with_overrides({"balance_law": law, "reaching_law": reaching}),
+                    "swingup",
+                )
+                for law, reaching in LAW_VARIANTS
+            ]
+        return runs
+    runs = [
+        (name, config if name in SLIDING_CONTROLLERS else config.with_overrides(own), name)
+        for name in CONTROLLERS
+    ]
+    if not chosen:
+        runs += [
+            (f"{law} ({reaching})", config.with_overrides({"reaching_law": reaching}), law)
+            for law, reaching in LAW_VARIANTS
+        ]
+    return runs
 
 
 def _table_keys(config: sc.ScenarioConfig) -> tuple[str, ...]:

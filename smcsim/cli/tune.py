@@ -85,7 +85,8 @@ def add_tune_parser(sub) -> None:
         action="append",
         default=[],
         metavar="TERM=W",
-        help="extra cost terms: reach, tv, effort, chatter (the control TV after the transient)",
+        help="extra cost terms: reach, tv, effort, chatter (the control TV after the "
+        "transient), ptp (the error's peak-to-peak over the final success window)",
     )
     p.add_argument(
         "--case",

@@ -221,3 +221,17 @@ def test_the_chatter_weight_adds_the_steady_control_variation_to_the_cost():
     assert weighed[0] - plain[0] == pytest.approx(0.5 * metrics["control_tv_steady"], rel=1e-9)
     with pytest.raises(ValueError, match="weights: reach, tv, effort, chatter"):
         TuningProblem(config, "pid-smc", space, [{}], weights={"wobble": 1.0})
+
+
+def test_the_ptp_weight_adds_the_final_windows_peak_to_peak_error_to_the_cost():
+    """cost(ptp = w) - cost() is w times the run's final_error_ptp (the limit cycle over
+    the final success window), and a scenario without a success window refuses it."""
+    config = smcsim.load("vdp-track", {"duration": 8.0})
+    space = Space.make(["kp", "k"])
+    values = np.array([[105.0, 35.0]])
+    plain = TuningProblem(config, "pid-smc", space, [{}]).score(values)
+    weighed = TuningProblem(config, "pid-smc", space, [{}], weights={"ptp": 100.0}).score(values)
+    setup = smcsim.build(config.with_overrides({"kp": 105.0, "k": 35.0}), "pid-smc")
+    metrics = smcsim.scenario_metrics(config, simulate(setup.spec, setup.controller))
+    assert metrics["final_error_ptp"] > 1e-4
+    assert weighed[0] - plain[0] == pytest.approx(100.0 * metrics["final_error_ptp"], rel=1e-9)
