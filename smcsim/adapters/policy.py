@@ -20,6 +20,7 @@ from smcsim.control.controllers import (
     PAPER_GAINS,
     build_controller,
 )
+from smcsim.control.prediction import DelayCompensated
 from smcsim.control.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 from smcsim.plants.cartpole import CartPoleNominal, wrap_angle
 from smcsim.plants.mjcf import CartPoleGeometry, read_cartpole
@@ -56,6 +57,7 @@ class Policy:
 
     def reset(self) -> None:
         self._state = None
+        self._n = -1
         self._next_time = -math.inf
         self._held: np.ndarray | None = None
         self.mode: np.ndarray | None = None
@@ -63,8 +65,9 @@ class Policy:
     def force(self, t: float, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """Cart force in N, ``(n,)``, without the hold."""
         x = self.geometry.to_state(qpos, qvel)
-        if self._state is None or self._state.integral.shape[0] != x.shape[0]:
-            self._state = self.controller.init(x.shape[0])
+        if self._state is None or self._n != x.shape[0]:
+            self._n = x.shape[0]
+            self._state = self.controller.init(self._n)
         theta = wrap_angle(x[:, 1])
         if getattr(self.controller, "needs_plant_state", False):
             out, self._state = self.controller.step(
@@ -106,6 +109,7 @@ def make_policy(
     balance_law: str = "pid-smc",
     swingup_gains: SwingUpGains | None = None,
     anti_windup: bool = True,
+    delay_periods: int = 0,
 ) -> Policy:
     """A policy for any MuJoCo cart-pole with a slide and a hinge joint.
 
@@ -115,9 +119,18 @@ def make_policy(
     computes on every call and assumes one call per physics step. ``gains`` override the
     paper's (swing-up: ``k = 5``, see :data:`SWINGUP_BALANCE_GAINS`). ``anti_windup``
     holds the surface's integral while the actuator's force limit saturates the command
-    (where the model has one; ``False``: the paper's law).
+    (where the model has one; ``False``: the paper's law). ``delay_periods``: the loop's
+    known delay in whole control periods (needs ``control_period``); the policy then
+    predicts the state over it with its nominal model and the commands in flight
+    (:class:`smcsim.control.prediction.DelayCompensated`, the scenarios' ``delay_comp=on``).
     """
     geometry = read_cartpole(model, slider=slider, hinge=hinge, actuator=actuator)
+    if not isinstance(delay_periods, int | np.integer) or not 0 <= delay_periods <= 1000:
+        raise ValueError(
+            f"delay_periods must be a whole number in [0, 1000], got {delay_periods!r}"
+        )
+    if delay_periods and control_period is None:
+        raise ValueError("delay_periods needs a control_period (s): the delay is in periods")
     if control_period is not None:
         substeps(control_period, geometry.timestep)  # an integer multiple of the timestep
     period = control_period or geometry.timestep
@@ -142,7 +155,9 @@ def make_policy(
         windup_limits=limits,
     )
     if controller != "swingup":
-        return Policy(geometry, balance, control_period)
+        return Policy(
+            geometry, _predicting(balance, nominal, delay_periods, limits), control_period
+        )
     limit = geometry.force_limit
     if limit is None:  # unlimited actuator: pump with at most 1.5 g of cart acceleration
         limit = (
@@ -156,14 +171,30 @@ def make_policy(
         slider_damping=geometry.slider_damping,
         gains=swingup_gains or SwingUpGains(),
     )
-    return Policy(geometry, swing, control_period)
+    bounds = (-float(limit), float(limit))
+    return Policy(geometry, _predicting(swing, nominal, delay_periods, bounds), control_period)
+
+
+def _predicting(controller, nominal: CartPoleNominal, periods: int, limits):
+    """``controller`` predicting over ``periods`` of delay (itself for none)."""
+    if not periods:
+        return controller
+    return DelayCompensated(controller, nominal, int(periods), controller.control_period, limits)
 
 
 def run_policy(
-    model: mujoco.MjModel, policy: Policy, *, duration: float, qpos0=None, qvel0=None
+    model: mujoco.MjModel,
+    policy: Policy,
+    *,
+    duration: float,
+    qpos0=None,
+    qvel0=None,
+    delay_steps: int = 0,
 ) -> dict[str, np.ndarray]:
     """Step ``model`` with ``policy`` for ``duration`` s (one call per physics step).
 
+    ``delay_steps``: the actuator gets each ``ctrl`` that many physics steps after the
+    policy computed it (zero before the first arrives), a loop with a transport delay.
     Returns ``time``, ``state`` (the controllers' ``(nt, 4)`` convention), ``ctrl``,
     ``force`` (N) and ``mode`` (swing-up policies) per physics step.
     """
@@ -174,7 +205,10 @@ def run_policy(
         data.qvel[:] = qvel0
     mujoco.mj_forward(model, data)
     policy.reset()
+    if not isinstance(delay_steps, int | np.integer) or delay_steps < 0:
+        raise ValueError(f"delay_steps must be a whole number >= 0, got {delay_steps!r}")
     steps = round(duration / model.opt.timestep)
+    pipe = [np.zeros(model.nu) for _ in range(delay_steps)]
     geo = policy.geometry
     out = {
         "time": np.empty(steps),
@@ -186,7 +220,8 @@ def run_policy(
     for k in range(steps):
         out["time"][k] = data.time
         out["state"][k] = geo.to_state(data.qpos, data.qvel)[0]
-        data.ctrl[:] = policy(data.time, data.qpos, data.qvel)
+        pipe.append(policy(data.time, data.qpos, data.qvel))
+        data.ctrl[:] = pipe.pop(0)
         out["ctrl"][k] = data.ctrl
         if policy.mode is not None:
             out["mode"][k] = policy.mode[0]

@@ -58,3 +58,45 @@ def test_compensation_predicts_whole_periods_only():
         sc.build(sc.load("vdp-track", {"delay_steps": 3, "delay_comp": "on"}), "pid-smc")
     with pytest.raises(ValueError, match="delay_comp must be one of off, on"):
         sc.load("vdp-track", {"delay_comp": "yes"})
+
+
+@pytest.mark.parametrize("periods", [1, 3])
+def test_make_policy_predicts_over_the_delay_of_a_delayed_mujoco_loop(periods):
+    """The paper's law through make_policy on our MJCF, from 0.05 rad, in a loop whose
+    actuator gets each command `periods` control periods late: it falls without
+    prediction (MuJoCo flags the run unstable and resets it) and holds the pole within
+    1e-3 rad over the last second with ``delay_periods`` set."""
+    import warnings
+
+    from smcsim.adapters.policy import make_policy, run_policy
+    from smcsim.plants.cartpole import wrap_angle
+    from smcsim.plants.mjcf import build_model, read_cartpole
+
+    model = build_model(track_limit=None, force_limit=None)
+    geometry = read_cartpole(model)
+    qpos = np.zeros(model.nq)
+    qpos[geometry.hinge_qpos] = 0.05 / geometry.angle_sign
+    late = periods * round(0.01 / model.opt.timestep)
+    final = {}
+    for compensate in (False, True):
+        policy = make_policy(
+            model, "pid-smc", control_period=0.01, delay_periods=periods if compensate else 0
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the uncompensated loop blows up in MuJoCo
+            out = run_policy(model, policy, duration=3.0, qpos0=qpos, delay_steps=late)
+        # the last second by step (MuJoCo resets an unstable run's time)
+        final[compensate] = np.abs(wrap_angle(out["state"][-round(1.0 / model.opt.timestep) :, 1]))
+    assert final[False].max() > 0.5
+    assert final[True].max() < 1e-3
+
+
+def test_make_policy_refuses_a_delay_it_cannot_predict():
+    from smcsim.adapters.policy import make_policy
+    from smcsim.plants.mjcf import build_model
+
+    model = build_model()
+    with pytest.raises(ValueError, match="delay_periods needs a control_period"):
+        make_policy(model, "pid-smc", delay_periods=2)
+    with pytest.raises(ValueError, match=r"delay_periods must be a whole number in \[0, 1000\]"):
+        make_policy(model, "pid-smc", control_period=0.01, delay_periods=-1)
