@@ -110,7 +110,8 @@ SLOW = ("smcsim tune cartpole",)
 @pytest.mark.parametrize(
     "cmd",
     [
-        pytest.param(c, marks=pytest.mark.slow) if c.startswith(SLOW) else c
+        # an inline command may be wrapped over lines: compare its words
+        pytest.param(c, marks=pytest.mark.slow) if " ".join(c.split()).startswith(SLOW) else c
         for c in smcsim_commands()
     ],
 )
