@@ -2,19 +2,24 @@
 
 - ``delay``: the largest control delay (whole periods, 0 - 5) each law balances
   ``cartpole-balance`` through with the paper's gains (``dist=none``: under the paper's
-  ``d = 10 sin t`` only PID-SMC balances at all), without and with ``delay_comp=on``;
+  ``d = 10 sin t`` only PID-SMC balances at all) and our super-twisting and discrete
+  reaching laws with their default gains, without and with ``delay_comp=on``;
   "balances" is the scenario's success, checked at every delay up to it.
 - ``quiet``: a 10 s swing-up from hanging through ``make_policy`` (default settings, seed
   0's perturbed start) on our model and every model of ``smcsim.models.foreign``, with
-  the default balance law (pid-smc) and with the LQR kept after capture
-  (``balance_law=lqr``): over the last 3 s, the mean ``|F|`` in % of the actuator's limit
-  and ``theta``'s peak-to-peak (targets: at most 1 % and 0.005 rad), and whether the
-  swing-up's success criterion holds.
+  the default balance law (pid-smc), our reaching laws on it, and the LQR kept after
+  capture (``balance_law=lqr``, with the capture's weights and with a ten times
+  stiffer cart, ``lqr_q_x = 30``): over the last 3 s, the mean ``|F|`` in % of the
+  actuator's limit and ``theta``'s peak-to-peak (targets: at most 1 % and 0.005 rad),
+  and whether the swing-up's success criterion holds.
+- ``long-pole``: each of those balances' swing-up time on the foreign 1 m pole over nine
+  perturbed starts (seeds 0 - 8; the time target is a median of at most 2.5 s) and on how
+  many of them the quiet target holds.
 
 ``--json PATH`` writes the tables for ``benchmarks/render_results.py``
 (``docs/results/balance_laws.json``).
 
-Usage: ``python benchmarks/balance_laws.py [--json PATH]`` (about 3 minutes on 2 cores).
+Usage: ``python benchmarks/balance_laws.py [--json PATH]`` (about 6 minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.adapters.policy import make_policy, run_policy
+from smcsim.cli.run import LAW_VARIANTS
 from smcsim.control.controllers import CONTROLLERS
 from smcsim.io import atomic_write_json
 from smcsim.models.foreign import NAMES, foreign_models, hanging_state, swingup_outcome
@@ -33,41 +39,78 @@ from smcsim.plants.mjcf import build_model, read_cartpole
 
 COMMAND = "python benchmarks/balance_laws.py --json docs/results/balance_laws.json"
 DELAYS = range(6)
+# (label, controller, overrides) of the delay table
+DELAY_LAWS = [
+    *((law, law, {}) for law in CONTROLLERS),
+    *((f"{law} ({reaching})", law, {"reaching_law": reaching}) for law, reaching in LAW_VARIANTS),
+]
+# (label, balance law, gains) of the quiet tables
+BALANCES = [
+    ("pid-smc (default)", "pid-smc", {}),
+    ("pid-smc (super-twisting)", "pid-smc", {"reaching_law": "super-twisting"}),
+    ("pid-smc (discrete)", "pid-smc", {"reaching_law": "discrete"}),
+    ("lqr", "lqr", {}),
+    ("lqr, lqr_q_x = 30", "lqr", {"lqr_q_x": 30.0}),
+]
 
 
-def survives(law: str, compensate: bool) -> str:
+def survives(law: str, overrides: dict, compensate: bool) -> str:
     """The largest delay up to which every delay balances, ``–`` if none does."""
     best = "–"
     for delay in DELAYS:
-        overrides = {"dist": "none", "delay_periods": delay}
+        settings = {**overrides, "dist": "none", "delay_periods": delay}
         if compensate:
-            overrides["delay_comp"] = "on"
-        config = sc.load("cartpole-balance", overrides)
+            settings["delay_comp"] = "on"
+        config = sc.load("cartpole-balance", settings)
         if not sc.scenario_metrics(config, sc.run(config, law))["success"]:
             break
         best = str(delay)
     return best
 
 
-def quiet(model, label: str, law: str, names: dict) -> list[str]:
+def swing_up(model, law: str, gains: dict, names: dict, seed: int) -> dict:
+    """One 10 s swing-up through ``make_policy``: success, time, and over the last 3 s
+    the mean ``|F|`` (% of the limit) and ``theta``'s peak-to-peak."""
     geometry = read_cartpole(model, **names)
-    policy = make_policy(model, "swingup", control_period=0.01, balance_law=law, **names)
-    qpos, qvel = hanging_state(model, geometry, np.random.default_rng(0))
+    policy = make_policy(
+        model, "swingup", control_period=0.01, balance_law=law, gains=gains or None, **names
+    )
+    qpos, qvel = hanging_state(model, geometry, np.random.default_rng(seed))
     out = run_policy(model, policy, duration=10.0, qpos0=qpos, qvel0=qvel)
     up, success = swingup_outcome(out, geometry.track_limit)
     last = out["time"] >= out["time"][-1] - 3.0
-    limit = geometry.force_limit
-    mean_u = 100 * np.mean(np.abs(out["force"][last])) / limit
+    mean_u = 100 * np.mean(np.abs(out["force"][last])) / geometry.force_limit
     ptp = float(np.ptp(wrap_angle(out["state"][last, 1])))
-    met = "met" if mean_u <= 1.0 and ptp <= 0.005 and success else "missed"
+    quiet = mean_u <= 1.0 and ptp <= 0.005 and success
+    return {"up": up, "success": success, "mean_u": mean_u, "ptp": ptp, "quiet": quiet}
+
+
+def quiet_row(model, label: str, balance: tuple, names: dict) -> list[str]:
+    name, law, gains = balance
+    r = swing_up(model, law, gains, names, 0)
     return [
         label,
-        law,
-        "yes" if success else "no",
-        "never" if up is None else f"{up:.2f}",
-        f"{mean_u:.2g}",
-        f"{ptp:.2g}",
-        met,
+        name,
+        "yes" if r["success"] else "no",
+        "never" if r["up"] is None else f"{r['up']:.2f}",
+        f"{r['mean_u']:.2g}",
+        f"{r['ptp']:.2g}",
+        "met" if r["quiet"] else "missed",
+    ]
+
+
+def long_pole_row(model, balance: tuple) -> list[str]:
+    name, law, gains = balance
+    runs = [swing_up(model, law, gains, NAMES, seed) for seed in range(9)]
+    times = [r["up"] if r["up"] is not None else np.inf for r in runs]
+    median = float(np.median(times))
+    return [
+        name,
+        f"{sum(r['success'] for r in runs)}/9",
+        f"{median:.2f}",
+        "met" if median <= 2.5 else "missed",
+        f"{sum(r['quiet'] for r in runs)}/9",
+        f"{max(r['ptp'] for r in runs):.2g}",
     ]
 
 
@@ -76,8 +119,8 @@ def main() -> None:
     ap.add_argument("--json", metavar="PATH", help="write the tables for the docs")
     args = ap.parse_args()
     delay_rows = []
-    for law in CONTROLLERS:
-        row = [law, survives(law, False), survives(law, True)]
+    for label, law, overrides in DELAY_LAWS:
+        row = [label, survives(law, overrides, False), survives(law, overrides, True)]
         delay_rows.append(row)
         print(" | ".join(row), flush=True)
     models = {
@@ -89,9 +132,14 @@ def main() -> None:
     }
     quiet_rows = []
     for label, (model, names) in models.items():
-        for law in ("pid-smc", "lqr"):
-            quiet_rows.append(quiet(model, label, law, names))
+        for balance in BALANCES:
+            quiet_rows.append(quiet_row(model, label, balance, names))
             print(" | ".join(quiet_rows[-1]), flush=True)
+    long_pole = foreign_models()["long-geared-rk4"]
+    long_rows = []
+    for balance in BALANCES:
+        long_rows.append(long_pole_row(long_pole, balance))
+        print(" | ".join(long_rows[-1]), flush=True)
     if args.json:
         tables = {
             "delay": {
@@ -113,6 +161,17 @@ def main() -> None:
                     "target (≤ 1 %, ≤ 0.005 rad, success)",
                 ],
                 "rows": quiet_rows,
+            },
+            "long-pole": {
+                "columns": [
+                    "balance law",
+                    "success",
+                    "median swing-up time (s)",
+                    "time target (≤ 2.5 s)",
+                    "quiet target held",
+                    "largest θ peak-to-peak, last 3 s (rad)",
+                ],
+                "rows": long_rows,
             },
         }
         atomic_write_json(args.json, {"command": COMMAND, "tables": tables})

@@ -32,7 +32,6 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim.cli.report import format_value
 from smcsim.cli.run import compare_runs
-from smcsim.control.controllers import CONTROLLERS
 from smcsim.io import atomic_write_json
 from smcsim.sim.engine import simulate
 
@@ -161,7 +160,7 @@ def others() -> dict:
     tank = run("tank-leak")
     paper_tank = run("tank-leak", {"anti_windup": "off"})
     impulse = run("cartpole-impulse")
-    laws = list(CONTROLLERS)
+    laws = list(vdp)  # every law compare runs, our reaching laws included
 
     def metric_row(title: str, runs: dict, key: str, paper_runs: dict | None = None) -> list:
         row = [title]
@@ -176,8 +175,11 @@ def others() -> dict:
     rows = [
         metric_row("`vdp-track` RMSE after 2 s", vdp, "rmse"),
         metric_row("`vdp-track` max \\|u\\|", vdp, "max_abs_u"),
+        metric_row("`vdp-track` control TV after 2 s", vdp, "control_tv_steady"),
+        metric_row("`vdp-track` mean \\|u\\| after 2 s", vdp, "mean_abs_u_steady"),
         metric_row("`tank-leak` ISE (cm² s)", tank, "ise", paper_tank),
         metric_row("`tank-leak` 2 % settling (s)", tank, "settling_time_s", paper_tank),
+        metric_row("`tank-leak` control TV after 100 s (L/h)", tank, "control_tv_steady"),
         ["`cartpole-impulse` outcome", *(impulse_outcome(*impulse[law]) for law in laws)],
     ]
     return {"columns": ["scenario", *laws], "rows": rows}
