@@ -38,7 +38,9 @@ def test_compare_shows_the_paper_beside_ours(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "paper rise_time_s" in out and "0.35" in out
     data = json.loads(path.read_text())
-    assert set(data["controllers"]) == {"pid", "smc", "pid-smc-eq", "pid-smc", "lqr"}
+    ours = {"smc (super-twisting)", "pid-smc (super-twisting)", "pid-smc (discrete)"}
+    assert set(data["controllers"]) == {"pid", "smc", "pid-smc-eq", "pid-smc", "lqr", *ours}
+    assert all(data["controllers"][label]["paper"] is None for label in ours)
     assert data["controllers"]["lqr"]["paper"] is None  # ours: the paper has no LQR
     assert data["controllers"]["pid-smc"]["paper"]["settling_time_s"] == 0.02
 
