@@ -63,14 +63,21 @@ class Saturation:
 Switching = Sign | Saturation
 
 
+class _ContinuousLaw:
+    """What a law of the general form ``-k s - ksc |s|^alpha sw(s)`` says of itself: no
+    integral state (``twist_gain`` 0, :class:`SuperTwisting` has one) and a target for
+    ``s'`` (not ``discrete``, as :class:`DiscreteRate` is)."""
+
+    twist_gain: ClassVar[float] = 0.0
+    discrete: ClassVar[bool] = False
+
+
 @dataclass(frozen=True)
-class ConstantRate:
+class ConstantRate(_ContinuousLaw):
     """Constant-rate reaching law ``s' = -eps sw(s)`` (switching part of eq. 21, eq. 25)."""
 
     eps: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
-    twist_gain: ClassVar[float] = 0.0  # memoryless
-    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "eps", check_range(self.eps, "ksc", low=0.0))
@@ -84,14 +91,12 @@ class ConstantRate:
 
 
 @dataclass(frozen=True)
-class Exponential:
+class Exponential(_ContinuousLaw):
     """Exponential reaching law ``s' = -k s - eps sw(s)`` (eq. 21)."""
 
     k: float | np.ndarray
     eps: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
-    twist_gain: ClassVar[float] = 0.0  # memoryless
-    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
@@ -106,7 +111,7 @@ class Exponential:
 
 
 @dataclass(frozen=True)
-class PowerRate:
+class PowerRate(_ContinuousLaw):
     """Power-rate reaching law ``s' = -ksc |s|^alpha sw(s)``.
 
     Reaching is in finite time only for ``0 < alpha < 1``; the paper's range
@@ -116,8 +121,6 @@ class PowerRate:
     ksc: float | np.ndarray
     alpha: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
-    twist_gain: ClassVar[float] = 0.0  # memoryless
-    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ksc", check_range(self.ksc, "ksc", low=0.0))
@@ -132,7 +135,7 @@ class PowerRate:
 
 
 @dataclass(frozen=True)
-class PowerRateExponential:
+class PowerRateExponential(_ContinuousLaw):
     """The paper's power-rate exponential law ``s' = -k s - ksc |s|^alpha sw(s)`` (eq. 22).
 
     With ``sw = sat(s/phi)`` this is the law behind eq. 29.
@@ -142,8 +145,6 @@ class PowerRateExponential:
     ksc: float | np.ndarray
     alpha: float | np.ndarray
     switching: Switching = field(default_factory=Sign)
-    twist_gain: ClassVar[float] = 0.0  # memoryless
-    discrete: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k", check_range(self.k, "k", low=0.0))
@@ -173,14 +174,11 @@ class SuperTwisting:
     k2: float | np.ndarray
 
     discrete: ClassVar[bool] = False
+    switching: ClassVar[Sign] = Sign()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k1", check_range(self.k1, "st_k1", low=0.0))
         object.__setattr__(self, "k2", check_range(self.k2, "st_k2", low=0.0))
-
-    @property
-    def switching(self) -> Sign:
-        return Sign()
 
     @property
     def twist_gain(self) -> float | np.ndarray:
@@ -213,21 +211,13 @@ class DiscreteRate:
 
     twist_gain: ClassVar[float] = 0.0
     discrete: ClassVar[bool] = True
+    switching: ClassVar[Sign] = Sign()
 
     def __post_init__(self) -> None:
         qt = check_range(self.qt, "gao_qt", low=0.0, high=1.0, high_open=True)
         object.__setattr__(self, "qt", qt)
         object.__setattr__(self, "eps", check_range(self.eps, "gao_eps", low=0.0))
         check_range(self.period, "control_period", low=0.0, low_open=True)
-
-    @property
-    def switching(self) -> Sign:
-        return Sign()
-
-    def band(self) -> tuple[np.ndarray, np.ndarray]:
-        """The quasi-sliding band ``eps T / (1 - q T)`` and the 2-cycle's ``eps T / (2 - q T)``."""
-        step = np.asarray(self.eps) * self.period
-        return step / (1.0 - np.asarray(self.qt)), step / (2.0 - np.asarray(self.qt))
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return -(self.qt / self.period) * s - self.eps * np.sign(s)
