@@ -158,34 +158,18 @@ def compare_runs(config: sc.ScenarioConfig) -> list[tuple[str, sc.ScenarioConfig
     """
     own = {"reaching_law": "default", "switching": "default"}
     chosen = config["reaching_law"] != "default" or config["switching"] != "default"
-    if config.scenario.default_controller == "swingup":
-        runs = [
-            (
-                f"swingup+{law}",
-                config.with_overrides(
-                    {"balance_law": law, **({} if law in SLIDING_CONTROLLERS else own)}
-                ),
-                "swingup",
-            )
-            for law in CONTROLLERS
-        ]
-        if not chosen:
-            runs += [
-                (
-                    f"swingup+{law} ({reaching})",
-                    config.with_overrides({"balance_law": law, "reaching_law": reaching}),
-                    "swingup",
-                )
-                for law, reaching in LAW_VARIANTS
-            ]
-        return runs
-    runs = [
-        (name, config if name in SLIDING_CONTROLLERS else config.with_overrides(own), name)
-        for name in CONTROLLERS
-    ]
+    swingup = config.scenario.default_controller == "swingup"
+
+    def entry(law: str, label: str, overrides: dict) -> tuple[str, sc.ScenarioConfig, str]:
+        if swingup:
+            run_config = config.with_overrides({"balance_law": law, **overrides})
+            return f"swingup+{label}", run_config, "swingup"
+        return label, config.with_overrides(overrides) if overrides else config, law
+
+    runs = [entry(law, law, {} if law in SLIDING_CONTROLLERS else own) for law in CONTROLLERS]
     if not chosen:
         runs += [
-            (f"{law} ({reaching})", config.with_overrides({"reaching_law": reaching}), law)
+            entry(law, f"{law} ({reaching})", {"reaching_law": reaching})
             for law, reaching in LAW_VARIANTS
         ]
     return runs
