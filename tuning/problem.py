@@ -235,10 +235,8 @@ class TuningProblem:
         bad = set(self.weights) - set(WEIGHTS)
         if bad:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: {', '.join(WEIGHTS)}")
-        if self.weights.get("ptp") and sc.final_window(self.config) is None:
-            raise ValueError(
-                f"weight ptp needs a final success window; {self.config.name} has none"
-            )
+        if self.weights.get("ptp"):
+            sc.check_judged(self.config, "weight ptp weighs the final success window")
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario
@@ -366,8 +364,7 @@ class TuningProblem:
                 u = np.where(np.isnan(result.applied), 0.0, result.applied)[:, late]
                 cost = cost + w["chatter"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
             if w.get("ptp"):
-                start, stop = sc.final_window(config)
-                window = (result.time >= start - 1e-9) & (result.time < stop - 1e-9)
+                window = sc.in_final_window(config, result.time)
                 e = np.where(np.isnan(result.error), 0.0, result.error)[:, window]
                 cost = cost + w["ptp"] * np.ptp(e, axis=1)
             if w.get("reach"):

@@ -25,7 +25,7 @@ from smcsim.scenarios.core import (
     resolve_controller,
     run,
 )
-from smcsim.scenarios.outcome import check_judged, final_window, scenario_metrics, success_note
+from smcsim.scenarios.outcome import check_judged, in_final_window, scenario_metrics, success_note
 from smcsim.scenarios.params import Param
 
 __all__ = [
@@ -40,7 +40,7 @@ __all__ = [
     "build",
     "check_judged",
     "disturbance_of",
-    "final_window",
+    "in_final_window",
     "load",
     "register",
     "resolve_controller",

@@ -12,7 +12,7 @@ from smcsim.result import SimResult
 from smcsim.scenarios.core import ScenarioConfig
 from smcsim.sim.metrics import compute_metrics, swingup_metrics
 
-__all__ = ["check_judged", "final_window", "scenario_metrics", "success_note"]
+__all__ = ["check_judged", "final_window", "in_final_window", "scenario_metrics", "success_note"]
 
 
 def final_window(config: ScenarioConfig) -> tuple[float, float] | None:
@@ -27,6 +27,15 @@ def final_window(config: ScenarioConfig) -> tuple[float, float] | None:
     if not config.scenario.swingup_criteria:
         start = max(start, float(config["transient"]))
     return (start, end) if start < end else None
+
+
+def in_final_window(config: ScenarioConfig, t: np.ndarray) -> np.ndarray | None:
+    """Which sample times ``t`` lie in the final success window (:func:`final_window`),
+    ``None`` where there is none."""
+    window = final_window(config)
+    if window is None:
+        return None
+    return (t >= window[0] - 1e-9) & (t < window[1] - 1e-9)
 
 
 def success_note(config: ScenarioConfig) -> str | None:
@@ -94,13 +103,9 @@ def _final_activity(config: ScenarioConfig, result: SimResult, i: int) -> dict[s
     allows, and the mean applied ``|u|`` (``final_mean_abs_u``); ``None`` where the window
     holds no valid sample."""
     out: dict[str, Any] = {"final_error_ptp": None, "final_mean_abs_u": None}
-    window = final_window(config)
-    if window is None:
-        return out
     nv = int(result.valid_samples[i])
-    t = result.time[:nv]
-    inside = (t >= window[0] - 1e-9) & (t < window[1] - 1e-9)
-    if not inside.any():
+    inside = in_final_window(config, result.time[:nv])
+    if inside is None or not inside.any():
         return out
     e = result.error[i, :nv][inside]
     if config.scenario.swingup_criteria:
