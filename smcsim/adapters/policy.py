@@ -143,8 +143,9 @@ def make_policy(
     base = SWINGUP_BALANCE_GAINS if controller == "swingup" else {**DEFAULT_GAINS, **LQR_GAINS}
     all_gains = {**base, **(gains or {})}
     nominal = CartPoleNominal(geometry.params)
+    # the actuator's limits: they clip the commands in flight whatever the anti-windup
     limits = None
-    if anti_windup and geometry.force_limit is not None:
+    if geometry.force_limit is not None:
         limits = (-float(geometry.force_limit), float(geometry.force_limit))
     balance = build_controller(
         law,
@@ -152,7 +153,7 @@ def make_policy(
         gains=all_gains,
         control_period=period,
         input_sign=-1.0,
-        windup_limits=limits,
+        windup_limits=limits if anti_windup else None,
     )
     if controller != "swingup":
         return Policy(
