@@ -89,10 +89,11 @@ def run_compiled(loop: Loop) -> None:
     vi = -1 if plant.velocity_index is None else plant.velocity_index
     alive = np.ones(n, dtype=bool)
     rule = loop.stop
-    # one chunk, unless progress is reported or a stop rule applied (about 20 times) or
-    # the disturbance table of a chunk would pass MAX_DIST_VALUES
-    chunk = nt if loop.progress is None and rule is None else -(-nt // 20)
-    chunk = max(1, min(chunk, MAX_DIST_VALUES // max(1, n * nsub)))
+    # one window, unless progress is reported or a stop rule applied (about 20 times, at
+    # the same samples whatever the number of runs); a window runs in chunks whose
+    # disturbance table stays within MAX_DIST_VALUES
+    window = nt if loop.progress is None and rule is None else -(-nt // 20)
+    chunk = max(1, min(window, MAX_DIST_VALUES // max(1, n * nsub)))
     threads = default_threads(n, chunk * nsub, getattr(plant, "nthread", 0))
     edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
@@ -150,30 +151,36 @@ def run_compiled(loop: Loop) -> None:
     whole = None
     if nt * nsub * n <= MAX_DIST_VALUES:
         whole = disturbances.columns(loop.disturbance, 0, h, nt * nsub, n)
-    for k0 in range(0, nt, chunk):
-        k1 = min(nt, k0 + chunk)
+
+    def run_chunk(k0: int, k1: int) -> None:
         going = [block for block in blocks if block[1] > 0]
-        if going:
-            if whole is not None:
-                dist = whole[k0 * nsub : k1 * nsub]
-            else:
-                dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-            # the calling thread runs the first block, the pool the others (there is no
-            # pool for a single block)
-            jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
-            try:
-                run(k0, k1, dist, going[0])
-            finally:
-                if jobs:
-                    wait(jobs)  # no block outlives the call
-            for job in jobs:
-                job.result()
+        if not going:
+            return
+        if whole is not None:
+            dist = whole[k0 * nsub : k1 * nsub]
+        else:
+            dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
+        # the calling thread runs the first block, the pool the others (there is no pool
+        # for a single block)
+        jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
+        try:
+            run(k0, k1, dist, going[0])
+        finally:
+            if jobs:
+                wait(jobs)  # no block outlives the call
+        for job in jobs:
+            job.result()
+
+    for w0 in range(0, nt, window):
+        w1 = min(nt, w0 + window)
+        for k0 in range(w0, w1, chunk):
+            run_chunk(k0, min(w1, k0 + chunk))
         if rule is not None:
             # a stopped run leaves its slot when its block's next chunk starts
-            signals = {name: loop.signals_t[j][:, k0:k1] for j, name in enumerate(SIGNALS)}
-            apply_stop(loop, k0, k1, signals, alive)
+            signals = {name: loop.signals_t[j][:, w0:w1] for j, name in enumerate(SIGNALS)}
+            apply_stop(loop, w0, w1, signals, alive)
         if loop.progress is not None:
-            loop.progress(k1 / nt)
+            loop.progress(w1 / nt)
     for i in np.flatnonzero(~alive):
         if loop.status[i] == Status.OK:
             loop.status[i] = Status.DIVERGED
