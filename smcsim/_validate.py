@@ -124,6 +124,9 @@ SIZES = {
     "workers": (1, 256),
     "dask_local": (1, 256),
     "threads": (1, 1024),
+    "holdout": (1, 1_000_000),
+    "holdout_every": (0, 10_000),
+    "holdout_seed": (0, 2**63 - 1),
 }
 
 

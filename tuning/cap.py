@@ -7,7 +7,7 @@ it sums.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -44,7 +44,13 @@ def quadratic_cost(
 class CostCap:
     """Stop each group of ``group`` consecutive runs once the :func:`quadratic_cost` its
     runs have run up passes its ``room`` (``(n // group,)``; ``inf``: never). A run that
-    ends otherwise (diverged, off its track) leaves its group's sum from then on.
+    ends otherwise (diverged, off its track) counts ``ended`` from then on (default 0: it
+    leaves its group's sum).
+
+    ``aggregate`` (default: the sum) turns a group's per-run costs, after ``prior``
+    ``(n // group, p)`` costs of the group's other runs (run in other engine calls; 0 for
+    those not run yet), into the number compared with its room: any function monotone in
+    every run's cost keeps the stop exact (:class:`smcsim.tuning.risk.Risk`).
 
     A :class:`smcsim.sim.loops.SizedStopRule`: applied at each stop-rule window, where it is
     told which runs are still going; one instance serves one simulation.
@@ -58,6 +64,9 @@ class CostCap:
         group: int = 1,
         tv: float = 0.0,
         effort: float = 0.0,
+        aggregate: Callable[[np.ndarray], np.ndarray] | None = None,
+        prior: np.ndarray | None = None,
+        ended: float = 0.0,
     ) -> None:
         room = check_range(room, "cost cap room", allow_inf=True)
         self.room = np.atleast_1d(np.asarray(room, dtype=np.float64))
@@ -67,7 +76,15 @@ class CostCap:
         self.dt = float(check_range(dt, "cost cap dt", low=0.0, low_open=True))
         self.tv = float(check_range(tv, "cost cap tv", low=0.0))
         self.effort = float(check_range(effort, "cost cap effort", low=0.0))
-        self.runs = self.room.size * self.group
+        self.ended = float(check_range(ended, "cost cap ended", low=0.0))
+        self.aggregate = aggregate or (lambda costs: costs.sum(axis=1))
+        groups = self.room.size
+        self.prior = np.zeros((groups, 0)) if prior is None else np.asarray(prior, dtype=float)
+        if self.prior.ndim != 2 or self.prior.shape[0] != groups:
+            raise ValueError(
+                f"cost cap prior must have one row per group ({groups}), got {self.prior.shape}"
+            )
+        self.runs = groups * self.group
         self.sofar = np.zeros(self.runs)
         self.last: np.ndarray | None = None  # the previous window's last applied control
 
@@ -82,11 +99,12 @@ class CostCap:
         live = np.flatnonzero(alive)
         applied = signals["applied"][live]
         last = None if self.last is None else self.last[live]
-        self.sofar[~alive] = 0.0
+        self.sofar[~alive] = self.ended
         self.sofar[live] += quadratic_cost(
             signals["error"][live], applied, self.dt, self.tv, self.effort, last
         )
         self.last = np.zeros(self.runs)
         self.last[live] = applied[:, -1]
-        over = self.sofar.reshape(-1, self.group).sum(axis=1) > self.room
+        costs = np.concatenate([self.prior, self.sofar.reshape(-1, self.group)], axis=1)
+        over = self.aggregate(costs) > self.room
         return np.repeat(over, self.group) & alive

@@ -8,12 +8,13 @@ configuration at once): no Python runs per particle per physics step.
 Cost of one run (``cost="ise"``, the paper's eq. 17): ``ISE`` plus the optional weighted
 terms ``reach * reaching_time_s + tv * control_tv + effort * int u^2 dt``; for
 ``cartpole-swingup`` (``cost="swingup"``) the swing-up time if the run succeeds by the
-scenario's criteria, else ``2 duration`` plus the final angle error. Several cases are
-averaged per particle. Given a ``bound`` per point (an optimiser's personal best), the
-``ise`` cost may stop a point's runs once the cost they have run up is sure to exceed it
-(:class:`smcsim.tuning.cap.CostCap`, engine status ``stopped``, checked 20 - 100 times a run; a
-run that diverges drops out of the sum, its penalty being larger): that point then costs a
-lower bound of its mean cost, still above its bound, so an optimiser that only asks
+scenario's criteria, else ``2 duration`` plus the final angle error. Several cases (the
+plants of a robust tuning run) make one cost per particle through a risk measure (their
+mean by default; :mod:`smcsim.tuning.risk`). Given a ``bound`` per point (an optimiser's
+personal best), the ``ise`` cost may stop a point's runs once the risk they have run up is
+sure to exceed it (:class:`smcsim.tuning.cap.CostCap`, engine status ``stopped``, checked
+20 - 100 times a run; a run that diverges counts its penalty's floor): that point then
+costs a lower bound of its risk, still above its bound, so an optimiser that only asks
 "better than the bound?" takes exactly the steps it would take on full costs. A point that
 cannot be run (a gain outside its parameter's range, e.g. ``Kd <= 0``, so a non-Hurwitz or
 singular surface; NaN) costs ``INFEASIBLE``; a run that diverges or leaves its track costs
@@ -24,6 +25,7 @@ they are never an exception.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,9 +41,10 @@ from smcsim.control.controllers import (
     reaching_law_of,
 )
 from smcsim.result import SimResult, Status
-from smcsim.sim.engine import check_trace_size
+from smcsim.sim.engine import check_trace_size, simulate
 from smcsim.sim.metrics import swingup_metrics
 from smcsim.tuning.cap import CostCap, quadratic_cost
+from smcsim.tuning.risk import Risk
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -214,6 +217,10 @@ class TuningProblem:
     transient) and ``ptp`` on the error's peak-to-peak over the final success window
     (``final_error_ptp``: a limit cycle the success tolerance allows); ``chatter``,
     ``ptp`` and ``reach`` count as 0 in the cost cap, which stays exact.
+
+    ``risk`` (:class:`smcsim.tuning.risk.Risk`) makes one cost of a point's costs on the
+    cases: their mean (the default), the CVaR of the worst fraction, or the worst. The
+    cost cap bounds the risk, and stays exact for each.
     """
 
     config: sc.ScenarioConfig
@@ -222,12 +229,16 @@ class TuningProblem:
     cases: Sequence[Mapping[str, Any]] = ({},)
     cost: str = "ise"
     weights: Mapping[str, float] = field(default_factory=dict)
+    risk: Risk = field(default_factory=Risk)
+    threads: int = 0  # engine threads per call (0: the engine's default, every CPU)
     evaluations: int = 0
     stopped_points: int = 0  # points whose evaluation stopped at their bound
     periods_simulated: int = 0  # control periods of the problem's own runs, simulated
     periods_started: int = 0  # and in full, of the runs started
 
     def __post_init__(self) -> None:
+        if isinstance(self.risk, str):
+            self.risk = Risk.parse(self.risk)
         if self.cost not in ("ise", "swingup"):
             raise ValueError(f"cost must be ise or swingup, got {self.cost!r}")
         if self.cost == "swingup" and not self.config.scenario.swingup_criteria:
@@ -240,6 +251,32 @@ class TuningProblem:
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario
+
+    def definition(self) -> dict[str, Any]:
+        """The problem as plain data (JSON-ready), for :meth:`from_definition`."""
+        return {
+            "scenario": self.config.name,
+            "overrides": sc.overrides_of(self.config),
+            "controller": self.controller,
+            "params": list(self.space.names),
+            "cases": [dict(c) for c in self.cases],
+            "cost": self.cost,
+            "weights": dict(self.weights),
+            "risk": str(self.risk),
+        }
+
+    @classmethod
+    def from_definition(cls, data: Mapping[str, Any]) -> TuningProblem:
+        """The problem :meth:`definition` describes (its counters at 0)."""
+        return cls(
+            sc.load(data["scenario"], data["overrides"]),
+            data["controller"],
+            Space.make(data["params"]),
+            data["cases"],
+            data["cost"],
+            data["weights"],
+            Risk.parse(data["risk"]),
+        )
 
     def _group_cases(
         self, cases: Sequence[Mapping[str, Any]]
@@ -282,7 +319,7 @@ class TuningProblem:
         return ok
 
     def __call__(self, z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
-        """Mean cost over the cases of each point ``(n, d)`` of the optimiser's space;
+        """The risk over the cases of each point ``(n, d)`` of the optimiser's space;
         ``bound`` (n,): see :meth:`score`."""
         return self.score(self.space.values(np.asarray(z, dtype=np.float64)), bound=bound)
 
@@ -292,53 +329,86 @@ class TuningProblem:
         cases: Sequence[Mapping[str, Any]] | None = None,
         bound: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Mean cost over ``cases`` (default: the problem's) of gain rows ``(n, d)``.
+        """The risk over ``cases`` (default: the problem's) of gain rows ``(n, d)``.
 
         ``bound`` (n,), cost ``ise`` only: a point whose cost is sure to exceed its bound
         stops early and costs a lower bound of its cost (above the bound). Only runs of the
         problem's own cases count in :attr:`evaluations`.
         """
+        return self.case_costs(values, cases, bound)[0]
+
+    def case_costs(
+        self,
+        values: np.ndarray,
+        cases: Sequence[Mapping[str, Any]] | None = None,
+        bound: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(risk (n,), per-case costs (n, cases))`` of gain rows ``(n, d)``; see
+        :meth:`score`. The per-case costs of a point stopped at its bound are lower bounds
+        (0 for a case it did not run); every cost of a point that cannot run is
+        :data:`INFEASIBLE`."""
         own = cases is None
         groups = self._groups if own else self._group_cases(cases)
         values = np.atleast_2d(values)
         n = values.shape[0]
+        count = sum(len(runs) for _, runs in groups)
         out = np.full(n, INFEASIBLE)
+        costs = np.full((n, count), INFEASIBLE)
         ok = np.flatnonzero(self.feasible(values))
         if ok.size == 0:
-            return out
-        count = sum(len(runs) for _, runs in groups)
+            return out, costs
+        costs[ok] = 0.0
         limit = np.full(n, np.inf)
         if bound is not None and self.cost == "ise":
             b = np.broadcast_to(np.asarray(bound, dtype=np.float64), (n,))
-            limit = np.where(np.isfinite(b), b * count * (1.0 + CAP_MARGIN), np.inf)
-        total, cut = np.zeros(n), np.zeros(n, dtype=bool)
+            limit = np.where(np.isfinite(b), b * (1.0 + CAP_MARGIN), np.inf)
+        cut = np.zeros(n, dtype=bool)
+        start = 0
         for config, runs in groups:
-            todo = ok[total[ok] <= limit[ok]]  # a point past its bound skips its other cases
+            m = len(runs)
+            columns = np.arange(start, start + m)
+            start += m
+            # a point past its bound skips its other cases
+            todo = ok[self.risk(costs[ok]) <= limit[ok]]
             if todo.size == 0:
                 continue
-            m = len(runs)
             batch = {name: np.repeat(values[todo, j], m) for j, name in enumerate(self.space.names)}
             for key in {k for r in runs for k in r}:
                 base = config[key]
                 batch[key] = np.tile([r.get(key, base) for r in runs], todo.size)
-            room = limit[todo] - total[todo]
             stop = None
-            if np.isfinite(room).any():
+            if np.isfinite(limit[todo]).any():
                 w, dt = self.weights, float(config["control_period"])
-                # the reaching term, which only grows, counts as 0 in the cap
-                stop = CostCap(room, dt, group=m, tv=w.get("tv", 0.0), effort=w.get("effort", 0.0))
-            result = sc.run(config, self.controller, n=todo.size * m, batch=batch, stop=stop)
+                # the reaching, chatter and ptp terms count as 0 in the cap; a run that
+                # diverges costs at least DIVERGED
+                stop = CostCap(
+                    limit[todo],
+                    dt,
+                    group=m,
+                    tv=w.get("tv", 0.0),
+                    effort=w.get("effort", 0.0),
+                    aggregate=self.risk,
+                    prior=np.delete(costs[todo], columns, axis=1),
+                    ended=DIVERGED,
+                )
+            setup = sc.build(config, self.controller, n=todo.size * m, batch=batch)
+            spec = setup.spec
+            if self.threads and hasattr(spec.plant, "nthread"):
+                spec = dataclasses.replace(
+                    spec, plant=dataclasses.replace(spec.plant, nthread=self.threads)
+                )
+            result = simulate(spec, setup.controller, stop=stop)
             if own:
                 self.evaluations += todo.size * m
                 self.periods_simulated += int(result.valid_samples.sum())
                 self.periods_started += todo.size * m * result.time.size
-            total[todo] += self._run_costs(config, result).reshape(todo.size, m).sum(axis=1)
+            costs[np.ix_(todo, columns)] = self._run_costs(config, result).reshape(todo.size, m)
             stopped = np.array([st == Status.STOPPED for st in result.status])
             cut[todo] |= stopped.reshape(todo.size, m).any(axis=1)
         if own:
             self.stopped_points += int(np.count_nonzero(cut))
-        out[ok] = total[ok] / count
-        return out
+        out[ok] = self.risk(costs[ok])
+        return out, costs
 
     def _run_costs(self, config: sc.ScenarioConfig, result: SimResult) -> np.ndarray:
         dt, nt = result.control_period, result.time.size

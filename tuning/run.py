@@ -24,8 +24,12 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim._validate import check_size
 from smcsim.io import atomic_write_bytes
+from smcsim.study import run_study
 from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
+from smcsim.tuning.parallel import Backend, Evaluator, make_cost
 from smcsim.tuning.problem import PENALTY, Space, TuningProblem, validation_cases
+from smcsim.tuning.risk import Risk
+from smcsim.tuning.robust import Envelope, gain_sets, holdout_report, plant_cases
 
 __all__ = ["Checkpoint", "tune"]
 
@@ -154,12 +158,20 @@ def tune(
     resume: bool = False,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
     cap: bool | None = None,
+    risk: str | Risk = "mean",
+    envelope: Envelope | None = None,
+    compare: Mapping[str, Mapping[str, float]] | None = None,
+    backend: Backend | None = None,
 ) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
     """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
     optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
 
     ``cap``: stop a point's runs once it cannot beat its particle's best (same result,
-    fewer simulated periods); ``None`` caps where that is exact (a swarm on cost ``ise``).
+    fewer simulated periods); ``None`` caps where that is exact (a swarm on cost ``ise``,
+    whatever the ``risk``). ``envelope``: tune over plants drawn from a mismatch
+    distribution (in place of ``cases``) and judge the tuned gains, the paper's and those
+    of ``compare`` (label: gains) on a held-out draw. ``backend``: where the populations
+    are scored (the same costs on every backend).
     """
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
@@ -173,8 +185,16 @@ def tune(
     if subpops is not None and check_size("subpops", subpops) > particles:
         raise ValueError(f"--subpops must be at most --particles ({particles}), got {subpops}")
     space = Space.make(params, bounds, log, preset)
-    problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}))
+    risk = Risk.parse(risk) if isinstance(risk, str) else risk
+    backend = backend or Backend()
+    if envelope is not None:
+        if list(cases) != [{}]:
+            raise ValueError("give --case or --vary, not both: --vary draws the tuning plants")
+        config, cases = plant_cases(config, controller, envelope, seed)
+    problem = TuningProblem(config, controller, space, list(cases), cost, dict(weights or {}), risk)
     problem.check_population(particles)
+    names = list(space.names)
+    gain_sets(names, {}, {}, compare)  # every compared gain set is whole, before any run
     meta = {
         "scenario": config.name,
         "parameters": {k: v for k, v in config.values.items() if isinstance(v, str | int | float)},
@@ -190,47 +210,77 @@ def tune(
         "weights": dict(weights or {}),
         "cases": [dict(c) for c in cases],
         "cap": cap,
+        "risk": str(risk),
+        "envelope": None if envelope is None else envelope.to_json(seed),
     }
     ck = Checkpoint(checkpoint, meta, resume)
     cost_time = [0.0]
     history: list[dict[str, float]] = []
 
-    def timed(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
-        t0 = time.perf_counter()
-        f = problem(z, bound)
-        cost_time[0] += time.perf_counter() - t0
-        return f
+    incumbent: dict[str, Any] = {"f": np.inf, "x": None}
+    every = envelope.holdout_every if envelope is not None else 0
 
-    logged = ck.wrap(timed)
+    def judge(values: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
+        # a held-out draw is one engine call per gain set (at most 200 samples a chunk):
+        # it runs here, on every CPU, whatever the backend of the tuning
+        def run(study):
+            return run_study(study, threads=backend.threads)
 
-    def reporting(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
-        f = logged(z, bound)
-        finite = f[f < PENALTY]
-        entry = {
-            "iteration": len(history),
-            "best": float(min(np.min(f), history[-1]["best"] if history else np.inf)),
-            "mean": float(np.mean(finite)) if finite.size else float("nan"),
-        }
-        history.append(entry)
-        if on_iteration is not None:
-            on_iteration(entry)
-        return f
+        assert envelope is not None
+        return holdout_report(problem, controller, envelope, seed, values, run)[0]
 
     t0 = time.perf_counter()
-    res = minimize(
-        reporting,
-        space.box,
-        method=method,
-        particles=particles,
-        iters=iters,
-        seed=seed,
-        subpops=subpops,
-        cap=cap,
-    )
-    wall = time.perf_counter() - t0
+    with Evaluator(problem, backend) as evaluator:
+        score = make_cost(evaluator)
+
+        def timed(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+            t0 = time.perf_counter()
+            f = score(z, bound)
+            cost_time[0] += time.perf_counter() - t0
+            return f
+
+        logged = ck.wrap(timed)
+
+        def reporting(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+            f = logged(z, bound)
+            finite = f[f < PENALTY]
+            k = int(np.argmin(f))
+            if f[k] < incumbent["f"]:
+                incumbent.update(f=float(f[k]), x=np.array(z[k], dtype=np.float64))
+            entry: dict[str, Any] = {
+                "iteration": len(history),
+                "best": float(min(np.min(f), history[-1]["best"] if history else np.inf)),
+                "mean": float(np.mean(finite)) if finite.size else float("nan"),
+            }
+            if every and (len(history) + 1) % every == 0:
+                gains = dict(zip(names, space.values(incumbent["x"])[0].tolist(), strict=True))
+                entry["holdout_success"] = judge({"tuned": gains})["tuned"]["success_rate"]
+            history.append(entry)
+            if on_iteration is not None:
+                on_iteration(entry)
+            return f
+
+        res = minimize(
+            reporting,
+            space.box,
+            method=method,
+            particles=particles,
+            iters=iters,
+            seed=seed,
+            subpops=subpops,
+            cap=cap,
+        )
+        wall = time.perf_counter() - t0
+        best = dict(zip(names, space.values(res.x)[0].tolist(), strict=True))
+        paper = {name: float(config[name]) for name in names}
+        holdout = None
+        if envelope is not None:
+            holdout = {
+                **envelope.to_json(seed),
+                "gains": judge(gain_sets(names, best, paper, compare)),
+            }
+        retried = evaluator.retried
     simulated, periods = problem.periods_simulated, problem.periods_started
-    best = dict(zip(space.names, space.values(res.x)[0].tolist(), strict=True))
-    paper = {name: float(config[name]) for name in space.names}
     paper_row = np.array([[paper[n] for n in space.names]])
     best_row = np.array([[best[n] for n in space.names]])
     held_out = list(validation if validation is not None else validation_cases(config))
@@ -243,6 +293,11 @@ def tune(
         "penalty": PENALTY,  # a cost at or above this is a run that failed, not a measure
         "paper_gains": paper,
         "paper_cost": float(problem.score(paper_row)[0]),
+        # the price of robustness: each gain set on the nominal plant alone
+        "nominal_cost": {
+            "tuned": float(problem.score(best_row, [{}])[0]),
+            "paper": float(problem.score(paper_row, [{}])[0]),
+        },
         "paper_in_box": _in_box(problem, space, paper, paper_row),
         "history": [
             {**h, "spread": float(r["spread"]), "evaluations": int(r["evaluations"])}
@@ -255,6 +310,10 @@ def tune(
             **_held_out("best", per_case_best),
             **_held_out("paper", per_case_paper),
         },
+        "primary_metric": config.scenario.primary_metric,
+        "holdout": holdout,
+        "backend": backend.describe(),
+        "blocks_retried": retried,
         "evaluations": res.nfev,
         "episodes": problem.evaluations,
         "capping": {

@@ -1,6 +1,7 @@
 """A tuning run in Rerun: cost curves per iteration and the swarm over the iterations.
 
-Entity paths: ``tuning/cost/{best,mean}`` (scalars on the ``iteration`` timeline) and
+Entity paths: ``tuning/cost/{best,mean}`` (scalars on the ``iteration`` timeline),
+``tuning/holdout/success`` (the best gains' held-out success rate where judged) and
 ``tuning/swarm`` (the population as points in the first two or three tuned parameters,
 log10 where searched on a log scale; ``tuning/swarm_axes`` names them).
 """
@@ -33,6 +34,18 @@ def log_tuning(rec: rr.RecordingStream, report: dict[str, Any], result, space) -
                 indexes=[rr.TimeColumn(ITERATION, sequence=np.flatnonzero(finite))],
                 columns=rr.Scalars.columns(scalars=values[finite]),
             )
+    judged = [(h["iteration"], h["holdout_success"]) for h in history if "holdout_success" in h]
+    if judged:
+        rec.log(
+            "tuning/holdout/success",
+            rr.SeriesLines(colors=PALETTE[3], names="held-out success"),
+            static=True,
+        )
+        rec.send_columns(
+            "tuning/holdout/success",
+            indexes=[rr.TimeColumn(ITERATION, sequence=[k for k, _ in judged])],
+            columns=rr.Scalars.columns(scalars=np.array([v for _, v in judged], dtype=float)),
+        )
     if not result.positions:
         return
     d = min(3, len(space.names))

@@ -10,9 +10,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from smcsim.io import check_output_path
+from smcsim.network import CONNECT_TIMEOUT_S
 
 __all__ = [
+    "add_backend_options",
     "add_set_option",
+    "add_vary_options",
     "check_outputs",
     "flat",
     "note",
@@ -106,4 +109,49 @@ def add_set_option(p: argparse.ArgumentParser, what: str = "") -> None:
         metavar="KEY=VALUE",
         help=f"override scenario parameters{what} (--set a=1 b=2; repeatable); see "
         "'smcsim list --params SCENARIO'",
+    )
+
+
+def add_vary_options(p: argparse.ArgumentParser, samples_help: str) -> None:
+    """``--vary NAME=SPEC`` (repeatable) and ``--samples M``, as ``smcsim robust`` reads them."""
+    p.add_argument(
+        "--vary",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="NAME=SPEC",
+        help="a varied parameter (repeatable): name=lo:hi (uniform), name=lo:hi:n (grid), "
+        "name=a,b,c (list), name=*lo:hi (relative to the nominal value)",
+    )
+    p.add_argument("--samples", type=int, default=None, help=samples_help)
+
+
+def add_backend_options(p: argparse.ArgumentParser, what: str) -> None:
+    """Where the work runs: ``--workers``, ``--scheduler``, ``--dask-local``,
+    ``--connect-timeout`` and ``--threads``."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help=f"local worker processes that share the {what} (default 1: this process)",
+    )
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    p.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a Dask LocalCluster of N workers on 127.0.0.1",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=CONNECT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for --scheduler to answer (default {CONNECT_TIMEOUT_S:g})",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="engine threads per worker (default: the CPUs shared out)",
     )

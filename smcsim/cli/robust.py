@@ -7,7 +7,9 @@ from typing import Any
 
 from smcsim import scenarios as sc
 from smcsim.cli.common import (
+    add_backend_options,
     add_set_option,
+    add_vary_options,
     check_outputs,
     flat,
     note,
@@ -19,7 +21,6 @@ from smcsim.cli.progress import bar
 from smcsim.cli.report import format_value, unit_of
 from smcsim.cli.trace import Trace, add_trace_options
 from smcsim.io import atomic_write_json
-from smcsim.network import CONNECT_TIMEOUT_S
 
 __all__ = ["add_robust_parser", "cmd_robust"]
 
@@ -46,20 +47,7 @@ def add_robust_parser(sub) -> None:
         "default: the scenario's",
     )
     p.add_argument("--gains", metavar="PATH", help="best_gains of a 'smcsim tune --json' file")
-    p.add_argument(
-        "--vary",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar="NAME=SPEC",
-        help="a varied parameter (repeatable)",
-    )
-    p.add_argument(
-        "--samples",
-        type=int,
-        default=None,
-        help="Monte Carlo draws per grid cell (needed with name=lo:hi)",
-    )
+    add_vary_options(p, "Monte Carlo draws per grid cell (needed with name=lo:hi)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
     p.add_argument(
         "--chunk",
@@ -67,29 +55,7 @@ def add_robust_parser(sub) -> None:
         default=200,
         help="samples per engine call and per CSV write (default 200)",
     )
-    p.add_argument(
-        "--workers", type=int, default=1, help="local worker processes (default 1: this process)"
-    )
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
-    p.add_argument(
-        "--dask-local",
-        type=int,
-        metavar="N",
-        help="start a Dask LocalCluster of N workers on 127.0.0.1",
-    )
-    p.add_argument(
-        "--connect-timeout",
-        type=float,
-        default=CONNECT_TIMEOUT_S,
-        metavar="S",
-        help=f"seconds to wait for --scheduler to answer (default {CONNECT_TIMEOUT_S:g})",
-    )
-    p.add_argument(
-        "--threads",
-        type=int,
-        default=None,
-        help="engine threads per worker (default: the CPUs shared out)",
-    )
+    add_backend_options(p, "study's chunks")
     p.add_argument("--csv", metavar="PATH", help="per-sample rows, written as chunks finish")
     p.add_argument("--resume", action="store_true", help="continue the study in --csv")
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON (atomically)")

@@ -10,8 +10,19 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim.cli.common import add_set_option, check_outputs, flat, parse_pairs, parse_sets
+from smcsim.cli.common import (
+    add_backend_options,
+    add_set_option,
+    add_vary_options,
+    check_outputs,
+    flat,
+    parse_pairs,
+    parse_sets,
+    print_table,
+    read_gains,
+)
 from smcsim.cli.progress import bar
+from smcsim.cli.report import format_value
 from smcsim.cli.trace import Trace, add_trace_options
 from smcsim.io import atomic_write_json
 
@@ -103,7 +114,50 @@ def add_tune_parser(sub) -> None:
         help="stop a point's runs once it cannot beat its particle's best: the same result "
         "from fewer simulated periods (default: on for a swarm on cost ise, where it is exact)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    add_vary_options(
+        p,
+        "plants drawn per grid cell to tune over (M; needed with name=lo:hi): every point of "
+        "every iteration sees the same M plants",
+    )
+    p.add_argument(
+        "--risk",
+        default="mean",
+        metavar="mean|cvar:Q|worst",
+        help="one cost of a point's costs on its plants or cases: the mean (default), the "
+        "CVaR of the worst fraction Q, or the worst",
+    )
+    p.add_argument(
+        "--holdout",
+        type=int,
+        default=None,
+        metavar="N",
+        help="held-out plants per grid cell from the --vary distribution (default 200)",
+    )
+    p.add_argument(
+        "--holdout-seed",
+        type=int,
+        default=None,
+        help="the held-out draw's seed (default: --seed + 1000003)",
+    )
+    p.add_argument(
+        "--holdout-every",
+        type=int,
+        default=None,
+        metavar="K",
+        help="also judge the best gains so far on the held-out draw every K iterations "
+        "(default: at the end only)",
+    )
+    p.add_argument(
+        "--gains",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="gains of 'smcsim tune --json' files to judge on the held-out draw beside the "
+        "tuned and the paper's (repeatable)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="the optimiser's and the plants' seed")
+    add_backend_options(p, "points of each iteration")
     p.add_argument("--checkpoint", metavar="PATH", help="write a checkpoint every iteration")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
@@ -146,6 +200,8 @@ def _print_report(report: dict[str, Any]) -> None:
             f"  cost (held-out)         tuned {_held_out(val, 'best', cases)}  "
             f"paper {_held_out(val, 'paper', cases)}"
         )
+    if report["holdout"] is not None:
+        _print_holdout(report)
     print(f"  optimiser share of wall time {100 * report['optimizer_time_fraction']:.1f} %")
     capping = report["capping"]
     if capping["enabled"] and capping["periods_simulated_fraction"] is not None:
@@ -154,6 +210,71 @@ def _print_report(report: dict[str, Any]) -> None:
             f"best, {100 * capping['periods_simulated_fraction']:.0f} % of control periods "
             "simulated"
         )
+
+
+def _print_holdout(report: dict[str, Any]) -> None:
+    from smcsim.tuning.robust import success_line
+
+    holdout, floor = report["holdout"], report["penalty"]
+    nominal = report["nominal_cost"]
+    print(
+        f"  tuned over {len(report['cases'])} plants ({', '.join(holdout['vary'])}), risk "
+        f"{report['risk']}"
+    )
+    print(
+        f"  cost (nominal plant)    tuned {_cost(nominal['tuned'], floor)}  "
+        f"paper {_cost(nominal['paper'], floor)}"
+    )
+    primary = report["primary_metric"]
+    print(
+        f"  held-out draw: {holdout['holdout']} plants per cell, seed {holdout['holdout_seed']} "
+        f"(smcsim robust --gains FILE --vary ... --samples {holdout['holdout']} --seed "
+        f"{holdout['holdout_seed']} reproduces it)"
+    )
+    lines = [["gains", "success", f"risk {report['risk']}", f"{primary} median / p95"]]
+    for label, entry in holdout["gains"].items():
+        stats = entry["metrics"].get(primary, {})
+        spread = " / ".join(format_value(primary, stats.get(k)) for k in ("median", "p95"))
+        risk = entry["risk_cost"]
+        lines.append(
+            [label, success_line(entry), "failed runs" if risk is None else f"{risk:.5g}", spread]
+        )
+    print_table(lines, indent="    ")
+
+
+def _robust_options(args: argparse.Namespace, config, controller: str):
+    """The envelope, compared gains and backend of the command line (checked)."""
+    from smcsim.tuning.parallel import Backend
+    from smcsim.tuning.robust import Envelope
+
+    vary = flat(args.vary)
+    holdout_options = {
+        "--samples": args.samples,
+        "--holdout": args.holdout,
+        "--holdout-seed": args.holdout_seed,
+        "--holdout-every": args.holdout_every,
+        "--gains": args.gains or None,
+    }
+    envelope = None
+    if vary:
+        envelope = Envelope(
+            tuple(vary),
+            args.samples,
+            200 if args.holdout is None else args.holdout,
+            args.holdout_seed,
+            args.holdout_every or 0,
+        )
+    else:
+        given = [k for k, v in holdout_options.items() if v is not None]
+        if given:
+            raise ValueError(f"{given[0]} needs --vary (the distribution of plants)")
+    compare = {}
+    for path in flat(args.gains):
+        compare[path] = read_gains(path, config.name, (controller,))
+    backend = Backend(
+        args.workers, args.scheduler, args.dask_local, args.connect_timeout, args.threads
+    )
+    return envelope, compare, backend
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -169,6 +290,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     check_outputs(args, "json", "checkpoint")
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint PATH")
+    envelope, compare, backend = _robust_options(args, config, controller)
     with Trace(args, config.scenario.family.view) as trace:
         with bar(f"tune {config.name}", args.iters, unit="it") as progress:
 
@@ -195,6 +317,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 resume=args.resume,
                 on_iteration=on_iteration,
                 cap=args.cap,
+                risk=args.risk,
+                envelope=envelope,
+                compare=compare,
+                backend=backend,
             )
         _print_report(report)
         if args.json:
@@ -208,7 +334,24 @@ def cmd_tune(args: argparse.Namespace) -> int:
             run = simulate(setup.spec, setup.controller)
             log_tuning(trace.recording.stream, report, result, problem.space)
             trace.log(setup, run, f"tuned-{controller}")
+            if envelope is not None:
+                _log_worst_held_out(trace, report, problem, controller, envelope)
     if not np.isfinite(report["best_cost"]) or report["best_cost"] >= report["penalty"]:
         print("warning: no feasible point was found", file=sys.stderr)
         return 1
     return 0
+
+
+def _log_worst_held_out(trace: Trace, report: dict[str, Any], problem, controller: str, envelope):
+    """The tuned gains' worst held-out sample, as a trace beside the tuned run."""
+    from smcsim.study.core import sample_run
+    from smcsim.tuning.robust import held_out_study
+
+    worst = report["holdout"]["gains"]["tuned"]["worst_sample"]
+    if worst is None:
+        return
+    study = held_out_study(
+        problem.config, controller, envelope, report["seed"], report["best_gains"]
+    )
+    setup, run = sample_run(study, study.design(), controller, worst["sample"])
+    trace.log(setup, run, f"held-out-worst-{worst['sample']}")

@@ -11,6 +11,7 @@ all go through :func:`build`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -199,6 +200,24 @@ def load(name: str, overrides: Mapping[str, Any] | None = None) -> ScenarioConfi
         scenario, MappingProxyType({k: p.default for k, p in scenario.schema().items()})
     )
     return base.with_overrides(overrides or {})
+
+
+def overrides_of(config: ScenarioConfig) -> dict[str, Any]:
+    """The values of ``config`` that differ from its scenario's defaults: ``load(name,
+    overrides_of(config))`` is ``config`` again (JSON-ready: no NaN default is listed)."""
+    base = config.scenario.schema()
+    out = {}
+    for key, value in config.values.items():
+        default = base[key].default
+        same = value == default or (
+            isinstance(value, float)
+            and isinstance(default, float)
+            and math.isnan(value)
+            and math.isnan(default)
+        )
+        if not same:
+            out[key] = value
+    return out
 
 
 def _check_common(v: Values) -> None:

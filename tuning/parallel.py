@@ -1,0 +1,274 @@
+"""Scoring a population on several workers: local processes or a Dask cluster.
+
+A tuning problem is plain data (:meth:`TuningProblem.definition`), so a worker rebuilds
+it once and scores any block of points on its own. Each iteration's population is split
+into contiguous blocks of points, each block with every one of its points' cases (the
+plants of a robust run): a point's runs stay together, so the cost cap sees the whole
+risk of the point and stays exact, and a point's cost does not depend on the points
+beside it (common random numbers, one noise stream per case), so every backend returns
+the costs of the local run bit for bit. Blocks are few (two per worker), so that the
+task overhead stays small against the engine calls.
+
+A worker process that dies (killed, out of memory) is replaced and its blocks run again,
+up to :data:`RETRIES` times an iteration; a Dask cluster reschedules the tasks of a lost
+worker itself (its ``allowed-failures``). Local worker processes end with this process,
+however it ends (Linux: the parent-death signal); the cluster ``dask_local`` starts binds
+to 127.0.0.1 and serves no HTTP endpoint (:mod:`smcsim.study.cluster`).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from smcsim._validate import check_size
+from smcsim.network import CONNECT_TIMEOUT_S
+from smcsim.processes import die_with_parent
+from smcsim.tuning.problem import TuningProblem
+
+__all__ = ["RETRIES", "Backend", "Evaluator", "score_block"]
+
+RETRIES = 3  # times an iteration's blocks are run again after a worker process died
+BLOCKS_PER_WORKER = 2
+COUNTERS = ("evaluations", "stopped_points", "periods_simulated", "periods_started")
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where a tuning run scores its populations: this process (``workers=1``), local
+    worker processes (``workers > 1``), an existing Dask ``scheduler``
+    (``tcp://HOST:PORT``) or a new loopback cluster of ``dask_local`` workers.
+    ``threads``: engine threads per worker (default: the CPUs shared out)."""
+
+    workers: int = 1
+    scheduler: str | None = None
+    dask_local: int | None = None
+    connect_timeout: float = CONNECT_TIMEOUT_S
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        check_size("workers", self.workers)
+        if self.threads is not None:
+            check_size("threads", self.threads)
+        if self.scheduler is not None and self.dask_local is not None:
+            raise ValueError("give --scheduler or --dask-local, not both")
+        if self.dask_local is not None:
+            check_size("dask_local", self.dask_local)
+        if self.scheduler is not None and (self.workers != 1):
+            raise ValueError("--workers is for local processes; with --scheduler, leave it out")
+        if self.dask_local is not None and self.workers != 1:
+            raise ValueError("give --workers or --dask-local, not both")
+        timeout = self.connect_timeout
+        if not (isinstance(timeout, int | float) and 0 < timeout <= 3600):
+            raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {timeout}")
+
+    @property
+    def parallel(self) -> bool:
+        return self.workers > 1 or self.scheduler is not None or self.dask_local is not None
+
+    def describe(self) -> str:
+        if self.scheduler is not None:
+            return f"dask {self.scheduler}"
+        if self.dask_local is not None:
+            return f"dask LocalCluster x{self.dask_local}"
+        if self.workers > 1:
+            return f"{self.workers} local processes"
+        return "this process"
+
+
+@functools.lru_cache(maxsize=4)
+def _problem_of(definition: str) -> TuningProblem:
+    """A tuning problem, built once per worker process rather than once per block."""
+    return TuningProblem.from_definition(json.loads(definition))
+
+
+def score_block(
+    definition: str, values: np.ndarray, bound: np.ndarray | None, threads: int = 0
+) -> tuple[np.ndarray, dict[str, int]]:
+    """The costs of gain rows ``values`` on the problem ``definition`` (its JSON) and what
+    scoring them added to the problem's counters."""
+    problem = _problem_of(definition)
+    problem.threads = threads
+    before = {k: getattr(problem, k) for k in COUNTERS}
+    costs = problem.score(values, bound=bound)
+    return costs, {k: getattr(problem, k) - before[k] for k in COUNTERS}
+
+
+def _stop(pool: ProcessPoolExecutor, grace_s: float = 10.0) -> None:
+    """Shut a pool down: its workers leave once they see the shutdown; one that has not
+    within ``grace_s`` is killed (a worker killed while it held the task queue's lock leaves
+    the others waiting on it for ever)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + grace_s
+    for p in processes:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+    for p in processes:
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=grace_s)
+
+
+def _blocks(n: int, workers: int) -> list[np.ndarray]:
+    parts = max(1, min(n, BLOCKS_PER_WORKER * workers))
+    return [b for b in np.array_split(np.arange(n), parts) if b.size]
+
+
+class Evaluator:
+    """A problem's cost on a backend: ``evaluator(values, bound)`` scores gain rows as
+    ``problem.score`` does (and adds to its counters). Use as a context manager: the
+    workers and any cluster it started end with it."""
+
+    def __init__(self, problem: TuningProblem, backend: Backend | None = None) -> None:
+        self.problem = problem
+        self.backend = backend or Backend()
+        self.retried = 0  # blocks run again after a worker process died
+        self._pool: ProcessPoolExecutor | None = None
+        self._client: Any = None
+        self._cluster: Any = None
+        self._definition = json.dumps(problem.definition(), sort_keys=True)
+
+    @property
+    def workers(self) -> int:
+        b = self.backend
+        if b.dask_local is not None:
+            return b.dask_local
+        if b.scheduler is not None:
+            return max(1, len(self._client.scheduler_info().get("workers", {})))
+        return b.workers
+
+    def __enter__(self) -> Evaluator:
+        b = self.backend
+        from smcsim.study.core import default_threads
+
+        self.threads = b.threads or default_threads(b.dask_local or b.workers)
+        if b.scheduler is not None or b.dask_local is not None:
+            self._start_dask()
+        elif b.workers > 1:
+            self._pool = self._new_pool()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            _stop(self._pool)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    @property
+    def scheduler_address(self) -> str | None:
+        """The Dask scheduler's address while one is in use (``None`` otherwise)."""
+        return None if self._client is None else self._client.scheduler.address
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
+            max_workers=self.backend.workers,
+            mp_context=multiprocessing.get_context("spawn"),  # no MuJoCo threads forked
+            initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        )
+
+    def _start_dask(self) -> None:
+        from distributed import Client
+
+        from smcsim.study.cluster import local_cluster
+
+        b = self.backend
+        if b.dask_local is not None:
+            self._cluster = local_cluster(b.dask_local)
+        try:
+            self._client = Client(self._cluster or b.scheduler, timeout=b.connect_timeout)
+        except OSError as err:
+            if self._cluster is not None:
+                self._cluster.close()
+                self._cluster = None
+                raise ValueError(f"--dask-local: the local cluster did not start ({err})") from None
+            raise ValueError(
+                f"--scheduler {b.scheduler}: no Dask scheduler answered within "
+                f"{b.connect_timeout:g} s (--connect-timeout to wait longer)"
+            ) from None
+
+    def __call__(self, values: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+        values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+        if not self.backend.parallel:
+            return self.problem.score(values, bound=bound)
+        blocks = _blocks(values.shape[0], self.workers)
+        bounds = [None if bound is None else np.asarray(bound)[b] for b in blocks]
+        run = self._run_dask if self._client is not None else self._run_pool
+        results = run([values[b] for b in blocks], bounds)
+        out = np.empty(values.shape[0])
+        for b, (costs, counters) in zip(blocks, results, strict=True):
+            out[b] = costs
+            for key, delta in counters.items():
+                setattr(self.problem, key, getattr(self.problem, key) + delta)
+        return out
+
+    def _run_pool(self, parts: list[np.ndarray], bounds: list) -> list[tuple]:
+        results: list[tuple | None] = [None] * len(parts)
+        for _ in range(RETRIES + 1):
+            todo = [k for k, r in enumerate(results) if r is None]
+            assert self._pool is not None
+            try:
+                for k, future in [
+                    (
+                        k,
+                        self._pool.submit(
+                            score_block, self._definition, parts[k], bounds[k], self.threads
+                        ),
+                    )
+                    for k in todo
+                ]:
+                    try:
+                        results[k] = future.result()
+                    except BrokenProcessPool:
+                        pass
+            except BrokenProcessPool:  # a worker died before the blocks were handed out
+                pass
+            lost = sum(r is None for r in results)
+            if not lost:
+                return results  # type: ignore[return-value]
+            self.retried += lost
+            _stop(self._pool)
+            self._pool = self._new_pool()
+        raise RuntimeError(
+            f"a worker process died {RETRIES + 1} times while scoring one iteration; "
+            "the run's checkpoint holds every iteration before it"
+        )
+
+    def _run_dask(self, parts: list[np.ndarray], bounds: list) -> list[tuple]:
+        futures = [
+            self._client.submit(
+                score_block, self._definition, part, bound, self.threads, pure=False
+            )
+            for part, bound in zip(parts, bounds, strict=True)
+        ]
+        return self._client.gather(futures)
+
+
+def make_cost(
+    evaluator: Evaluator,
+) -> Callable[[np.ndarray, np.ndarray | None], np.ndarray]:
+    """The optimiser's cost over the evaluator: optimiser points to gain values first."""
+    space = evaluator.problem.space
+
+    def cost(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+        return evaluator(space.values(np.asarray(z, dtype=np.float64)), bound)
+
+    return cost
