@@ -3,8 +3,10 @@ moment, the imports of numpy, numba and MuJoCo included.
 
 It imports nothing heavy itself (``smcsim/__init__`` loads its names lazily), so the
 interrupt handler is in place before the command line module and its dependencies load.
-Three ways a Ctrl-C can go astray are handled: an extension module interrupted while it
-initialises raises an ``ImportError`` caused by the KeyboardInterrupt; a KeyboardInterrupt
+Four ways a Ctrl-C can go astray are handled: an extension module interrupted while it
+initialises raises an ``ImportError`` caused by the KeyboardInterrupt; a library that
+catches that ``ImportError`` (an optional module) drops the interrupt, so the command
+checks for one before it starts its work (:func:`check_interrupt`); a KeyboardInterrupt
 raised in a C callback (numba's compiler) is dropped as "unraisable", so it is sent again;
 and CPython kills a process at exit whose KeyboardInterrupt passed through such C code,
 so an interrupted command leaves with ``os._exit(130)`` once its clean-up has run.
@@ -18,7 +20,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-__all__ = ["main"]
+__all__ = ["check_interrupt", "main"]
 
 INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a process ended by Ctrl-C
 
@@ -57,6 +59,14 @@ class _Interrupt:
 def _on_sigint(signum: int, frame: object) -> None:
     _Interrupt.seen = True
     raise KeyboardInterrupt
+
+
+def check_interrupt() -> None:
+    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way: a library
+    whose optional import (``try: import ... except ImportError``) was interrupted goes on
+    without its module and without the interrupt. Called where a command starts its work."""
+    if _Interrupt.seen:
+        raise KeyboardInterrupt
 
 
 def _unraisable(unraisable) -> None:

@@ -21,6 +21,7 @@ from typing import Any
 
 from smcsim import __version__
 from smcsim import scenarios as sc
+from smcsim._entry import check_interrupt
 from smcsim.cli import robust, tune
 from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
@@ -86,6 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        check_interrupt()  # one that an import swallowed while the parser was built
         return int(args.func(args))
     except BrokenPipeError:  # the reader went away (smcsim list | head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -79,6 +79,32 @@ def interpreter_start_s() -> float:
     return max(walls)
 
 
+SWALLOWED = """
+import os, signal, sys, time
+import smcsim.cli as cli
+from smcsim import _entry
+real = cli.main
+def main(argv):
+    # a library that drops a Ctrl-C on its way (an optional import's except ImportError)
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)
+    except KeyboardInterrupt:
+        pass
+    return real(argv)
+cli.main = main
+sys.exit(_entry.main(["run", "vdp-track", "--set", "duration=1000"]))
+"""
+
+
+def test_a_ctrl_c_that_a_library_swallowed_still_ends_the_command():
+    proc = subprocess.run(
+        [sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "smcsim: interrupted\n" and proc.stdout == ""
+
+
 @pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 0.8, 0.9, 1.0, 2.0])
 def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay, interpreter_start_s):
     """From start-up (numpy, numba and MuJoCo still importing) to the simulation: each
