@@ -4,20 +4,26 @@ Dask's scheduler and workers each start an HTTP server (the dashboard, ``/health
 ``/metrics``, the workers page) even with the dashboard turned off; on a shared machine
 that is a port anyone on it can read. The scheduler and workers here skip it, so the
 cluster listens only on its own communication ports (scheduler, nannies, workers), all
-on 127.0.0.1. Worker processes are spawned by their nannies, which end them with the
-cluster.
+on 127.0.0.1. The workers run without Dask's sampling profiler (:data:`WORKER_CONFIG`).
+Worker processes are spawned by their nannies, which end them with the cluster.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import dask
 from distributed import Nanny, Scheduler, SpecCluster, Worker
 
 __all__ = ["local_cluster"]
 
 LOOPBACK = "127.0.0.1"
-QUIET_LOGS = 40  # logging.ERROR: the cluster's own chatter stays off the terminal
+# logging.CRITICAL: the cluster's own chatter (a worker's heartbeat that meets a scheduler
+# already closed at shutdown) stays off the terminal; a task's error reaches the client
+QUIET_LOGS = 50
+# the workers' statistical profiler samples every thread's stack every 10 ms, which the
+# engine's Python-stepped loops pay for in time and nobody reads here: it is off
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 class _NoHttpScheduler(Scheduler):
@@ -51,9 +57,11 @@ def local_cluster(workers: int, *, threads_per_worker: int = 1) -> SpecCluster:
             "silence_logs": QUIET_LOGS,
         },
     }
-    return SpecCluster(
-        scheduler=scheduler,
-        workers={k: worker for k in range(workers)},
-        worker=worker,
-        silence_logs=QUIET_LOGS,
-    )
+    # a nanny hands its worker the configuration it was made with
+    with dask.config.set(WORKER_CONFIG):
+        return SpecCluster(
+            scheduler=scheduler,
+            workers={k: worker for k in range(workers)},
+            worker=worker,
+            silence_logs=QUIET_LOGS,
+        )
