@@ -197,7 +197,7 @@ def _print_report(report: dict[str, Any]) -> None:
     if val["cases"]:
         cases = len(val["cases"])
         print(
-            f"  cost (held-out)         tuned {_held_out(val, 'best', cases)}  "
+            f"  cost (validation cases) tuned {_held_out(val, 'best', cases)}  "
             f"paper {_held_out(val, 'paper', cases)}"
         )
     if report["holdout"] is not None:

@@ -191,12 +191,6 @@ def test_every_backend_scores_a_population_bit_for_bit_alike():
         assert other.evaluations == 2 * 9 * 6
 
 
-def _wait_for(predicate, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < deadline:
-        time.sleep(0.01)
-
-
 def test_a_lost_worker_process_is_replaced_and_its_blocks_run_again():
     # 60 s runs on 40 plants: about 3.5 s for the population here, long enough for a kill
     # to land in the middle of a block
@@ -223,6 +217,27 @@ def test_a_lost_worker_process_is_replaced_and_its_blocks_run_again():
         os.kill(next(iter(ev._pool._processes)), signal.SIGKILL)
         worker.join(timeout=120)
         assert ev.retried > 4
+        np.testing.assert_array_equal(result["costs"], expected)
+
+
+def test_a_lost_dask_worker_is_rescheduled_not_a_lost_run():
+    config = smcsim.load("vdp-track", {**VDP, "duration": 60.0})
+    config, cases = plant_cases(config, "pid-smc", Envelope(VARY, 20), 4)
+    problem = TuningProblem(config, "pid-smc", Space.make(PARAMS), cases)
+    values = _points(8)
+    expected = problem.score(values)
+    with Evaluator(
+        TuningProblem(config, "pid-smc", Space.make(PARAMS), cases), Backend(dask_local=2)
+    ) as ev:
+        ev(values[:4])  # both workers are up and have built the problem
+        pids = list(ev._client.run(os.getpid).values())
+        result = {}
+        worker = threading.Thread(target=lambda: result.update(costs=ev(values)))
+        worker.start()
+        time.sleep(0.8)
+        assert worker.is_alive(), "the kill must land while the blocks run"
+        os.kill(pids[0], signal.SIGKILL)
+        worker.join(timeout=120)
         np.testing.assert_array_equal(result["costs"], expected)
 
 
