@@ -6,7 +6,8 @@ interrupt handler is in place before the command line module and its dependencie
 Four ways a Ctrl-C can go astray are handled: an extension module interrupted while it
 initialises raises an ``ImportError`` caused by the KeyboardInterrupt; a library that
 catches that ``ImportError`` (an optional module) drops the interrupt, so the command
-checks for one before it starts its work (:func:`check_interrupt`); a KeyboardInterrupt
+checks for one before it starts its work
+(:func:`smcsim.processes.check_interrupt`); a KeyboardInterrupt
 raised in a C callback (numba's compiler) is dropped as "unraisable", so it is sent again;
 and CPython kills a process at exit whose KeyboardInterrupt passed through such C code,
 so an interrupted command leaves with ``os._exit(130)`` once its clean-up has run.
@@ -20,7 +21,9 @@ import sys
 import threading
 from collections.abc import Sequence
 
-__all__ = ["check_interrupt", "main"]
+from smcsim.processes import Interrupt
+
+__all__ = ["main"]
 
 INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a process ended by Ctrl-C
 
@@ -50,23 +53,9 @@ def _from_interrupt(err: BaseException) -> bool:
     return False
 
 
-class _Interrupt:
-    """Whether a Ctrl-C has come (set by the SIGINT handler below)."""
-
-    seen = False
-
-
 def _on_sigint(signum: int, frame: object) -> None:
-    _Interrupt.seen = True
+    Interrupt.seen = True
     raise KeyboardInterrupt
-
-
-def check_interrupt() -> None:
-    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way: a library
-    whose optional import (``try: import ... except ImportError``) was interrupted goes on
-    without its module and without the interrupt. Called where a command starts its work."""
-    if _Interrupt.seen:
-        raise KeyboardInterrupt
 
 
 def _unraisable(unraisable) -> None:
@@ -79,7 +68,7 @@ def _unraisable(unraisable) -> None:
         again = threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT))
         again.daemon = True
         again.start()
-    elif not _Interrupt.seen:
+    elif not Interrupt.seen:
         sys.__unraisablehook__(unraisable)
 
 

@@ -1,4 +1,5 @@
-"""Child processes that end with their parent, however the parent ends (SIGKILL included).
+"""How processes end: child processes that end with their parent, however the parent ends
+(SIGKILL included), and the record of a Ctrl-C that a library may have swallowed.
 
 On Linux a child asks the kernel for a signal when its parent dies (``PR_SET_PDEATHSIG``);
 it checks once afterwards that the parent is still the one that started it, since a
@@ -12,7 +13,7 @@ import os
 import signal
 import sys
 
-__all__ = ["die_with_parent"]
+__all__ = ["Interrupt", "check_interrupt", "die_with_parent"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -32,3 +33,17 @@ def die_with_parent(parent_pid: int | None = None) -> None:  # pragma: no cover 
         return
     if parent_pid is not None and os.getppid() != parent_pid:
         os._exit(1)
+
+
+class Interrupt:
+    """Whether a Ctrl-C has come (set by the command's SIGINT handler, :mod:`smcsim._entry`)."""
+
+    seen = False
+
+
+def check_interrupt() -> None:
+    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way: a library
+    whose optional import (``try: import ... except ImportError``) was interrupted goes on
+    without its module and without the interrupt. Called where a command starts its work."""
+    if Interrupt.seen:
+        raise KeyboardInterrupt

@@ -4,11 +4,15 @@ processes need."""
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent  # the checkout
 
@@ -91,3 +95,20 @@ def listening_addresses(pids: set[int]) -> list[tuple[str, int]]:
                 addr = socket.inet_ntop(socket.AF_INET6, words)
             out.append((addr, int(hex_port, 16)))
     return out
+
+
+def kill_after(argv: list[str], checkpoint: Path, iterations: int, timeout: float = 300) -> int:
+    """Start a tuning command, SIGKILL it once its checkpoint logs ``iterations`` iterations
+    (or it ends, or ``timeout`` s pass); the iterations logged."""
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if checkpoint.exists():
+            with np.load(checkpoint) as data:
+                if int(data["count"]) >= iterations:
+                    break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with np.load(checkpoint) as data:
+        return int(data["count"])

@@ -21,12 +21,12 @@ from typing import Any
 
 from smcsim import __version__
 from smcsim import scenarios as sc
-from smcsim._entry import check_interrupt
 from smcsim.cli import robust, tune
 from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
 from smcsim.control.controllers import CONTROLLERS
+from smcsim.processes import check_interrupt
 
 __all__ = ["build_parser", "main"]
 

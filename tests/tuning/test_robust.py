@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import kill_after
 
 import smcsim
 from smcsim.cli import main
@@ -191,54 +192,49 @@ def test_every_backend_scores_a_population_bit_for_bit_alike():
         assert other.evaluations == 2 * 9 * 6
 
 
-def test_a_lost_worker_process_is_replaced_and_its_blocks_run_again():
-    # 60 s runs on 40 plants: about 3.5 s for the population here, long enough for a kill
-    # to land in the middle of a block
+def _long_problem() -> tuple[TuningProblem, np.ndarray, np.ndarray]:
+    """60 s runs on 40 plants: about 3.5 s for eight points here, long enough for a kill to
+    land in the middle of a block. The problem, the points and their costs here."""
     config = smcsim.load("vdp-track", {**VDP, "duration": 60.0})
     config, cases = plant_cases(config, "pid-smc", Envelope(VARY, 20), 4)
     problem = TuningProblem(config, "pid-smc", Space.make(PARAMS), cases)
     values = _points(8)
     expected = problem.score(values)
-    with Evaluator(
-        TuningProblem(config, "pid-smc", Space.make(PARAMS), cases), Backend(workers=2)
-    ) as ev:
+    return TuningProblem(config, "pid-smc", Space.make(PARAMS), cases), values, expected
+
+
+def _kill_while_scoring(ev: Evaluator, values: np.ndarray, pid: int) -> np.ndarray:
+    """Score ``values`` on ``ev`` and SIGKILL worker process ``pid`` while the blocks run."""
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(costs=ev(values)))
+    worker.start()
+    time.sleep(0.8)
+    assert worker.is_alive(), "the kill must land while the blocks run"
+    os.kill(pid, signal.SIGKILL)
+    worker.join(timeout=120)
+    return result["costs"]
+
+
+def test_a_lost_worker_process_is_replaced_and_its_blocks_run_again():
+    problem, values, expected = _long_problem()
+    with Evaluator(problem, Backend(workers=2)) as ev:
         ev(values[:4])  # both workers are up
         # killed while idle: the next iteration finds the pool broken and starts another
         os.kill(next(iter(ev._pool._processes)), signal.SIGKILL)
         time.sleep(0.5)
         np.testing.assert_array_equal(ev(values), expected)
         assert ev.retried == 4  # all four blocks went to the new pool
-        # killed in the middle of a block
-        result = {}
-        worker = threading.Thread(target=lambda: result.update(costs=ev(values)))
-        worker.start()
-        time.sleep(0.8)
-        assert worker.is_alive(), "the kill must land while the blocks run"
-        os.kill(next(iter(ev._pool._processes)), signal.SIGKILL)
-        worker.join(timeout=120)
+        costs = _kill_while_scoring(ev, values, next(iter(ev._pool._processes)))
         assert ev.retried > 4
-        np.testing.assert_array_equal(result["costs"], expected)
+        np.testing.assert_array_equal(costs, expected)
 
 
 def test_a_lost_dask_worker_is_rescheduled_not_a_lost_run():
-    config = smcsim.load("vdp-track", {**VDP, "duration": 60.0})
-    config, cases = plant_cases(config, "pid-smc", Envelope(VARY, 20), 4)
-    problem = TuningProblem(config, "pid-smc", Space.make(PARAMS), cases)
-    values = _points(8)
-    expected = problem.score(values)
-    with Evaluator(
-        TuningProblem(config, "pid-smc", Space.make(PARAMS), cases), Backend(dask_local=2)
-    ) as ev:
+    problem, values, expected = _long_problem()
+    with Evaluator(problem, Backend(dask_local=2)) as ev:
         ev(values[:4])  # both workers are up and have built the problem
-        pids = list(ev._client.run(os.getpid).values())
-        result = {}
-        worker = threading.Thread(target=lambda: result.update(costs=ev(values)))
-        worker.start()
-        time.sleep(0.8)
-        assert worker.is_alive(), "the kill must land while the blocks run"
-        os.kill(pids[0], signal.SIGKILL)
-        worker.join(timeout=120)
-        np.testing.assert_array_equal(result["costs"], expected)
+        pid = next(iter(ev._client.run(os.getpid).values()))
+        np.testing.assert_array_equal(_kill_while_scoring(ev, values, pid), expected)
 
 
 def _argv(tmp_path, name, *extra):
@@ -277,23 +273,10 @@ def test_a_killed_robust_tuning_run_resumes_to_the_same_result(tmp_path):
     ck = tmp_path / "ck.npz"
     whole = subprocess.run(_argv(tmp_path, "whole.json"), capture_output=True, text=True)
     assert whole.returncode == 0, whole.stderr
-    proc = subprocess.Popen(
-        _argv(tmp_path, "killed.json", "--checkpoint", str(ck), "--workers", "2"),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+    logged = kill_after(
+        _argv(tmp_path, "killed.json", "--checkpoint", str(ck), "--workers", "2"), ck, 3
     )
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and proc.poll() is None:
-        if ck.exists():
-            with np.load(ck) as data:
-                if int(data["count"]) >= 3:
-                    break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
     assert not (tmp_path / "killed.json").exists()
-    with np.load(ck) as data:
-        logged = int(data["count"])
     assert 3 <= logged < 10, "the run must be killed mid-way"
     resumed = subprocess.run(
         _argv(tmp_path, "resumed.json", "--checkpoint", str(ck), "--resume"),

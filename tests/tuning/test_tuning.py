@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
+from helpers import kill_after
 
 import smcsim
 from smcsim.cli import main
@@ -264,23 +263,8 @@ def test_a_killed_tuning_run_resumes_to_the_same_result(tmp_path):
         _tune_argv(tmp_path, "whole.json"), capture_output=True, text=True, timeout=600
     )
     assert whole.returncode == 0, whole.stderr
-    proc = subprocess.Popen(
-        _tune_argv(tmp_path, "killed.json", "--checkpoint", str(ck)),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and proc.poll() is None:
-        if ck.exists():
-            with np.load(ck) as data:
-                if int(data["count"]) >= 4:
-                    break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    logged = kill_after(_tune_argv(tmp_path, "killed.json", "--checkpoint", str(ck)), ck, 4)
     assert not (tmp_path / "killed.json").exists()
-    with np.load(ck) as data:
-        logged = int(data["count"])
     assert 4 <= logged < 12, "the run must be killed mid-way"
     resumed = subprocess.run(
         _tune_argv(tmp_path, "resumed.json", "--checkpoint", str(ck), "--resume"),

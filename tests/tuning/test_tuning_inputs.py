@@ -115,7 +115,7 @@ def test_held_out_failures_are_counts_and_the_mean_covers_the_completed_runs(mon
     monkeypatch.setattr(tuning_run, "validation_cases", lambda config: held_out)
     assert cli.main([*SHORT, "--json", "/dev/null"]) == 0
     out = capsys.readouterr().out
-    line = next(ln for ln in out.splitlines() if "held-out" in ln)
+    line = next(ln for ln in out.splitlines() if "validation cases" in ln)
     assert "e+17" not in line and "e+18" not in line, line
     assert line.count("over 2 of 3 cases (1 failed)") == 2, line
 
