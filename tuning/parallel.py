@@ -34,6 +34,7 @@ import numpy as np
 from smcsim._validate import check_size
 from smcsim.network import CONNECT_TIMEOUT_S
 from smcsim.processes import die_with_parent
+from smcsim.study.core import default_threads
 from smcsim.tuning.problem import TuningProblem
 
 __all__ = ["RETRIES", "Backend", "Evaluator", "score_block"]
@@ -149,8 +150,6 @@ class Evaluator:
 
     def __enter__(self) -> Evaluator:
         b = self.backend
-        from smcsim.study.core import default_threads
-
         self.threads = b.threads or default_threads(b.dask_local or b.workers)
         if b.scheduler is not None or b.dask_local is not None:
             self._start_dask()
@@ -223,31 +222,28 @@ class Evaluator:
     def _run_pool(self, parts: list[np.ndarray], bounds: list) -> list[tuple]:
         results: list[tuple | None] = [None] * len(parts)
         for _ in range(RETRIES + 1):
-            todo = [k for k, r in enumerate(results) if r is None]
             assert self._pool is not None
+            futures = {}
             try:
-                for k, future in [
-                    (
-                        k,
-                        self._pool.submit(
+                for k, r in enumerate(results):
+                    if r is None:
+                        futures[k] = self._pool.submit(
                             score_block, self._definition, parts[k], bounds[k], self.threads
-                        ),
-                    )
-                    for k in todo
-                ]:
-                    try:
-                        results[k] = future.result()
-                    except BrokenProcessPool:
-                        pass
-            except BrokenProcessPool:  # a worker died before the blocks were handed out
+                        )
+            except BrokenProcessPool:  # a worker died before every block was handed out
                 pass
+            for k, future in futures.items():
+                try:
+                    results[k] = future.result()
+                except BrokenProcessPool:
+                    pass
             lost = sum(r is None for r in results)
             if not lost:
                 return results  # type: ignore[return-value]
             self.retried += lost
             _stop(self._pool)
             self._pool = self._new_pool()
-        raise RuntimeError(
+        raise ChildProcessError(
             f"a worker process died {RETRIES + 1} times while scoring one iteration; "
             "the run's checkpoint holds every iteration before it"
         )
