@@ -3,8 +3,10 @@ moment, the imports of numpy, numba and MuJoCo included.
 
 It imports nothing heavy itself (``smcsim/__init__`` loads its names lazily), so the
 interrupt handler is in place before the command line module and its dependencies load.
-Four ways a Ctrl-C can go astray are handled: an extension module interrupted while it
-initialises raises an ``ImportError`` caused by the KeyboardInterrupt; a library that
+Five ways a Ctrl-C can go astray are handled: an extension module interrupted while it
+initialises raises an ``ImportError`` caused by the KeyboardInterrupt, or one of its own in
+its place (numpy's ``PyCapsule_Import`` of ``datetime``): after a Ctrl-C, any error the
+command ends with is reported as the interrupt; a library that
 catches that ``ImportError`` (an optional module) drops the interrupt, so the command
 checks for one before it starts its work
 (:func:`smcsim.processes.check_interrupt`); a KeyboardInterrupt
@@ -81,7 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         code = run(argv)
     except BaseException as err:
-        if not _from_interrupt(err):
+        # after a Ctrl-C, whatever its unwinding raised is the interrupt: C code that meets
+        # one (numpy's import of datetime) may raise its own ImportError in its place
+        if not (_from_interrupt(err) or Interrupt.seen):
             raise
         print("smcsim: interrupted", file=sys.stderr)
         code = INTERRUPTED

@@ -26,7 +26,7 @@ from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
 from smcsim.control.controllers import CONTROLLERS
-from smcsim.processes import check_interrupt
+from smcsim.processes import Interrupt, check_interrupt
 
 __all__ = ["build_parser", "main"]
 
@@ -93,6 +93,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as a shell reports it
     except (ValueError, OSError) as err:
+        if Interrupt.seen:  # raised where a Ctrl-C was turned into another error
+            print("smcsim: interrupted", file=sys.stderr)
+            return 130
         print(f"smcsim: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

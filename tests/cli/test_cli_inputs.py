@@ -97,9 +97,44 @@ sys.exit(_entry.main(["run", "vdp-track", "--set", "duration=1000"]))
 """
 
 
-def test_a_ctrl_c_that_a_library_swallowed_still_ends_the_command():
+# C code that meets a Ctrl-C and raises its own error in its place, the interrupt lost
+# (numpy's import of datetime through PyCapsule_Import): at start-up, before the command
+# line runs, and inside a command
+REPLACED = """
+import os, signal, sys, time
+import smcsim.cli as cli
+from smcsim import _entry
+def replace(real):
+    def run(arg):
+        interrupted = False
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            interrupted = True
+        if interrupted:  # raised outside the handler: no trace of the interrupt
+            raise {error}('PyCapsule_Import could not import module "datetime"')
+        return real(arg)
+    return run
+{patch}
+sys.exit(_entry.main(["run", "vdp-track", "--set", "duration=1000"]))
+"""
+
+
+@pytest.mark.parametrize(
+    "script",
+    [
+        SWALLOWED,
+        REPLACED.format(error="ImportError", patch="cli.main = replace(cli.main)"),
+        REPLACED.format(
+            error="ValueError", patch="cli.commands.cmd_run = replace(cli.commands.cmd_run)"
+        ),
+    ],
+    ids=["swallowed", "replaced-at-start-up", "replaced-in-the-command"],
+)
+def test_a_ctrl_c_that_a_library_swallowed_or_replaced_still_ends_the_command(script):
     proc = subprocess.run(
-        [sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr == "smcsim: interrupted\n" and proc.stdout == ""
