@@ -229,7 +229,6 @@ def tune(
         assert envelope is not None
         return holdout_report(problem, controller, envelope, seed, values, run)[0]
 
-    t0 = time.perf_counter()
     with Evaluator(problem, backend) as evaluator:
         score = make_cost(evaluator)
 
@@ -260,6 +259,7 @@ def tune(
                 on_iteration(entry)
             return f
 
+        start = time.perf_counter()  # the search itself: a cluster's start-up is not in it
         res = minimize(
             reporting,
             space.box,
@@ -270,7 +270,7 @@ def tune(
             subpops=subpops,
             cap=cap,
         )
-        wall = time.perf_counter() - t0
+        wall = time.perf_counter() - start
         best = dict(zip(names, space.values(res.x)[0].tolist(), strict=True))
         paper = {name: float(config[name]) for name in names}
         holdout = None
