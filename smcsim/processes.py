@@ -9,11 +9,14 @@ parent that died before the request would never send it. Elsewhere nothing is re
 from __future__ import annotations
 
 import ctypes
+import multiprocessing
 import os
 import signal
 import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["Interrupt", "check_interrupt", "die_with_parent"]
+__all__ = ["Interrupt", "check_interrupt", "die_with_parent", "spawn_pool", "stop_pool"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -47,3 +50,29 @@ def check_interrupt() -> None:
     without its module and without the interrupt. Called where a command starts its work."""
     if Interrupt.seen:
         raise KeyboardInterrupt
+
+
+def spawn_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` spawned processes (no MuJoCo threads forked) that end with
+    this process, however it ends."""
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=die_with_parent,
+        initargs=(os.getpid(),),
+    )
+
+
+def stop_pool(pool: ProcessPoolExecutor, grace_s: float = 10.0) -> None:
+    """Shut a pool down: its workers leave once they see the shutdown; one that has not
+    within ``grace_s`` is killed (a worker killed while it held the task queue's lock leaves
+    the others waiting on it for ever)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + grace_s
+    for p in processes:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+    for p in processes:
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=grace_s)

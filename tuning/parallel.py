@@ -20,9 +20,6 @@ from __future__ import annotations
 
 import functools
 import json
-import multiprocessing
-import os
-import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -33,7 +30,7 @@ import numpy as np
 
 from smcsim._validate import check_size
 from smcsim.network import CONNECT_TIMEOUT_S
-from smcsim.processes import die_with_parent
+from smcsim.processes import spawn_pool, stop_pool
 from smcsim.study.core import default_threads
 from smcsim.tuning.problem import TuningProblem
 
@@ -105,21 +102,6 @@ def score_block(
     return costs, {k: getattr(problem, k) - before[k] for k in COUNTERS}
 
 
-def _stop(pool: ProcessPoolExecutor, grace_s: float = 10.0) -> None:
-    """Shut a pool down: its workers leave once they see the shutdown; one that has not
-    within ``grace_s`` is killed (a worker killed while it held the task queue's lock leaves
-    the others waiting on it for ever)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    deadline = time.monotonic() + grace_s
-    for p in processes:
-        p.join(timeout=max(0.0, deadline - time.monotonic()))
-    for p in processes:
-        if p.is_alive():
-            p.kill()
-            p.join(timeout=grace_s)
-
-
 def _blocks(n: int, workers: int) -> list[np.ndarray]:
     parts = max(1, min(n, BLOCKS_PER_WORKER * workers))
     return [b for b in np.array_split(np.arange(n), parts) if b.size]
@@ -152,9 +134,11 @@ class Evaluator:
         b = self.backend
         self.threads = b.threads or default_threads(b.dask_local or b.workers)
         if b.scheduler is not None or b.dask_local is not None:
-            self._start_dask()
+            from smcsim.study.cluster import connect
+
+            self._client, self._cluster = connect(b.scheduler, b.dask_local, b.connect_timeout)
         elif b.workers > 1:
-            self._pool = self._new_pool()
+            self._pool = spawn_pool(b.workers)
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -162,7 +146,7 @@ class Evaluator:
 
     def close(self) -> None:
         if self._pool is not None:
-            _stop(self._pool)
+            stop_pool(self._pool)
             self._pool = None
         if self._client is not None:
             self._client.close()
@@ -175,34 +159,6 @@ class Evaluator:
     def scheduler_address(self) -> str | None:
         """The Dask scheduler's address while one is in use (``None`` otherwise)."""
         return None if self._client is None else self._client.scheduler.address
-
-    def _new_pool(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            max_workers=self.backend.workers,
-            mp_context=multiprocessing.get_context("spawn"),  # no MuJoCo threads forked
-            initializer=die_with_parent,
-            initargs=(os.getpid(),),
-        )
-
-    def _start_dask(self) -> None:
-        from distributed import Client
-
-        from smcsim.study.cluster import local_cluster
-
-        b = self.backend
-        if b.dask_local is not None:
-            self._cluster = local_cluster(b.dask_local)
-        try:
-            self._client = Client(self._cluster or b.scheduler, timeout=b.connect_timeout)
-        except OSError as err:
-            if self._cluster is not None:
-                self._cluster.close()
-                self._cluster = None
-                raise ValueError(f"--dask-local: the local cluster did not start ({err})") from None
-            raise ValueError(
-                f"--scheduler {b.scheduler}: no Dask scheduler answered within "
-                f"{b.connect_timeout:g} s (--connect-timeout to wait longer)"
-            ) from None
 
     def __call__(self, values: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         values = np.atleast_2d(np.asarray(values, dtype=np.float64))
@@ -241,8 +197,8 @@ class Evaluator:
             if not lost:
                 return results  # type: ignore[return-value]
             self.retried += lost
-            _stop(self._pool)
-            self._pool = self._new_pool()
+            stop_pool(self._pool)
+            self._pool = spawn_pool(self.backend.workers)
         raise ChildProcessError(
             f"a worker process died {RETRIES + 1} times while scoring one iteration; "
             "the run's checkpoint holds every iteration before it"

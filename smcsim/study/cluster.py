@@ -15,7 +15,7 @@ from typing import Any
 import dask
 from distributed import Nanny, Scheduler, SpecCluster, Worker
 
-__all__ = ["local_cluster"]
+__all__ = ["connect", "local_cluster"]
 
 LOOPBACK = "127.0.0.1"
 # logging.CRITICAL: the cluster's own chatter (a worker's heartbeat that meets a scheduler
@@ -65,3 +65,22 @@ def local_cluster(workers: int, *, threads_per_worker: int = 1) -> SpecCluster:
             worker=worker,
             silence_logs=QUIET_LOGS,
         )
+
+
+def connect(scheduler: str | None, local: int | None, timeout: float) -> tuple[Any, Any]:
+    """A Dask client of the ``scheduler`` at its address, or of a new loopback cluster of
+    ``local`` workers: ``(client, cluster or None)``. One that does not answer within
+    ``timeout`` s, or a cluster that does not start, is a one-line ``ValueError``."""
+    from distributed import Client
+
+    cluster = local_cluster(local) if local is not None else None
+    try:
+        return Client(cluster if cluster is not None else scheduler, timeout=timeout), cluster
+    except OSError as err:
+        if cluster is not None:
+            cluster.close()
+            raise ValueError(f"--dask-local: the local cluster did not start ({err})") from None
+        raise ValueError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s "
+            "(--connect-timeout to wait longer)"
+        ) from None

@@ -14,17 +14,15 @@ this process, however it ends (Linux: the parent-death signal).
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from typing import Any
 
 from smcsim._validate import check_size
 from smcsim.network import CONNECT_TIMEOUT_S
-from smcsim.processes import die_with_parent
+from smcsim.processes import spawn_pool, stop_pool
 from smcsim.study import store
 from smcsim.study.core import Study, Task, default_threads, run_task
 from smcsim.study.vary import Design
@@ -48,19 +46,13 @@ def _local(study: Study, tasks: list[Task], threads: int, design: Design) -> Ite
 
 
 def _processes(study: Study, tasks: list[Task], workers: int, threads: int) -> Iterator[tuple]:
-    context = multiprocessing.get_context("spawn")  # no MuJoCo threads forked
-    pool = ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=context,
-        initializer=die_with_parent,
-        initargs=(os.getpid(),),
-    )
+    pool = spawn_pool(workers)
     try:
         futures = {pool.submit(run_task, study.to_json(), t, threads): t for t in tasks}
         for future in as_completed(futures):
             yield futures[future], future.result()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        stop_pool(pool)
 
 
 def _dask(
@@ -72,23 +64,12 @@ def _dask(
     connect_timeout: float,
 ) -> Iterator[tuple]:
     try:
-        from distributed import Client
         from distributed import as_completed as dask_completed
 
-        from smcsim.study.cluster import local_cluster
+        from smcsim.study.cluster import connect
     except ImportError as err:  # pragma: no cover - a declared dependency
         raise ValueError(f"--scheduler/--dask-local need dask distributed ({err})") from None
-    cluster = local_cluster(local) if local is not None else None
-    try:
-        client = Client(cluster if cluster is not None else scheduler, timeout=connect_timeout)
-    except OSError as err:
-        if cluster is not None:
-            cluster.close()
-            raise ValueError(f"--dask-local: the local cluster did not start ({err})") from None
-        raise ValueError(
-            f"--scheduler {scheduler}: no Dask scheduler answered within {connect_timeout:g} s "
-            "(--connect-timeout to wait longer)"
-        ) from None
+    client, cluster = connect(scheduler, local, connect_timeout)
     try:
         definition = study.to_json()
         futures = [client.submit(run_task, definition, t, threads, pure=False) for t in tasks]
