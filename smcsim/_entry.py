@@ -9,7 +9,7 @@ its place (numpy's ``PyCapsule_Import`` of ``datetime``): after a Ctrl-C, any er
 command ends with is reported as the interrupt; a library that
 catches that ``ImportError`` (an optional module) drops the interrupt, so the command
 checks for one before it starts its work
-(:func:`smcsim.processes.check_interrupt`); a KeyboardInterrupt
+(:func:`smcsim.interrupt.check_interrupt`); a KeyboardInterrupt
 raised in a C callback (numba's compiler) is dropped as "unraisable", so it is sent again;
 and CPython kills a process at exit whose KeyboardInterrupt passed through such C code,
 so an interrupted command leaves with ``os._exit(130)`` once its clean-up has run.
@@ -23,7 +23,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from smcsim.processes import Interrupt
+from smcsim.interrupt import Interrupt
 
 __all__ = ["main"]
 

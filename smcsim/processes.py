@@ -1,5 +1,5 @@
 """How processes end: child processes that end with their parent, however the parent ends
-(SIGKILL included), and the record of a Ctrl-C that a library may have swallowed.
+(SIGKILL included), and pools of them that shut down without waiting for ever.
 
 On Linux a child asks the kernel for a signal when its parent dies (``PR_SET_PDEATHSIG``);
 it checks once afterwards that the parent is still the one that started it, since a
@@ -16,7 +16,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["Interrupt", "check_interrupt", "die_with_parent", "spawn_pool", "stop_pool"]
+__all__ = ["die_with_parent", "spawn_pool", "stop_pool"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -36,20 +36,6 @@ def die_with_parent(parent_pid: int | None = None) -> None:  # pragma: no cover 
         return
     if parent_pid is not None and os.getppid() != parent_pid:
         os._exit(1)
-
-
-class Interrupt:
-    """Whether a Ctrl-C has come (set by the command's SIGINT handler, :mod:`smcsim._entry`)."""
-
-    seen = False
-
-
-def check_interrupt() -> None:
-    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way: a library
-    whose optional import (``try: import ... except ImportError``) was interrupted goes on
-    without its module and without the interrupt. Called where a command starts its work."""
-    if Interrupt.seen:
-        raise KeyboardInterrupt
 
 
 def spawn_pool(workers: int) -> ProcessPoolExecutor:

@@ -26,7 +26,7 @@ from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
 from smcsim.control.controllers import CONTROLLERS
-from smcsim.processes import Interrupt, check_interrupt
+from smcsim.interrupt import Interrupt, check_interrupt
 
 __all__ = ["build_parser", "main"]
 

@@ -140,6 +140,26 @@ def test_a_ctrl_c_that_a_library_swallowed_or_replaced_still_ends_the_command(sc
     assert proc.stderr == "smcsim: interrupted\n" and proc.stdout == ""
 
 
+def test_the_entry_point_loads_nothing_before_its_sigint_handler():
+    """The command answers Ctrl-C from its first milliseconds: the entry point's import
+    loads no other part of smcsim and none of the packages that take tens of ms."""
+    script = (
+        "import sys; before = set(sys.modules); import smcsim._entry; "
+        "print(' '.join(sorted(set(sys.modules) - before)))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    )
+    loaded = set(proc.stdout.split())
+    assert {m for m in loaded if m.split(".")[0] == "smcsim"} == {
+        "smcsim",
+        "smcsim._entry",
+        "smcsim.interrupt",
+    }
+    heavy = {"concurrent", "multiprocessing", "logging", "numpy", "numba", "mujoco", "dask"}
+    assert not {m.split(".")[0] for m in loaded} & heavy, sorted(loaded)
+
+
 @pytest.mark.parametrize("delay", [0.05, 0.15, 0.3, 0.6, 0.8, 0.9, 1.0, 2.0])
 def test_ctrl_c_at_any_moment_is_one_line_and_status_130(delay, interpreter_start_s):
     """From start-up (numpy, numba and MuJoCo still importing) to the simulation: each

@@ -55,7 +55,7 @@ LAYERS = [
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base", "plants.mjlog"],
     ["kernels"],
-    ["result", "io", "network", "_validate", "processes"],
+    ["result", "io", "network", "_validate", "processes", "interrupt"],
 ]
 
 
