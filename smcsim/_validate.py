@@ -127,6 +127,8 @@ SIZES = {
     "holdout": (1, 1_000_000),
     "holdout_every": (0, 10_000),
     "holdout_seed": (0, 2**63 - 1),
+    "seeds": (1, 1000),
+    "robust_samples": (0, 1_000_000),  # 0: no robust tuning
 }
 
 

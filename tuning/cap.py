@@ -16,6 +16,17 @@ from smcsim._validate import check_range
 __all__ = ["CostCap", "quadratic_cost"]
 
 
+def row_sums(a: np.ndarray) -> np.ndarray:
+    """The sum of each row of ``a`` ``(n, k)``, added in order. numpy's ``sum`` adds in
+    SIMD blocks whose split depends on where a row starts in memory, so a run's cost
+    would change in its last bit with the size of its batch; this does not (a point costs
+    the same on every backend, bit for bit)."""
+    a = np.atleast_2d(a)
+    if a.shape[1] == 0:
+        return np.zeros(a.shape[0])
+    return np.cumsum(a, axis=1)[:, -1]
+
+
 def quadratic_cost(
     error: np.ndarray,
     applied: np.ndarray,
@@ -28,16 +39,16 @@ def quadratic_cost(
     of the error and the applied control; ``last`` (n,), the applied control just before
     these samples, adds the first jump (a window of a longer run). NaN samples count as 0."""
     e = np.where(np.isnan(error), 0.0, error)
-    cost = np.sum(e * e, axis=1) * dt
+    cost = row_sums(e * e) * dt
     if tv or effort:
         u = np.where(np.isnan(applied), 0.0, applied)
         if tv:
-            jumps = np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+            jumps = row_sums(np.abs(np.diff(u, axis=1)))
             if last is not None:
                 jumps = jumps + np.abs(u[:, 0] - last)
             cost = cost + tv * jumps
         if effort:
-            cost = cost + effort * np.sum(u**2, axis=1) * dt
+            cost = cost + effort * row_sums(u**2) * dt
     return cost
 
 

@@ -43,7 +43,7 @@ from smcsim.control.controllers import (
 from smcsim.result import SimResult, Status
 from smcsim.sim.engine import check_trace_size, simulate
 from smcsim.sim.metrics import swingup_metrics
-from smcsim.tuning.cap import CostCap, quadratic_cost
+from smcsim.tuning.cap import CostCap, quadratic_cost, row_sums
 from smcsim.tuning.risk import Risk
 
 __all__ = [
@@ -59,7 +59,7 @@ __all__ = [
 ]
 
 # the optional cost terms' weights (see TuningProblem)
-WEIGHTS = ("reach", "tv", "effort", "chatter", "ptp")
+WEIGHTS = ("reach", "tv", "effort", "chatter", "ptp", "cart")
 INFEASIBLE = 4e18  # a point that cannot run (a gain out of range, NaN, Kd <= 0)
 DIVERGED = 1e18  # at least this for a run that diverged or left its track
 PENALTY = 1e17  # every penalty is at least this, every completed run's cost far below
@@ -215,8 +215,9 @@ class TuningProblem:
     ``effort``, ``chatter`` on the control's total variation after the scenario's
     transient (``control_tv_steady``: the steady chattering, without the sampled
     transient) and ``ptp`` on the error's peak-to-peak over the final success window
-    (``final_error_ptp``: a limit cycle the success tolerance allows); ``chatter``,
-    ``ptp`` and ``reach`` count as 0 in the cost cap, which stays exact.
+    (``final_error_ptp``: a limit cycle the success tolerance allows), ``cart`` on the
+    cart's excursion ``int x^2 dt`` (m^2 s, cart-pole only); ``chatter``, ``ptp``, ``cart``
+    and ``reach`` count as 0 in the cost cap, which stays exact.
 
     ``risk`` (:class:`smcsim.tuning.risk.Risk`) makes one cost of a point's costs on the
     cases: their mean (the default), the CVaR of the worst fraction, or the worst. The
@@ -248,6 +249,10 @@ class TuningProblem:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: {', '.join(WEIGHTS)}")
         if self.weights.get("ptp"):
             sc.check_judged(self.config, "weight ptp weighs the final success window")
+        if self.weights.get("cart") and self.config.scenario.plant != "cartpole":
+            raise ValueError(
+                f"weight cart weighs the cart's excursion: {self.config.name} has no cart"
+            )
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario
@@ -432,11 +437,14 @@ class TuningProblem:
             if w.get("chatter"):
                 late = result.time >= config["transient"]
                 u = np.where(np.isnan(result.applied), 0.0, result.applied)[:, late]
-                cost = cost + w["chatter"] * np.sum(np.abs(np.diff(u, axis=1)), axis=1)
+                cost = cost + w["chatter"] * row_sums(np.abs(np.diff(u, axis=1)))
             if w.get("ptp"):
                 window = sc.in_final_window(config, result.time)
                 e = np.where(np.isnan(result.error), 0.0, result.error)[:, window]
                 cost = cost + w["ptp"] * np.ptp(e, axis=1)
+            if w.get("cart"):
+                x = np.nan_to_num(result.state_of("cart_position_m"))
+                cost = cost + w["cart"] * row_sums(x**2) * dt
             if w.get("reach"):
                 phi = result.boundary_layer[:, None]
                 with np.errstate(invalid="ignore"):

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smcsim.tuning.cap import row_sums
+
 __all__ = ["RISKS", "Risk"]
 
 RISKS = ("mean", "cvar:Q", "worst")
@@ -69,9 +71,9 @@ class Risk:
         costs = np.atleast_2d(np.asarray(costs, dtype=np.float64))
         plants = costs.shape[1]
         if self.kind == "mean":
-            return costs.mean(axis=1)
+            return row_sums(costs) / plants
         k = self.tail(plants)
         if k == 1:
             return costs.max(axis=1)
         worst = np.partition(costs, plants - k, axis=1)[:, plants - k :]
-        return np.sort(worst, axis=1).mean(axis=1)
+        return row_sums(np.sort(worst, axis=1)) / k

@@ -21,7 +21,7 @@ from typing import Any
 
 from smcsim import __version__
 from smcsim import scenarios as sc
-from smcsim.cli import robust, tune
+from smcsim.cli import benchmark, robust, tune
 from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
@@ -32,7 +32,7 @@ __all__ = ["build_parser", "main"]
 
 DESCRIPTION = (
     "smcsim: PID-type sliding mode control on MuJoCo and analytic plants. "
-    "Commands: list, run, compare, tune, robust, figures."
+    "Commands: list, run, compare, tune, robust, benchmark, figures."
 )
 
 
@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
     tune.add_tune_parser(sub)
     robust.add_robust_parser(sub)
+    benchmark.add_benchmark_parser(sub)
     p = sub.add_parser("figures", help="regenerate the paper's result figures as PNG")
     p.add_argument("--out", default=".", metavar="DIR", help="folder to write into (default .)")
     p.add_argument(
@@ -83,6 +84,7 @@ def _terminate(signum: int, frame: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command as given
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)

@@ -19,6 +19,7 @@ __all__ = [
     "check_outputs",
     "flat",
     "note",
+    "parse_floats",
     "parse_pairs",
     "parse_sets",
     "print_table",
@@ -34,6 +35,17 @@ def parse_pairs(items: Sequence[str], option: str) -> dict[str, str]:
         if not sep or not key:
             raise ValueError(f"{option} expects key=value, got {item!r}")
         out[key.strip()] = value.strip()
+    return out
+
+
+def parse_floats(items: Sequence[str], option: str) -> dict[str, float]:
+    """``NAME=NUMBER`` items as a mapping (``ValueError`` naming the option for a bad one)."""
+    out = {}
+    for name, text in parse_pairs(items, option).items():
+        try:
+            out[name] = float(text)
+        except ValueError:
+            raise ValueError(f"{option} {name}= expects a number, got {text!r}") from None
     return out
 
 

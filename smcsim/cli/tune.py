@@ -16,6 +16,7 @@ from smcsim.cli.common import (
     add_vary_options,
     check_outputs,
     flat,
+    parse_floats,
     parse_pairs,
     parse_sets,
     print_table,
@@ -39,16 +40,6 @@ def _bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
             raise ValueError(f"--bounds {name}= expects lo:hi, got {text!r}") from None
         if not sep:
             raise ValueError(f"--bounds {name}= expects lo:hi, got {text!r}")
-    return out
-
-
-def _floats(items: Sequence[str], option: str) -> dict[str, float]:
-    out = {}
-    for name, text in parse_pairs(items, option).items():
-        try:
-            out[name] = float(text)
-        except ValueError:
-            raise ValueError(f"{option} {name}= expects a number, got {text!r}") from None
     return out
 
 
@@ -97,7 +88,8 @@ def add_tune_parser(sub) -> None:
         default=[],
         metavar="TERM=W",
         help="extra cost terms: reach, tv, effort, chatter (the control TV after the "
-        "transient), ptp (the error's peak-to-peak over the final success window)",
+        "transient), ptp (the error's peak-to-peak over the final success window), cart "
+        "(int x^2 dt, the cart's excursion; cart-pole only)",
     )
     p.add_argument(
         "--case",
@@ -312,7 +304,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 preset=args.bounds_preset,
                 cases=cases,
                 cost=cost,
-                weights=_floats(flat(args.weights), "--weights"),
+                weights=parse_floats(flat(args.weights), "--weights"),
                 checkpoint=args.checkpoint,
                 resume=args.resume,
                 on_iteration=on_iteration,

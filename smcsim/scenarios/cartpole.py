@@ -424,6 +424,39 @@ register(
         paper_table=TABLE_2,
     )
 )
+# the rig balance's disturbance: a force on the cart, matched with the motor's, so the
+# ideal controller F = -d holds the pole upright and the cart at rest with |F| <= RIG_DIST_N
+RIG_DIST_N = 2.0
+register(
+    Scenario(
+        "cartpole-balance-rig",
+        CARTPOLE,
+        "Ours, the balance a real rig could run: the swing-up's 10 N motor and +-1.5 m "
+        f"track, pole from 0.2 rad, d = {RIG_DIST_N:g} sin t N on the cart, 10 s. The "
+        "disturbance is matched: F = -d holds the pole upright and the cart at rest, within "
+        f"{RIG_DIST_N:g} of the 10 N. The balance law runs inside the swing-up controller "
+        "(capture by the law itself, the lean loop that centres the cart, braking before "
+        "the track's ends), the same for every law; PID-SMC with the swing-up's k = 5. "
+        "Success as for the swing-up: the "
+        "force within the limit, the slider limit never hit, |theta| < 0.05 rad and "
+        "|x| < 0.1 m over the last 2 s.",
+        {
+            "theta0": 0.2,
+            "force_limit": 10.0,
+            "track_limit": 1.5,
+            "dist": "sine",
+            "dist_amp": RIG_DIST_N,
+            "dist_omega": 1.0,
+            "dist_channel": "cart",
+            "swing_capture": "law",
+            "k": SWINGUP_K,
+            "transient": 5.0,
+        },
+        (10.0, 0.01, 0.001),
+        default_controller="swingup",
+        swingup_criteria=True,
+    )
+)
 register(
     Scenario(
         "cartpole-impulse",

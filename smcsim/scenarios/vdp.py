@@ -39,6 +39,13 @@ def params() -> dict[str, Param]:
         "true_stiffness": true_param("stiffness a in -a x1", 2.0),
         "true_damping": true_param("damping mu in mu (1 - x1^2) x2", 3.0),
         "true_input_gain": true_param("input gain b in b u", 1.0, low=0.0, low_open=True),
+        "u_limit": Param(
+            math.inf,
+            "actuator limit |u| <= u_limit (inf = none, as in the paper)",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
         "noise_x1": noise("x1"),
         "noise_x2": noise("x2"),
         "pid_kp": gain(100.0, "PID baseline Kp (ours, the paper gives none)", low=0.0),
@@ -58,6 +65,7 @@ def params() -> dict[str, Param]:
 
 def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     nominal = VanDerPolParams()
+    limit = float(v["u_limit"])
     truth = VanDerPolParams(
         true_value(v, batch, "true_stiffness", nominal.stiffness, n),
         true_value(v, batch, "true_damping", nominal.damping, n),
@@ -72,6 +80,7 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         physics_step=v["physics_step"],
         reference=Sine(v["ref_amp"], v["ref_omega"]),
         disturbance=disturbance_of(v, batch, n),
+        control_limits=None if math.isinf(limit) else (-limit, limit),
         input_sign=1.0,
     )
 

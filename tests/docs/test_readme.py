@@ -104,7 +104,7 @@ def workdir(tmp_path_factory):
 
 
 # commands that take minutes (a tuning run at the paper's budget on the MuJoCo cart-pole)
-SLOW = ("smcsim tune cartpole",)
+SLOW = ("smcsim tune cartpole", "smcsim benchmark")
 
 
 @pytest.mark.parametrize(
@@ -137,7 +137,7 @@ def test_the_readme_is_a_front_page():
 
 def test_every_option_of_the_synopsis_exists():
     synopsis = "\n".join(blocks("text", CLI_PAGE))
-    for command in ("list", "run", "compare", "tune", "robust"):
+    for command in ("list", "run", "compare", "tune", "robust", "benchmark"):
         helptext = run_cli(f"smcsim {command} --help", ROOT).stdout
         lines = [ln for ln in synopsis.splitlines() if ln.startswith(f"smcsim {command}")]
         assert lines, command

@@ -15,6 +15,7 @@ SHORT = {
     "cartpole-balance-surface": 1.0,
     "cartpole-impulse": 1.5,
     "cartpole-swingup": 4.0,
+    "cartpole-balance-rig": 2.0,
     "tank-leak": 60.0,
     "vdp-track": 3.0,
 }

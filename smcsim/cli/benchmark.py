@@ -1,0 +1,153 @@
+"""``smcsim benchmark``: every law tuned alike on one task, judged on the nominal plant and
+a held-out mismatch draw (:mod:`smcsim.tuning.benchmark`)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from smcsim.cli.common import (
+    add_backend_options,
+    check_outputs,
+    flat,
+    parse_floats,
+    print_table,
+)
+from smcsim.io import atomic_write_json
+
+__all__ = ["add_benchmark_parser", "cmd_benchmark"]
+
+
+def add_benchmark_parser(sub) -> None:
+    from smcsim.tuning import METHODS
+    from smcsim.tuning.benchmark import TASKS
+
+    p = sub.add_parser(
+        "benchmark",
+        help="tune every law alike on a task and judge each on a held-out mismatch draw",
+        description="Tune each law (pid, smc, pid-smc-eq, pid-smc, lqr, and PID-SMC with "
+        "the super-twisting and the discrete reaching law) with the same optimiser, "
+        "budget, seeds, cost and search-range rule, on the nominal plant and over a "
+        "mismatch envelope; judge each on the nominal plant and on a held-out draw; sweep "
+        "the effort weight for Pareto fronts. Defaults: the paper's budget (50 x 90), "
+        "5 seeds, 8 robust-tuning plants, 200 held-out plants.",
+    )
+    p.add_argument(
+        "task", choices=tuple(TASKS), help="the task (a scenario as the benchmark runs it)"
+    )
+    p.add_argument(
+        "--laws", default=None, help="comma-separated laws (default: every one that applies)"
+    )
+    p.add_argument("--optimizer", default="mpso", choices=METHODS)
+    p.add_argument("--particles", type=int, default=50, help="population size (default 50)")
+    p.add_argument("--iters", type=int, default=90, help="iterations (default 90)")
+    p.add_argument("--seeds", type=int, default=5, help="tuning seeds 0 .. N-1 (default 5)")
+    p.add_argument(
+        "--robust-samples",
+        type=int,
+        default=8,
+        metavar="M",
+        help="plants of the robust tuning (default 8; 0: no robust tuning)",
+    )
+    p.add_argument(
+        "--holdout", type=int, default=200, help="held-out plants per seed (default 200)"
+    )
+    p.add_argument(
+        "--sweep",
+        default="0,0.1,10,100",
+        metavar="F,F,...",
+        help="factors on the effort weight for the Pareto fronts (default 0,0.1,10,100; "
+        "the factor 1 is the table's run)",
+    )
+    p.add_argument(
+        "--weights",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="TERM=W",
+        help="the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
+    )
+    p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
+    p.add_argument("--png", metavar="PATH", help="write the Pareto fronts as PNG (matplotlib)")
+    p.add_argument("--checkpoint", metavar="PATH", help="keep finished units here (resumable)")
+    p.add_argument("--resume", action="store_true", help="start from --checkpoint's units")
+    add_backend_options(p, "tuning runs' populations")
+    p.set_defaults(func=cmd_benchmark)
+
+
+def _sweep(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--sweep expects comma-separated numbers, got {text!r}") from None
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    from smcsim.tuning.benchmark import TASKS, Budget, plot_pareto, run_benchmark
+    from smcsim.tuning.parallel import Backend
+
+    check_outputs(args, "json", "png", "checkpoint")
+    if args.resume and not args.checkpoint:
+        raise ValueError("--resume needs --checkpoint PATH")
+    if args.png:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise ValueError("--png needs matplotlib: pip install 'smcsim[plot]'") from None
+    budget = Budget(
+        args.optimizer,
+        args.particles,
+        args.iters,
+        args.seeds,
+        args.robust_samples,
+        args.holdout,
+        _sweep(args.sweep),
+    )
+    weights = parse_floats(flat(args.weights), "--weights") if args.weights else None
+    backend = Backend(
+        args.workers, args.scheduler, args.dask_local, args.connect_timeout, args.threads
+    )
+    task = TASKS[args.task]
+    laws = args.laws.split(",") if args.laws else None
+    print(f"benchmark {args.task}: {task.why}")
+    print(
+        f"  budget: {budget.optimizer} {budget.particles} x {budget.iters}, seeds "
+        f"0-{budget.seeds - 1}, robust tuning over {budget.samples} plants, "
+        f"{budget.holdout} held-out plants per seed; weights "
+        + ", ".join(f"{k} {v:g}" for k, v in (weights or task.weights).items())
+    )
+    print(f"  envelope: {' '.join(task.vary)}", flush=True)
+
+    def on_unit(number: int, total: int, unit: dict) -> None:
+        cost = "failed" if unit["cost"] is None else f"{unit['cost']:.4g}"
+        held = unit["holdout"]
+        judged = "" if held is None else f", held-out {100 * held['success_rate']:.1f} %"
+        print(
+            f"  [{number}/{total}] {unit['law']} {unit['mode']} seed {unit['seed']} effort "
+            f"x{unit['effort_factor']:g}: cost {cost}{judged} ({unit['wall_s']:.1f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    report = run_benchmark(
+        args.task,
+        laws=laws,
+        budget=budget,
+        weights=weights,
+        backend=backend,
+        checkpoint=args.checkpoint,
+        resume=args.resume,
+        on_unit=on_unit,
+    )
+    table = report["tables"]["summary"]
+    print_table([table["columns"], *table["rows"]])
+    print(f"  wall time {report['wall_time_s']:.1f} s on {report['backend']}")
+    if args.json:
+        report["command"] = "smcsim " + shlex.join(args.argv)
+        atomic_write_json(args.json, report)
+        print(f"wrote {args.json}")
+    if args.png:
+        plot_pareto(args.png, args.task, report["pareto"], report["control_units"])
+        print(f"wrote {args.png}")
+    return 0

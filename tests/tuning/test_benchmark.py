@@ -1,0 +1,159 @@
+"""The fair benchmark's machinery on a small budget: the table and fronts, the same numbers
+on every backend, resume after SIGKILL, and its inputs checked before any run."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from helpers import cli_argv
+
+from smcsim import scenarios as sc
+from smcsim.cli import main
+from smcsim.io import to_jsonable
+from smcsim.tuning.benchmark import LAWS, TASKS, Budget, front, run_benchmark
+from smcsim.tuning.parallel import Backend
+
+SMALL = Budget(particles=4, iters=2, seeds=2, samples=2, holdout=5, sweep=(0.0, 10.0))
+SMALL_ARGS = "--particles 4 --iters 2 --seeds 2 --robust-samples 2 --holdout 5 --sweep 0,10"
+
+
+def _numbers(report):
+    """Every unit's result without its wall time."""
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in report["results"]]
+
+
+def _dominated(p, q):
+    return q[0] <= p[0] and q[1] <= p[1] and (q[0] < p[0] or q[1] < p[1])
+
+
+def test_front_keeps_exactly_the_points_no_other_beats():
+    rng = np.random.default_rng(3)
+    pts = [tuple(p) for p in rng.random((40, 2))] + [(0.5, 0.5), (0.5, 0.5)]
+    kept = front(pts)
+    for i in kept:
+        assert not any(_dominated(pts[i], q) for q in pts)
+    for i in set(range(len(pts))) - set(kept):
+        assert any(_dominated(pts[i], q) for q in pts) or pts[i] in [pts[k] for k in kept]
+    assert [pts[i][0] for i in kept] == sorted(pts[i][0] for i in kept)
+
+
+@pytest.fixture(scope="module")
+def small_report():
+    return run_benchmark("vdp-track", laws=["pid", "pid-smc"], budget=SMALL)
+
+
+def test_the_table_has_every_law_and_mode_and_pools_the_seeds_draws(small_report):
+    rows = small_report["tables"]["summary"]["rows"]
+    assert [(r[0], r[1]) for r in rows] == [
+        (f"`{law}`", mode)
+        for law in ("pid", "pid-smc")
+        for mode in ("defaults", "nominal", "robust")
+    ]
+    for law in ("pid", "pid-smc"):
+        for mode in ("nominal", "robust"):
+            judged = [
+                r
+                for r in small_report["results"]
+                if r["law"] == law and r["mode"] == mode and r["holdout"]
+            ]
+            assert [r["seed"] for r in judged] == [0, 1]
+            assert all(r["holdout"]["samples"] == SMALL.holdout for r in judged)
+    # the sweep's runs are the first seed's nominal tuning with another effort weight
+    sweep = [r for r in small_report["results"] if r["effort_factor"] != 1.0]
+    assert {(r["law"], r["seed"], r["mode"]) for r in sweep} == {
+        ("pid", 0, "nominal"),
+        ("pid-smc", 0, "nominal"),
+    }
+    assert small_report["overrides"] == {"u_limit": 25.0}
+    for r in small_report["results"]:
+        assert r["nominal"]["max_abs_u"] <= 25.0 + 1e-9  # the task's actuator limit
+
+
+def test_every_pareto_front_is_non_dominated_and_covers_its_points(small_report):
+    for law, entry in small_report["pareto"].items():
+        pts = entry["points"]
+        assert pts, law
+        for key, kept in (("max_abs_u", "front_peak_u"), ("control_tv_steady", "front_steady_tv")):
+            xy = [(p["ise"], p[key]) for p in pts]
+            for i in entry[kept]:
+                assert not any(_dominated(xy[i], q) for q in xy)
+            for i in set(range(len(xy))) - set(entry[kept]):
+                assert any(_dominated(xy[i], xy[k]) or xy[i] == xy[k] for k in entry[kept])
+
+
+def test_the_defaults_row_scores_the_scenarios_own_gains(small_report):
+    config = sc.load("vdp-track", {"u_limit": 25.0})
+    unit = next(
+        r for r in small_report["results"] if r["law"] == "pid-smc" and r["mode"] == "defaults"
+    )
+    assert unit["gains"] == {n: config[n] for n in unit["gains"]}
+    run = sc.run(config, "pid-smc")
+    assert unit["nominal"]["ise"] == pytest.approx(sc.scenario_metrics(config, run)["ise"])
+
+
+def test_every_backend_gives_the_same_numbers(small_report):
+    procs = run_benchmark(
+        "vdp-track", laws=["pid", "pid-smc"], budget=SMALL, backend=Backend(workers=2)
+    )
+    assert _numbers(procs) == _numbers(small_report)
+
+
+def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
+    ck, out = tmp_path / "bench.ck.json", tmp_path / "bench.json"
+    args = f"benchmark vdp-track --laws pid,pid-smc {SMALL_ARGS} --checkpoint {ck} --json {out}"
+    argv = cli_argv(*args.split())
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if ck.exists():
+            done = len(json.loads(ck.read_text())["units"])
+            if done >= 3:
+                break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL  # killed mid-run, not finished
+    assert 3 <= len(json.loads(ck.read_text())["units"]) < 14
+    assert not out.exists()
+    assert main([*argv[3:], "--resume"]) == 0
+    assert _numbers(json.loads(out.read_text())) == _numbers(to_jsonable(small_report))
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--laws", "pid,bang-bang"], "unknown law 'bang-bang'"),
+        (["--sweep", "0,x"], "--sweep expects comma-separated numbers"),
+        (["--sweep", "-1"], "--sweep factors must be finite and >= 0"),
+        (["--seeds", "0"], "--seeds must be a whole number in [1, 1000]"),
+        (["--robust-samples", "-1"], "--robust-samples must be a whole number"),
+        (["--resume"], "--resume needs --checkpoint"),
+        (["--weights", "cart=1"], "weight cart weighs the cart's excursion: vdp-track has no cart"),
+        (["--weights", "speed=1"], "unknown cost weights ['speed']"),
+    ],
+)
+def test_bad_input_is_one_line_before_any_run(capsys, extra, message):
+    assert main(["benchmark", "vdp-track", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("smcsim: error: ") and message in err and err.count("\n") == 1
+
+
+def test_a_checkpoint_of_other_settings_is_refused(tmp_path, capsys):
+    ck = tmp_path / "ck.json"
+    ck.write_text(json.dumps({"meta": {"task": "tank-leak"}, "units": {}}))
+    assert main(["benchmark", "vdp-track", "--checkpoint", str(ck), "--resume"]) == 2
+    assert "holds a benchmark with other settings" in capsys.readouterr().err
+
+
+def test_every_task_runs_every_law_it_names():
+    for name, task in TASKS.items():
+        config = task.config()
+        assert config.name == task.scenario and task.vary
+        for law in LAWS.values():
+            assert law.controller in config.scenario.controllers, (name, law.label)

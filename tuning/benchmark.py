@@ -1,0 +1,531 @@
+"""The fair benchmark: every law tuned alike on one task, judged on the nominal plant and on
+a held-out mismatch draw, with Pareto fronts of tracking error against control activity.
+
+A :class:`Task` is a scenario with the overrides that make it the benchmark's (an
+actuator limit for Van der Pol), its cost weights and its mismatch envelope. Every law
+of :data:`LAWS` that applies is tuned with the same optimiser, budget, seeds, cost and
+search-range rule (the default range of each of its gains,
+:data:`smcsim.tuning.problem.DEFAULT_BOUNDS`, log-scaled where the table says so):
+
+- ``defaults``: the scenario's gains, untuned (the paper's, or ours where it gives none);
+- ``nominal``: tuned on the nominal plant, one run per seed;
+- ``robust``: tuned over ``samples`` plants of the envelope (the mean cost), per seed.
+
+Each tuned gain set is run on the nominal plant (ISE, peak ``|u|``, steady control TV,
+success) and on a held-out draw of ``holdout`` plants of the envelope, the draw of the
+seed (:mod:`smcsim.tuning.robust`; a nominal and a robust gain set of one seed meet the
+same plants). The effort weight's sweep (``sweep``, factors on the task's effort weight,
+nominal tuning, the first seed) gives each law's points of nominal ISE against peak
+``|u|`` and against steady TV, and their fronts: the points no other point of the law
+beats on both.
+
+The work is a list of units (law, mode, seed, effort factor), each a tuning run and its
+evaluation; a checkpoint holds the finished units (written atomically after each), so a
+killed benchmark resumes where it stopped and ends with the same results.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim._validate import check_size
+from smcsim.io import atomic_write_json
+from smcsim.study import run_study
+from smcsim.study.envelopes import CARTPOLE_ENVELOPE
+from smcsim.study.summary import wilson
+from smcsim.tuning.parallel import Backend
+from smcsim.tuning.problem import PENALTY, Space, TuningProblem, default_params
+from smcsim.tuning.robust import Envelope, holdout_report
+from smcsim.tuning.run import tune
+
+__all__ = [
+    "LAWS",
+    "MODES",
+    "TASKS",
+    "Budget",
+    "Law",
+    "Task",
+    "front",
+    "run_benchmark",
+]
+
+MODES = ("defaults", "nominal", "robust")
+
+
+@dataclass(frozen=True)
+class Law:
+    """A control law of the benchmark: a controller and the overrides that select it (a
+    reaching law)."""
+
+    label: str
+    controller: str
+    overrides: Mapping[str, str] = field(default_factory=dict)
+
+
+LAWS: dict[str, Law] = {
+    law.label: law
+    for law in (
+        Law("pid", "pid"),
+        Law("smc", "smc"),
+        Law("pid-smc-eq", "pid-smc-eq"),
+        Law("pid-smc", "pid-smc"),
+        Law("lqr", "lqr"),
+        Law("pid-smc/super-twisting", "pid-smc", {"reaching_law": "super-twisting"}),
+        Law("pid-smc/discrete", "pid-smc", {"reaching_law": "discrete"}),
+    )
+}
+
+
+@dataclass(frozen=True)
+class Task:
+    """A benchmark task: ``scenario`` with ``overrides``; ``weights`` of the cost's terms
+    (ours: at the scenario's PID-SMC gains each is about a tenth of the ISE); ``vary``, the
+    mismatch envelope of the robust tuning and the held-out draw; ``why``, what makes it
+    a task a rig could run (or that it is the paper's)."""
+
+    scenario: str
+    overrides: Mapping[str, Any]
+    weights: Mapping[str, float]
+    vary: tuple[str, ...]
+    why: str
+
+    def config(self) -> sc.ScenarioConfig:
+        return sc.load(self.scenario, self.overrides)
+
+
+TASKS: dict[str, Task] = {
+    "cartpole-balance-rig": Task(
+        "cartpole-balance-rig",
+        {},
+        {"effort": 3e-5, "chatter": 1e-4, "cart": 0.01},
+        CARTPOLE_ENVELOPE,
+        "10 N motor, +-1.5 m track, a matched 2 sin t N disturbance (F = -d rejects it "
+        "within 2 N); success on theta and the cart",
+    ),
+    "cartpole-balance": Task(
+        "cartpole-balance",
+        {},
+        {"effort": 1e-7, "chatter": 1e-6},
+        ("true_cart_mass=*0.7:1.3", "true_pole_mass=*0.7:1.3", "true_pole_com=*0.85:1.15"),
+        "the paper's task, for reproduction: no force or track limit",
+    ),
+    "vdp-track": Task(
+        "vdp-track",
+        {"u_limit": 25.0},
+        {"effort": 1e-8, "chatter": 1e-7},
+        ("true_stiffness=*0.8:1.2", "true_damping=*0.8:1.2", "true_input_gain=*0.8:1.2"),
+        "|u| <= 25 (ours): the ideal control y_d'' + a y_d - mu (1 - y_d^2) y_d' - d peaks at 10.4",
+    ),
+    "tank-leak": Task(
+        "tank-leak",
+        {},
+        {"effort": 1e-6, "chatter": 0.5},
+        ("true_discharge=*0.8:1.2", "true_radius=*0.95:1.05"),
+        "the paper's inflow limit [0, 400] L/h",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Budget:
+    """The tuning budget every law gets: optimiser, population, iterations, seeds; the
+    robust tuning's ``samples`` plants (0: no robust tuning); the held-out draw's size;
+    the effort weight's ``sweep`` factors (besides 1)."""
+
+    optimizer: str = "mpso"
+    particles: int = 50
+    iters: int = 90
+    seeds: int = 5
+    samples: int = 8
+    holdout: int = 200
+    sweep: tuple[float, ...] = (0.0, 0.1, 10.0, 100.0)
+
+    def __post_init__(self) -> None:
+        check_size("particles", self.particles)
+        check_size("iters", self.iters)
+        check_size("seeds", self.seeds)
+        check_size("holdout", self.holdout)
+        check_size("robust_samples", self.samples)
+        for f in self.sweep:
+            if not (math.isfinite(f) and f >= 0):
+                raise ValueError(f"--sweep factors must be finite and >= 0, got {f}")
+
+
+def _unit_key(law: str, mode: str, seed: int, scale: float) -> str:
+    return f"{law}|{mode}|{seed}|{scale:g}"
+
+
+def units(laws: Sequence[str], budget: Budget) -> list[tuple[str, str, int, float]]:
+    """The benchmark's work in order: per law its defaults, each seed's nominal and robust
+    tuning, then the effort sweep on the first seed."""
+    out = []
+    for law in laws:
+        out.append((law, "defaults", 0, 1.0))
+        for seed in range(budget.seeds):
+            out.append((law, "nominal", seed, 1.0))
+            if budget.samples:
+                out.append((law, "robust", seed, 1.0))
+        out.extend((law, "nominal", 0, s) for s in budget.sweep if s != 1.0)
+    return out
+
+
+def applicable(task: Task, laws: Sequence[str] | None = None) -> list[str]:
+    """The laws of ``laws`` (default: all) that run on ``task``; ``ValueError`` naming an
+    unknown one."""
+    names = list(LAWS) if laws is None else list(laws)
+    unknown = [n for n in names if n not in LAWS]
+    if unknown:
+        raise ValueError(f"unknown law {unknown[0]!r}; laws: {', '.join(LAWS)}")
+    controllers = task.config().scenario.controllers
+    return [n for n in names if LAWS[n].controller in controllers]
+
+
+def _setup(task: Task, law: Law) -> tuple[sc.ScenarioConfig, str, tuple[str, ...]]:
+    """The configuration, the controller run and the gains tuned of ``law`` on ``task``: on
+    a swing-up scenario the law is the swing-up controller's balance law."""
+    config = task.config()
+    if config.scenario.default_controller == "swingup":
+        config = config.with_overrides({"balance_law": law.controller, **law.overrides})
+        controller = "swingup"
+    else:
+        config = config.with_overrides(dict(law.overrides))
+        controller = law.controller
+    return config, controller, default_params(law.controller, config)
+
+
+def _nominal(config: sc.ScenarioConfig, controller: str, gains: Mapping[str, float]) -> dict:
+    run = config.with_overrides(dict(gains))
+    result = sc.run(run, controller)
+    m = sc.scenario_metrics(run, result)
+    out = {
+        "status": result.status[0].value,
+        "success": bool(m["success"]),
+        "ise": m["ise"],
+        "max_abs_u": m["max_abs_u"],
+        "control_tv_steady": m["control_tv_steady"],
+    }
+    if config.scenario.plant == "cartpole":
+        out["max_abs_cart_position_m"] = m["max_abs_cart_position_m"]
+    return out
+
+
+def _holdout_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        "successes": int(entry["successes"]),
+        "samples": int(entry["samples"]),
+        "success_rate": float(entry["success_rate"]),
+        "success_rate_95ci": [float(x) for x in entry["success_rate_95ci"]],
+    }
+
+
+def run_unit(
+    task: Task,
+    law_name: str,
+    mode: str,
+    seed: int,
+    scale: float,
+    budget: Budget,
+    backend: Backend,
+) -> dict[str, Any]:
+    """One unit: tune (unless ``defaults``), then judge on the nominal plant and, at the
+    task's weights, on the seed's held-out draw."""
+    law = LAWS[law_name]
+    config, controller, params = _setup(task, law)
+    weights = dict(task.weights)
+    weights["effort"] = weights.get("effort", 0.0) * scale
+    env = Envelope(task.vary, budget.samples or None, holdout=budget.holdout)
+    t0 = time.perf_counter()
+    report: dict[str, Any] = {}
+    if mode == "defaults":
+        problem = TuningProblem(config, controller, Space.make(params), weights=weights)
+        gains = {n: float(config[n]) for n in params}
+        cost = float(problem.score(np.array([[gains[n] for n in params]]))[0])
+    else:
+        report, _, problem = tune(
+            config,
+            controller,
+            params=params,
+            method=budget.optimizer,
+            particles=budget.particles,
+            iters=budget.iters,
+            seed=seed,
+            weights=weights,
+            envelope=env if mode == "robust" else None,
+            backend=backend,
+            validation=[],
+        )
+        gains, cost = report["best_gains"], report["best_cost"]
+    out: dict[str, Any] = {
+        "law": law_name,
+        "mode": mode,
+        "seed": seed,
+        "effort_factor": scale,
+        "gains": gains,
+        "cost": cost if cost < PENALTY else None,
+        "nominal": _nominal(config, controller, gains),
+        "holdout": None,
+    }
+    if scale == 1.0:
+        if mode == "robust":
+            entry = report["holdout"]["gains"]["tuned"]
+        else:
+            entry = holdout_report(
+                problem,
+                controller,
+                env,
+                seed,
+                {"tuned": gains},
+                lambda study: run_study(study, threads=backend.threads),
+            )[0]["tuned"]
+        out["holdout"] = _holdout_entry(entry)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def front(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats on both coordinates (lower is better;
+    a point equal to another on both is kept once), in order of the first coordinate."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    kept: list[int] = []
+    best = math.inf
+    for i in order:
+        if points[i][1] < best:
+            kept.append(i)
+            best = points[i][1]
+    return kept
+
+
+def _fmt(x: float | None, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    return f"{x:.{digits}g}"
+
+
+def _mean_sd(values: Sequence[float | None]) -> str:
+    done = [v for v in values if v is not None]
+    if not done:
+        return "failed"
+    failed = len(values) - len(done)
+    text = _fmt(float(np.mean(done)))
+    if len(done) > 1:
+        text += f" ± {_fmt(float(np.std(done, ddof=1)), 2)}"
+    return text + (f" ({failed} failed)" if failed else "")
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    done = [v for v in values if v is not None]
+    return float(np.median(done)) if done else None
+
+
+def summary_rows(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> list[list[str]]:
+    """The table: per law and mode, the tuned cost over seeds (mean ± sd), the medians over
+    seeds of the nominal ISE, peak |u| and steady TV, the nominal successes, the held-out
+    success pooled over the seeds' draws with its Wilson interval, and the wall time."""
+    rows = []
+    for law in laws:
+        for mode in MODES:
+            mine = [r for r in results if r["law"] == law and r["mode"] == mode and r["holdout"]]
+            if not mine:
+                continue
+            nom = [r["nominal"] for r in mine]
+            wins = sum(r["holdout"]["successes"] for r in mine)
+            n = sum(r["holdout"]["samples"] for r in mine)
+            lo, hi = wilson(wins, n)
+            rows.append(
+                [
+                    f"`{law}`",
+                    mode if mode != "nominal" else "nominal",
+                    _mean_sd([r["cost"] for r in mine]),
+                    _fmt(_median([m["ise"] for m in nom])),
+                    _fmt(_median([m["max_abs_u"] for m in nom]), 3),
+                    _fmt(_median([m["control_tv_steady"] for m in nom]), 3),
+                    f"{sum(m['success'] for m in nom)} of {len(nom)}",
+                    f"{100 * wins / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]",
+                    f"{sum(r['wall_s'] for r in mine):.0f}",
+                ]
+            )
+    return rows
+
+
+COLUMNS = [
+    "law",
+    "gains",
+    "cost, mean ± sd over seeds",
+    "nominal ISE (median)",
+    "peak abs u (median)",
+    "steady TV (median)",
+    "nominal success",
+    "held-out success %, [95 % CI]",
+    "wall (s)",
+]
+
+
+def pareto(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> dict[str, Any]:
+    """Per law, the sweep's points (effort factor, nominal ISE, peak |u|, steady TV) of the
+    runs that stayed up, and the indices of its two fronts."""
+    out = {}
+    for law in laws:
+        pts = sorted(
+            (
+                r
+                for r in results
+                if r["law"] == law
+                and r["mode"] == "nominal"
+                and r["seed"] == 0
+                and r["nominal"]["status"] == "ok"
+                and r["nominal"]["ise"] is not None
+            ),
+            key=lambda r: r["effort_factor"],
+        )
+        points = [
+            {
+                "effort_factor": r["effort_factor"],
+                "ise": r["nominal"]["ise"],
+                "max_abs_u": r["nominal"]["max_abs_u"],
+                "control_tv_steady": r["nominal"]["control_tv_steady"] or 0.0,
+            }
+            for r in pts
+        ]
+        out[law] = {
+            "points": points,
+            "front_peak_u": front([(p["ise"], p["max_abs_u"]) for p in points]),
+            "front_steady_tv": front([(p["ise"], p["control_tv_steady"]) for p in points]),
+        }
+    return out
+
+
+def plot_pareto(path: str | Path, name: str, fronts: Mapping[str, Any], units: str) -> None:
+    """The two fronts of every law as one PNG (matplotlib, written atomically)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from smcsim.io import atomic_write_bytes
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for law, entry in fronts.items():
+        pts = entry["points"]
+        for ax, key, idx in (
+            (axes[0], "max_abs_u", entry["front_peak_u"]),
+            (axes[1], "control_tv_steady", entry["front_steady_tv"]),
+        ):
+            if not pts:
+                continue
+            (line,) = ax.plot(
+                [pts[i][key] for i in idx], [pts[i]["ise"] for i in idx], "-o", label=law
+            )
+            ax.plot([p[key] for p in pts], [p["ise"] for p in pts], "x", color=line.get_color())
+    axes[0].set_xlabel(f"peak |u| ({units})")
+    axes[1].set_xlabel(f"steady control TV ({units})")
+    for ax in axes:
+        ax.set_ylabel("nominal ISE")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"{name}: fronts of the effort-weight sweep (x: dominated points)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue(), "--png")
+
+
+def run_benchmark(
+    name: str,
+    *,
+    laws: Sequence[str] | None = None,
+    budget: Budget | None = None,
+    weights: Mapping[str, float] | None = None,
+    backend: Backend | None = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
+    on_unit: Callable[[int, int, dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """The benchmark of task ``name`` (:data:`TASKS`) as a JSON-ready report: the settings,
+    every unit's result, the table (``tables.summary``) and the Pareto fronts.
+
+    ``weights`` replace the task's cost weights; ``checkpoint``: where finished units are
+    kept, ``resume``: start from them (``ValueError`` if they belong to other settings).
+    """
+    if name not in TASKS:
+        raise ValueError(f"unknown benchmark task {name!r}; tasks: {', '.join(TASKS)}")
+    task = TASKS[name]
+    if weights is not None:
+        task = Task(task.scenario, task.overrides, dict(weights), task.vary, task.why)
+    budget = budget or Budget()
+    backend = backend or Backend()
+    names = applicable(task, laws)
+    if not names:
+        raise ValueError(f"none of the laws given runs on {name}")
+    for law in names:  # every law's scenario, gains and cost, checked before any run
+        config, controller, params = _setup(task, LAWS[law])
+        if not params:
+            raise ValueError(f"{law} has no gain to tune on {name}")
+        TuningProblem(config, controller, Space.make(params), weights=dict(task.weights))
+    meta = {
+        "task": name,
+        "scenario": task.scenario,
+        "overrides": dict(task.overrides),
+        "weights": dict(task.weights),
+        "vary": list(task.vary),
+        "laws": names,
+        "budget": {
+            "optimizer": budget.optimizer,
+            "particles": budget.particles,
+            "iters": budget.iters,
+            "seeds": budget.seeds,
+            "samples": budget.samples,
+            "holdout": budget.holdout,
+            "sweep": list(budget.sweep),
+        },
+    }
+    done: dict[str, dict[str, Any]] = {}
+    if checkpoint is not None and resume and Path(checkpoint).exists():
+        try:
+            saved = json.loads(Path(checkpoint).read_text())
+        except (OSError, ValueError) as err:
+            raise ValueError(
+                f"--checkpoint {checkpoint}: not a benchmark checkpoint ({err})"
+            ) from None
+        if saved.get("meta") != meta:
+            raise ValueError(
+                f"--resume: {checkpoint} holds a benchmark with other settings; "
+                "give the same task, laws, budget and weights, or another --checkpoint"
+            )
+        done = dict(saved["units"])
+    work = units(names, budget)
+    t0 = time.perf_counter()
+    results = []
+    for number, (law, mode, seed, scale) in enumerate(work):
+        key = _unit_key(law, mode, seed, scale)
+        if key not in done:
+            done[key] = run_unit(task, law, mode, seed, scale, budget, backend)
+            if checkpoint is not None:
+                atomic_write_json(checkpoint, {"meta": meta, "units": done}, "--checkpoint")
+        results.append(done[key])
+        if on_unit is not None:
+            on_unit(number + 1, len(work), done[key])
+    config, controller, _ = _setup(task, LAWS[names[0]])
+    return {
+        **meta,
+        "why": task.why,
+        "results": results,
+        "pareto": pareto(results, names),
+        "tables": {"summary": {"columns": COLUMNS, "rows": summary_rows(results, names)}},
+        "control_units": sc.build(config, controller).spec.control_units,
+        "backend": backend.describe(),
+        "wall_time_s": time.perf_counter() - t0,
+        "units_total_wall_s": sum(r["wall_s"] for r in results),
+    }
