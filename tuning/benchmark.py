@@ -356,6 +356,27 @@ def summary_rows(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> l
     return rows
 
 
+def summary_values(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> dict[str, str]:
+    """The table's figures that the docs quote, as text: ``LAW.MODE.held_out`` (pooled
+    held-out success, %), ``.ise`` (median nominal ISE), ``.peak_u`` (median peak
+    ``|u|``) and ``.tv`` (median steady TV); a law's ``/`` is written ``-``."""
+    out = {}
+    for law in laws:
+        for mode in MODES:
+            mine = [r for r in results if r["law"] == law and r["mode"] == mode and r["holdout"]]
+            if not mine:
+                continue
+            key = f"{law.replace('/', '-')}.{mode}"
+            wins = sum(r["holdout"]["successes"] for r in mine)
+            n = sum(r["holdout"]["samples"] for r in mine)
+            nom = [r["nominal"] for r in mine]
+            out[f"{key}.held_out"] = f"{100 * wins / n:.1f} %"
+            out[f"{key}.ise"] = _fmt(_median([m["ise"] for m in nom]))
+            out[f"{key}.peak_u"] = _fmt(_median([m["max_abs_u"] for m in nom]), 3)
+            out[f"{key}.tv"] = _fmt(_median([m["control_tv_steady"] for m in nom]), 3)
+    return out
+
+
 COLUMNS = [
     "law",
     "gains",
@@ -524,6 +545,10 @@ def run_benchmark(
         "results": results,
         "pareto": pareto(results, names),
         "tables": {"summary": {"columns": COLUMNS, "rows": summary_rows(results, names)}},
+        "values": {
+            **summary_values(results, names),
+            "units_wall": f"{sum(r['wall_s'] for r in results):.0f} s",
+        },
         "control_units": sc.build(config, controller).spec.control_units,
         "backend": backend.describe(),
         "wall_time_s": time.perf_counter() - t0,
