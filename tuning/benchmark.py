@@ -326,33 +326,50 @@ def _median(values: Sequence[float | None]) -> float | None:
     return float(np.median(done)) if done else None
 
 
-def summary_rows(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> list[list[str]]:
-    """The table: per law and mode, the tuned cost over seeds (mean ± sd), the medians over
-    seeds of the nominal ISE, peak |u| and steady TV, the nominal successes, the held-out
-    success pooled over the seeds' draws with its Wilson interval, and the wall time."""
-    rows = []
+def _judged(results: Sequence[Mapping[str, Any]], laws: Sequence[str]):
+    """Per law and mode with held-out runs: its units, the medians over seeds of their
+    nominal ISE, peak |u| and steady TV (as text), and the held-out successes and samples
+    pooled over the seeds' draws."""
     for law in laws:
         for mode in MODES:
             mine = [r for r in results if r["law"] == law and r["mode"] == mode and r["holdout"]]
             if not mine:
                 continue
             nom = [r["nominal"] for r in mine]
-            wins = sum(r["holdout"]["successes"] for r in mine)
-            n = sum(r["holdout"]["samples"] for r in mine)
-            lo, hi = wilson(wins, n)
-            rows.append(
-                [
-                    f"`{law}`",
-                    mode if mode != "nominal" else "nominal",
-                    _mean_sd([r["cost"] for r in mine]),
-                    _fmt(_median([m["ise"] for m in nom])),
-                    _fmt(_median([m["max_abs_u"] for m in nom]), 3),
-                    _fmt(_median([m["control_tv_steady"] for m in nom]), 3),
-                    f"{sum(m['success'] for m in nom)} of {len(nom)}",
-                    f"{100 * wins / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]",
-                    f"{sum(r['wall_s'] for r in mine):.0f}",
-                ]
+            yield (
+                law,
+                mode,
+                mine,
+                {
+                    "ise": _fmt(_median([m["ise"] for m in nom])),
+                    "peak_u": _fmt(_median([m["max_abs_u"] for m in nom]), 3),
+                    "tv": _fmt(_median([m["control_tv_steady"] for m in nom]), 3),
+                    "wins": sum(r["holdout"]["successes"] for r in mine),
+                    "n": sum(r["holdout"]["samples"] for r in mine),
+                },
             )
+
+
+def summary_rows(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> list[list[str]]:
+    """The table: per law and mode, the tuned cost over seeds (mean ± sd), the medians over
+    seeds of the nominal ISE, peak |u| and steady TV, the nominal successes, the held-out
+    success pooled over the seeds' draws with its Wilson interval, and the wall time."""
+    rows = []
+    for law, mode, mine, st in _judged(results, laws):
+        lo, hi = wilson(st["wins"], st["n"])
+        rows.append(
+            [
+                f"`{law}`",
+                mode,
+                _mean_sd([r["cost"] for r in mine]),
+                st["ise"],
+                st["peak_u"],
+                st["tv"],
+                f"{sum(r['nominal']['success'] for r in mine)} of {len(mine)}",
+                f"{100 * st['wins'] / st['n']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]",
+                f"{sum(r['wall_s'] for r in mine):.0f}",
+            ]
+        )
     return rows
 
 
@@ -361,19 +378,11 @@ def summary_values(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) ->
     held-out success, %), ``.ise`` (median nominal ISE), ``.peak_u`` (median peak
     ``|u|``) and ``.tv`` (median steady TV); a law's ``/`` is written ``-``."""
     out = {}
-    for law in laws:
-        for mode in MODES:
-            mine = [r for r in results if r["law"] == law and r["mode"] == mode and r["holdout"]]
-            if not mine:
-                continue
-            key = f"{law.replace('/', '-')}.{mode}"
-            wins = sum(r["holdout"]["successes"] for r in mine)
-            n = sum(r["holdout"]["samples"] for r in mine)
-            nom = [r["nominal"] for r in mine]
-            out[f"{key}.held_out"] = f"{100 * wins / n:.1f} %"
-            out[f"{key}.ise"] = _fmt(_median([m["ise"] for m in nom]))
-            out[f"{key}.peak_u"] = _fmt(_median([m["max_abs_u"] for m in nom]), 3)
-            out[f"{key}.tv"] = _fmt(_median([m["control_tv_steady"] for m in nom]), 3)
+    for law, mode, _, st in _judged(results, laws):
+        key = f"{law.replace('/', '-')}.{mode}"
+        out[f"{key}.held_out"] = f"{100 * st['wins'] / st['n']:.1f} %"
+        for name in ("ise", "peak_u", "tv"):
+            out[f"{key}.{name}"] = st[name]
     return out
 
 

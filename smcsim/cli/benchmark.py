@@ -9,6 +9,7 @@ import sys
 
 from smcsim.cli.common import (
     add_backend_options,
+    add_weights_option,
     check_outputs,
     flat,
     parse_floats,
@@ -60,13 +61,9 @@ def add_benchmark_parser(sub) -> None:
         help="factors on the effort weight for the Pareto fronts (default 0,0.1,10,100; "
         "the factor 1 is the table's run)",
     )
-    p.add_argument(
-        "--weights",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar="TERM=W",
-        help="the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
+    add_weights_option(
+        p,
+        "the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
     )
     p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
     p.add_argument("--png", metavar="PATH", help="write the Pareto fronts as PNG (matplotlib)")

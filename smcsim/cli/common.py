@@ -16,6 +16,7 @@ __all__ = [
     "add_backend_options",
     "add_set_option",
     "add_vary_options",
+    "add_weights_option",
     "check_outputs",
     "flat",
     "note",
@@ -136,6 +137,13 @@ def add_vary_options(p: argparse.ArgumentParser, samples_help: str) -> None:
         "name=a,b,c (list), name=*lo:hi (relative to the nominal value)",
     )
     p.add_argument("--samples", type=int, default=None, help=samples_help)
+
+
+def add_weights_option(p: argparse.ArgumentParser, helptext: str) -> None:
+    """``--weights TERM=W ...``: the cost's weighted terms."""
+    p.add_argument(
+        "--weights", nargs="+", action="append", default=[], metavar="TERM=W", help=helptext
+    )
 
 
 def add_backend_options(p: argparse.ArgumentParser, what: str) -> None:

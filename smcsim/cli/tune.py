@@ -14,6 +14,7 @@ from smcsim.cli.common import (
     add_backend_options,
     add_set_option,
     add_vary_options,
+    add_weights_option,
     check_outputs,
     flat,
     parse_floats,
@@ -81,13 +82,9 @@ def add_tune_parser(sub) -> None:
         default=None,
         help="ise (eq. 17; default) or swingup (default for cartpole-swingup)",
     )
-    p.add_argument(
-        "--weights",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar="TERM=W",
-        help="extra cost terms: reach, tv, effort, chatter (the control TV after the "
+    add_weights_option(
+        p,
+        "extra cost terms: reach, tv, effort, chatter (the control TV after the "
         "transient), ptp (the error's peak-to-peak over the final success window), cart "
         "(int x^2 dt, the cart's excursion; cart-pole only)",
     )
