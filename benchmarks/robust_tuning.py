@@ -18,6 +18,9 @@
   balance gains tuned over ``--swing-plants`` plants (cost ``swingup``, risk ``mean``) at
   a reduced budget (``--swing-particles`` x ``--swing-iters``; stated in the table) on the
   same draw, with the nominal swing-up time. Targets: >= 95 % held out, nominal time <= 2.2 s.
+  Beside them, the full-force energy pump (:func:`smcsim.study.pump_limit.full_force_pump`)
+  on each held-out plant: the plants it brings to upright energy before the success
+  window opens, with the cart on its track, the reference the target is read against.
 - ``wilson``: the 95 % Wilson interval of a held-out success rate for several held-out
   sizes (closed form), to choose ``--holdout``, and the chance that M tuning plants
   include one from a region of the envelope of a given share (``1 - (1 - p)^M``), to
@@ -43,6 +46,7 @@ import numpy as np
 
 import smcsim
 from smcsim.io import atomic_write_json
+from smcsim.plants.cartpole import CartPoleParams
 from smcsim.sim.metrics import swingup_metrics
 from smcsim.study import Study, run_study, summarize, wilson
 from smcsim.study.envelopes import (
@@ -50,6 +54,7 @@ from smcsim.study.envelopes import (
     WIDE_CARTPOLE_ENVELOPE,
     WIDE_CARTPOLE_SENSOR_NOISE,
 )
+from smcsim.study.pump_limit import full_force_pump
 from smcsim.tuning import tune
 from smcsim.tuning.parallel import Backend
 from smcsim.tuning.robust import Envelope
@@ -230,6 +235,56 @@ def _halves(rows: list[dict[str, Any]]) -> list[list[str]]:
     return out
 
 
+def _pump_reference(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], np.ndarray]:
+    """The full-force energy pump on each held-out plant: its table, and the plants it
+    brings to upright energy before the success window opens, on the track."""
+    config = smcsim.load("cartpole-swingup")
+    v = config.values
+
+    def col(name: str) -> np.ndarray:
+        return np.array([r[name] for r in rows], dtype=float)
+
+    params = CartPoleParams(
+        cart_mass=col("true_cart_mass"),
+        pole_mass=col("true_pole_mass"),
+        pole_inertia=col("true_pole_inertia"),
+        pole_com=col("true_pole_com"),
+        hinge_damping=col("true_hinge_damping"),
+    )
+    reach = full_force_pump(
+        params,
+        force_limit=v["force_limit"] * col("true_motor_gain"),
+        track_limit=v["track_limit"],
+        slider_friction=col("true_slider_friction"),
+        horizon=v["duration"] - 2.0,  # the swing-up's success window is the last 2 s
+        control_period=v["control_period"],
+        physics_step=v["physics_step"],
+    )
+    ok = np.array([bool(r["success"]) for r in rows])
+    reached, n = reach.reached, len(rows)
+    lo, hi = wilson(int(reached.sum()), n)
+    table = {
+        "columns": [
+            f"held-out plants ({n})",
+            "plants [95 % CI]",
+            "the shipped defaults succeed on",
+        ],
+        "rows": [
+            [
+                "the full-force pump reaches upright energy before the last 2 s, on the track",
+                f"{reached.sum()} ({100 * reached.mean():.1f} % [{100 * lo:.1f}, {100 * hi:.1f}])",
+                f"{ok[reached].sum()} of {reached.sum()}",
+            ],
+            [
+                "it does not",
+                f"{(~reached).sum()}",
+                f"{ok[~reached].sum()} of {(~reached).sum()}",
+            ],
+        ],
+    }
+    return table, reached
+
+
 def _nominal_swingup_time(overrides: dict[str, Any]) -> float | None:
     config = smcsim.load("cartpole-swingup", overrides)
     result = smcsim.run(config)
@@ -245,6 +300,12 @@ def swingup(particles: int, iters: int, plants: int, values: dict[str, str]) -> 
     failed = [r for r in rows if not r["success"]]
     hanging = sum((r["final_max_abs_theta_rad"] or 0.0) > np.pi / 2 for r in failed)
     values["swing_failed_hanging"] = f"{hanging} of {len(failed)}"
+    ceiling, reached = _pump_reference(rows)
+    values["swing_pump_reached"] = f"{100 * reached.mean():.1f} %"
+    values["swing_pump_unreached"] = f"{(~reached).sum()} of {reached.size}"
+    if not reached.all():
+        damping = np.array([r["true_hinge_damping"] for r in rows])
+        values["swing_pump_unreached_damping"] = f"{damping[~reached].min():.3g}"
     config = smcsim.load("cartpole-swingup", dict(WIDE_CARTPOLE_SENSOR_NOISE))
     env = Envelope(WIDE_CARTPOLE_ENVELOPE, samples=plants, holdout=200, holdout_seed=holdout_seed)
     t0 = time.perf_counter()
@@ -304,13 +365,15 @@ def swingup(particles: int, iters: int, plants: int, values: dict[str, str]) -> 
             ],
             "rows": _halves(rows),
         },
+        "swingup_ceiling": ceiling,
         "swingup_targets": {
             "columns": ["", "measured", "target"],
             "rows": [
                 [
                     "robust-tuned swing-up over the wide envelope",
                     f"{_pct(tuned)}; nominal time "
-                    + ("failed" if times["tuned"] is None else f"{times['tuned']:.2f} s"),
+                    + ("failed" if times["tuned"] is None else f"{times['tuned']:.2f} s")
+                    + f"; the full-force pump reaches {100 * reached.mean():.1f} % of the draw",
                     f">= 95 % held out, nominal <= 2.2 s: {_verdict(met)}",
                 ]
             ],
@@ -360,7 +423,7 @@ def main() -> None:
     p.add_argument("--backend-repeats", type=int, default=2)
     p.add_argument("--swing-particles", type=int, default=20)
     p.add_argument("--swing-iters", type=int, default=15)
-    p.add_argument("--swing-plants", type=int, default=8)
+    p.add_argument("--swing-plants", type=int, default=16)
     p.add_argument("--only", choices=("balance", "backends", "swingup", "wilson"))
     p.add_argument("--json", metavar="PATH")
     args = p.parse_args()
