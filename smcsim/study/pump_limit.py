@@ -6,13 +6,13 @@ A swing-up from hanging must raise the pendulum's energy ``E = J theta'^2 / 2 + 
 x'' - b theta'^2``, and ``x''`` rises with the force ``F``, so at every instant the
 largest pumping power comes from the full motor force against ``theta' cos theta``: ``F =
 -F_max sign(theta' cos theta)``. :func:`full_force_pump` runs that pump on the *true*
-plant, which it is given, with what no controller has: no delay, no sensor noise, the
-true force limit, hinge damping and slider friction. It brakes at full force once the
-cart, decelerating at ``brake_fraction (F_max - friction) / (M + m)``, would stop past
-``track_limit - track_margin``. A plant it cannot bring to within ``energy_tolerance m g
-l`` of upright energy before ``horizon`` without the cart reaching the track's end is one
-where an energy-pumping swing-up has no margin left: greedy pumping is not proven
-optimal, so this is a reference, not a bound on every controller.
+plant, which it is given: it knows the true force limit, hinge damping and slider
+friction and, unlike a controller, works without delay or sensor noise. It brakes at
+full force once the cart, decelerating at ``brake_fraction (F_max - friction) / (M +
+m)``, would stop past ``track_limit - track_margin``. A plant it cannot bring to within
+``energy_tolerance m g l`` of upright energy before ``horizon``, without the cart reaching
+the track's end, is one where an energy-pumping swing-up has no margin left: greedy
+pumping is not proven optimal, so this is a reference, not a bound on every controller.
 
 The plant is integrated as MuJoCo integrates the shipped model (semi-implicit Euler,
 ``physics_step``), the force held over each ``control_period``; slider friction is
