@@ -114,6 +114,9 @@ def run_study(
         raise ValueError("give --scheduler or --dask-local, not both")
     if dask_local is not None:
         check_size("dask_local", dask_local)
+    if workers != 1 and (scheduler is not None or dask_local is not None):
+        option = "--scheduler" if scheduler is not None else "--dask-local"
+        raise ValueError(f"--workers is for local processes; with {option}, leave it out")
     if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
         raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
     if resume and csv is None:
