@@ -457,8 +457,9 @@ def plot_pareto(path: str | Path, name: str, fronts: Mapping[str, Any], units: s
                 [pts[i][key] for i in idx], [pts[i]["ise"] for i in idx], "-o", label=law
             )
             ax.plot([p[key] for p in pts], [p["ise"] for p in pts], "x", color=line.get_color())
-    axes[0].set_xlabel(f"peak |u| ({units})")
-    axes[1].set_xlabel(f"steady control TV ({units})")
+    unit = f" ({units})" if units else ""  # Van der Pol's control has no unit
+    axes[0].set_xlabel(f"peak |u|{unit}")
+    axes[1].set_xlabel(f"steady control TV{unit}")
     for ax in axes:
         ax.set_ylabel("nominal ISE")
         ax.set_yscale("log")
