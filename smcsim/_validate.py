@@ -141,3 +141,29 @@ def check_size(name: str, value: object) -> int:
     if not whole or not low <= value <= high:
         raise ValueError(f"{option} must be a whole number in [{low}, {high}], got {value!r}")
     return int(value)
+
+
+def check_backend(
+    workers: int,
+    scheduler: str | None,
+    dask_local: int | None,
+    threads: int | None,
+    connect_timeout: float,
+) -> None:
+    """Where a tuning run or a study runs: local worker processes, an existing Dask
+    ``scheduler`` or a new loopback cluster of ``dask_local`` workers, one at a time, each
+    size in range and ``connect_timeout`` in (0, 3600] s; else ``ValueError`` naming the
+    options."""
+    check_size("workers", workers)
+    if threads is not None:
+        check_size("threads", threads)
+    if scheduler is not None and dask_local is not None:
+        raise ValueError("give --scheduler or --dask-local, not both")
+    if dask_local is not None:
+        check_size("dask_local", dask_local)
+    if scheduler is not None and workers != 1:
+        raise ValueError("--workers is for local processes; with --scheduler, leave it out")
+    if dask_local is not None and workers != 1:
+        raise ValueError("give --workers or --dask-local, not both")
+    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
+        raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from smcsim._validate import check_size
+from smcsim._validate import check_backend
 from smcsim.network import CONNECT_TIMEOUT_S
 from smcsim.processes import spawn_pool, stop_pool
 from smcsim.study.core import default_threads
@@ -55,20 +55,9 @@ class Backend:
     threads: int | None = None
 
     def __post_init__(self) -> None:
-        check_size("workers", self.workers)
-        if self.threads is not None:
-            check_size("threads", self.threads)
-        if self.scheduler is not None and self.dask_local is not None:
-            raise ValueError("give --scheduler or --dask-local, not both")
-        if self.dask_local is not None:
-            check_size("dask_local", self.dask_local)
-        if self.scheduler is not None and (self.workers != 1):
-            raise ValueError("--workers is for local processes; with --scheduler, leave it out")
-        if self.dask_local is not None and self.workers != 1:
-            raise ValueError("give --workers or --dask-local, not both")
-        timeout = self.connect_timeout
-        if not (isinstance(timeout, int | float) and 0 < timeout <= 3600):
-            raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {timeout}")
+        check_backend(
+            self.workers, self.scheduler, self.dask_local, self.threads, self.connect_timeout
+        )
 
     @property
     def parallel(self) -> bool:

@@ -20,7 +20,7 @@ from concurrent.futures import as_completed
 from dataclasses import dataclass
 from typing import Any
 
-from smcsim._validate import check_size
+from smcsim._validate import check_backend
 from smcsim.network import CONNECT_TIMEOUT_S
 from smcsim.processes import spawn_pool, stop_pool
 from smcsim.study import store
@@ -107,18 +107,7 @@ def run_study(
     not this study's is refused (``ValueError``) and left as it is. Worker processes are
     spawned: in a script, call this under ``if __name__ == "__main__":``.
     """
-    check_size("workers", workers)
-    if threads is not None:
-        check_size("threads", threads)
-    if scheduler is not None and dask_local is not None:
-        raise ValueError("give --scheduler or --dask-local, not both")
-    if dask_local is not None:
-        check_size("dask_local", dask_local)
-    if workers != 1 and (scheduler is not None or dask_local is not None):
-        option = "--scheduler" if scheduler is not None else "--dask-local"
-        raise ValueError(f"--workers is for local processes; with {option}, leave it out")
-    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
-        raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
+    check_backend(workers, scheduler, dask_local, threads, connect_timeout)
     if resume and csv is None:
         raise ValueError("--resume needs --csv (the study's results so far)")
     design = design or study.design()  # every spec and name is checked before any run

@@ -114,9 +114,12 @@ def test_bad_specs_are_refused_before_any_run(tmp_path, capsys):
     assert main(["robust", "cartpole-balance", "--resume"]) == 2
     assert "--resume needs --csv" in capsys.readouterr().err
     # --workers is not silently dropped in favour of a cluster
-    for cluster in (["--scheduler", "tcp://127.0.0.1:9"], ["--dask-local", "2"]):
+    for cluster, message in (
+        (["--scheduler", "tcp://127.0.0.1:9"], "with --scheduler, leave it out"),
+        (["--dask-local", "2"], "give --workers or --dask-local, not both"),
+    ):
         assert main(["robust", "cartpole-balance", "--workers", "2", *cluster]) == 2
-        assert f"with {cluster[0]}, leave it out" in capsys.readouterr().err
+        assert message in capsys.readouterr().err
 
 
 def _stepper(batch, scenario="cartpole-balance", overrides=None):
