@@ -27,6 +27,7 @@ from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
 from smcsim.control.controllers import CONTROLLERS
 from smcsim.interrupt import Interrupt, check_interrupt
+from smcsim.io import discard_pending
 
 __all__ = ["build_parser", "main"]
 
@@ -104,5 +105,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("smcsim: interrupted", file=sys.stderr)
         return 130
     finally:
+        discard_pending()  # an interrupted write's temporary file, wherever it stopped
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

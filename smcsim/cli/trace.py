@@ -85,17 +85,16 @@ class Trace:
             print(f"wrote {self.args.rrd} (open it with: rerun {self.args.rrd})")
         if self.args.connect:
             print(f"streamed to the viewer at {self.args.connect}")
-        if recording.url:
-            try:  # Ctrl-C is the expected way out, from the moment the address is printed
+        try:
+            if recording.url:  # served until Ctrl-C, reported as the interrupt (status 130)
                 print(
                     f"serving the Rerun web viewer at {recording.url} (Ctrl-C to stop)", flush=True
                 )
                 while recording.viewer is not None and recording.viewer.proc.poll() is None:
                     time.sleep(0.5)
-            except KeyboardInterrupt:
-                pass
-        recording.stop_viewer()
-        self.recording = None
+        finally:
+            recording.stop_viewer()
+            self.recording = None
 
 
 def _port(text: str) -> int:

@@ -56,7 +56,8 @@ def test_serve_child_ends_with_the_run(served):
     family = descendants(proc.pid)
     assert len(family) >= 2  # the rerun child
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 0
+    assert proc.wait(timeout=30) == 130  # Ctrl-C ends a served run as it ends any command
+    assert "smcsim: interrupted" in proc.stderr.read()
     time.sleep(0.5)
     alive = [p for p in family if Path(f"/proc/{p}").exists()]
     assert not alive

@@ -89,7 +89,7 @@ def _serve(cmd: str, cwd: Path) -> None:
     try:
         read_until(proc, f"serving the Rerun web viewer at http://127.0.0.1:{web}/")
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        assert proc.wait(timeout=30) == 130  # Ctrl-C, the documented way out
     finally:
         if proc.poll() is None:
             proc.kill()
