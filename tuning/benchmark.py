@@ -42,9 +42,9 @@ from smcsim.io import atomic_write_json
 from smcsim.study import run_study
 from smcsim.study.envelopes import CARTPOLE_ENVELOPE
 from smcsim.study.summary import wilson
-from smcsim.tuning.parallel import Backend
+from smcsim.tuning.parallel import Backend, Connection
 from smcsim.tuning.problem import PENALTY, Space, TuningProblem, default_params
-from smcsim.tuning.robust import Envelope, holdout_report
+from smcsim.tuning.robust import Envelope, holdout_report, plant_cases
 from smcsim.tuning.run import tune
 
 __all__ = [
@@ -156,8 +156,11 @@ class Budget:
         check_size("holdout", self.holdout)
         check_size("robust_samples", self.samples)
         for f in self.sweep:
-            if not (math.isfinite(f) and f >= 0):
-                raise ValueError(f"--sweep factors must be finite and >= 0, got {f}")
+            if not (isinstance(f, int | float) and math.isfinite(f) and f >= 0):
+                raise ValueError(f"--sweep factors must be finite numbers >= 0, got {f!r}")
+        repeated = sorted({f for f in self.sweep if self.sweep.count(f) > 1})
+        if repeated:
+            raise ValueError(f"--sweep gives the factor {repeated[0]:g} twice")
 
 
 def _unit_key(law: str, mode: str, seed: int, scale: float) -> str:
@@ -182,9 +185,14 @@ def applicable(task: Task, laws: Sequence[str] | None = None) -> list[str]:
     """The laws of ``laws`` (default: all) that run on ``task``; ``ValueError`` naming an
     unknown one."""
     names = list(LAWS) if laws is None else list(laws)
+    if not names:
+        raise ValueError(f"--laws names no law; laws: {', '.join(LAWS)}")
     unknown = [n for n in names if n not in LAWS]
     if unknown:
         raise ValueError(f"unknown law {unknown[0]!r}; laws: {', '.join(LAWS)}")
+    repeated = [n for k, n in enumerate(names) if n in names[:k]]
+    if repeated:
+        raise ValueError(f"--laws names {repeated[0]} twice")
     controllers = task.config().scenario.controllers
     return [n for n in names if LAWS[n].controller in controllers]
 
@@ -234,10 +242,11 @@ def run_unit(
     seed: int,
     scale: float,
     budget: Budget,
-    backend: Backend,
+    connection: Connection,
 ) -> dict[str, Any]:
-    """One unit: tune (unless ``defaults``), then judge on the nominal plant and, at the
-    task's weights, on the seed's held-out draw."""
+    """One unit: tune (unless ``defaults``) on the workers of ``connection``, then judge on
+    the nominal plant and, at the task's weights, on the seed's held-out draw."""
+    backend = connection.backend
     law = LAWS[law_name]
     config, controller, params = _setup(task, law)
     weights = dict(task.weights)
@@ -260,7 +269,7 @@ def run_unit(
             seed=seed,
             weights=weights,
             envelope=env if mode == "robust" else None,
-            backend=backend,
+            connection=connection,
             validation=[],
         )
         gains, cost = report["best_gains"], report["best_cost"]
@@ -483,12 +492,17 @@ def run_benchmark(
     checkpoint: str | Path | None = None,
     resume: bool = False,
     on_unit: Callable[[int, int, dict[str, Any]], None] | None = None,
+    on_start: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """The benchmark of task ``name`` (:data:`TASKS`) as a JSON-ready report: the settings,
     every unit's result, the table (``tables.summary``) and the Pareto fronts.
 
     ``weights`` replace the task's cost weights; ``checkpoint``: where finished units are
     kept, ``resume``: start from them (``ValueError`` if they belong to other settings).
+    Every check that can be made before the first unit is made before it (the laws, each
+    law's gains and cost, each tuning population's trace, the checkpoint, the backend's
+    workers); then ``on_start(settings)`` is called, and ``on_unit(number, total, unit)``
+    as each unit finishes. One set of workers (``backend``) serves every unit.
     """
     if name not in TASKS:
         raise ValueError(f"unknown benchmark task {name!r}; tasks: {', '.join(TASKS)}")
@@ -500,11 +514,20 @@ def run_benchmark(
     names = applicable(task, laws)
     if not names:
         raise ValueError(f"none of the laws given runs on {name}")
-    for law in names:  # every law's scenario, gains and cost, checked before any run
+    env = Envelope(task.vary, budget.samples or None, holdout=budget.holdout)
+    for law in names:  # every law's scenario, gains, cost and population, before any run
         config, controller, params = _setup(task, LAWS[law])
         if not params:
             raise ValueError(f"{law} has no gain to tune on {name}")
-        TuningProblem(config, controller, Space.make(params), weights=dict(task.weights))
+        space = Space.make(params)
+        TuningProblem(config, controller, space, weights=dict(task.weights)).check_population(
+            budget.particles
+        )
+        if budget.samples:
+            plants, cases = plant_cases(config, controller, env, 0)
+            TuningProblem(
+                plants, controller, space, cases, weights=dict(task.weights)
+            ).check_population(budget.particles)
     meta = {
         "task": name,
         "scenario": task.scenario,
@@ -539,15 +562,19 @@ def run_benchmark(
     work = units(names, budget)
     t0 = time.perf_counter()
     results = []
-    for number, (law, mode, seed, scale) in enumerate(work):
-        key = _unit_key(law, mode, seed, scale)
-        if key not in done:
-            done[key] = run_unit(task, law, mode, seed, scale, budget, backend)
-            if checkpoint is not None:
-                atomic_write_json(checkpoint, {"meta": meta, "units": done}, "--checkpoint")
-        results.append(done[key])
-        if on_unit is not None:
-            on_unit(number + 1, len(work), done[key])
+    # one set of workers for every unit; an unreachable scheduler fails here, before any
+    with Connection(backend) as connection:
+        if on_start is not None:
+            on_start(meta)
+        for number, (law, mode, seed, scale) in enumerate(work):
+            key = _unit_key(law, mode, seed, scale)
+            if key not in done:
+                done[key] = run_unit(task, law, mode, seed, scale, budget, connection)
+                if checkpoint is not None:
+                    atomic_write_json(checkpoint, {"meta": meta, "units": done}, "--checkpoint")
+            results.append(done[key])
+            if on_unit is not None:
+                on_unit(number + 1, len(work), done[key])
     config, controller, _ = _setup(task, LAWS[names[0]])
     return {
         **meta,

@@ -34,7 +34,7 @@ from smcsim.processes import spawn_pool, stop_pool
 from smcsim.study.core import default_threads
 from smcsim.tuning.problem import TuningProblem
 
-__all__ = ["RETRIES", "Backend", "Evaluator", "score_block"]
+__all__ = ["RETRIES", "Backend", "Connection", "Evaluator", "score_block"]
 
 RETRIES = 3  # times an iteration's blocks are run again after a worker process died
 BLOCKS_PER_WORKER = 2
@@ -96,19 +96,23 @@ def _blocks(n: int, workers: int) -> list[np.ndarray]:
     return [b for b in np.array_split(np.arange(n), parts) if b.size]
 
 
-class Evaluator:
-    """A problem's cost on a backend: ``evaluator(values, bound)`` scores gain rows as
-    ``problem.score`` does (and adds to its counters). Use as a context manager: the
-    workers and any cluster it started end with it."""
+class Connection:
+    """The workers of a backend: local processes, or a client of a Dask cluster (and the
+    cluster itself for ``dask_local``), started on entry and ended on exit.
 
-    def __init__(self, problem: TuningProblem, backend: Backend | None = None) -> None:
-        self.problem = problem
+    One connection serves any number of problems in turn (a worker rebuilds each problem
+    from its definition), so a run of many tunings (:mod:`smcsim.tuning.benchmark`)
+    starts its workers once. Opening it is where an unreachable scheduler is an error,
+    before any work.
+    """
+
+    def __init__(self, backend: Backend | None = None) -> None:
         self.backend = backend or Backend()
-        self.retried = 0  # blocks run again after a worker process died
-        self._pool: ProcessPoolExecutor | None = None
-        self._client: Any = None
-        self._cluster: Any = None
-        self._definition = json.dumps(problem.definition(), sort_keys=True)
+        self.pool: ProcessPoolExecutor | None = None
+        self.client: Any = None
+        self.cluster: Any = None
+        b = self.backend
+        self.threads = b.threads or default_threads(b.dask_local or b.workers)
 
     @property
     def workers(self) -> int:
@@ -116,38 +120,89 @@ class Evaluator:
         if b.dask_local is not None:
             return b.dask_local
         if b.scheduler is not None:
-            return max(1, len(self._client.scheduler_info().get("workers", {})))
+            return max(1, len(self.client.scheduler_info().get("workers", {})))
         return b.workers
 
-    def __enter__(self) -> Evaluator:
+    def __enter__(self) -> Connection:
         b = self.backend
-        self.threads = b.threads or default_threads(b.dask_local or b.workers)
         if b.scheduler is not None or b.dask_local is not None:
             from smcsim.study.cluster import connect
 
-            self._client, self._cluster = connect(b.scheduler, b.dask_local, b.connect_timeout)
+            self.client, self.cluster = connect(b.scheduler, b.dask_local, b.connect_timeout)
         elif b.workers > 1:
-            self._pool = spawn_pool(b.workers)
+            self.pool = spawn_pool(b.workers)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def respawn(self) -> None:
+        """A new pool of local processes in place of one a dead worker broke."""
+        if self.pool is not None:
+            stop_pool(self.pool)
+        self.pool = spawn_pool(self.backend.workers)
+
+    def close(self) -> None:
+        if self.pool is not None:
+            stop_pool(self.pool)
+            self.pool = None
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+
+class Evaluator:
+    """A problem's cost on a backend: ``evaluator(values, bound)`` scores gain rows as
+    ``problem.score`` does (and adds to its counters). Use as a context manager: the
+    workers and any cluster it started end with it; given an open ``connection``, it
+    scores on that one's workers and leaves them running."""
+
+    def __init__(
+        self,
+        problem: TuningProblem,
+        backend: Backend | None = None,
+        connection: Connection | None = None,
+    ) -> None:
+        self.problem = problem
+        self.backend = connection.backend if connection is not None else backend or Backend()
+        if connection is not None and backend is not None and backend != connection.backend:
+            raise ValueError("backend and connection disagree: give one of them")
+        self.retried = 0  # blocks run again after a worker process died
+        self._given = connection
+        self._conn: Connection | None = connection
+        self._definition = json.dumps(problem.definition(), sort_keys=True)
+
+    @property
+    def workers(self) -> int:
+        assert self._conn is not None
+        return self._conn.workers
+
+    @property
+    def threads(self) -> int:
+        assert self._conn is not None
+        return self._conn.threads
+
+    def __enter__(self) -> Evaluator:
+        if self._conn is None:
+            self._conn = Connection(self.backend).__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
     def close(self) -> None:
-        if self._pool is not None:
-            stop_pool(self._pool)
-            self._pool = None
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        if self._conn is not None and self._conn is not self._given:
+            self._conn.close()
+        self._conn = self._given
 
     @property
     def scheduler_address(self) -> str | None:
         """The Dask scheduler's address while one is in use (``None`` otherwise)."""
-        return None if self._client is None else self._client.scheduler.address
+        client = None if self._conn is None else self._conn.client
+        return None if client is None else client.scheduler.address
 
     def __call__(self, values: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         values = np.atleast_2d(np.asarray(values, dtype=np.float64))
@@ -155,7 +210,8 @@ class Evaluator:
             return self.problem.score(values, bound=bound)
         blocks = _blocks(values.shape[0], self.workers)
         bounds = [None if bound is None else np.asarray(bound)[b] for b in blocks]
-        run = self._run_dask if self._client is not None else self._run_pool
+        assert self._conn is not None, "use the evaluator as a context manager"
+        run = self._run_dask if self._conn.client is not None else self._run_pool
         results = run([values[b] for b in blocks], bounds)
         out = np.empty(values.shape[0])
         for b, (costs, counters) in zip(blocks, results, strict=True):
@@ -166,13 +222,15 @@ class Evaluator:
 
     def _run_pool(self, parts: list[np.ndarray], bounds: list) -> list[tuple]:
         results: list[tuple | None] = [None] * len(parts)
+        conn = self._conn
+        assert conn is not None
         for _ in range(RETRIES + 1):
-            assert self._pool is not None
+            assert conn.pool is not None
             futures = {}
             try:
                 for k, r in enumerate(results):
                     if r is None:
-                        futures[k] = self._pool.submit(
+                        futures[k] = conn.pool.submit(
                             score_block, self._definition, parts[k], bounds[k], self.threads
                         )
             except BrokenProcessPool:  # a worker died before every block was handed out
@@ -186,21 +244,19 @@ class Evaluator:
             if not lost:
                 return results  # type: ignore[return-value]
             self.retried += lost
-            stop_pool(self._pool)
-            self._pool = spawn_pool(self.backend.workers)
+            conn.respawn()
         raise ChildProcessError(
             f"a worker process died {RETRIES + 1} times while scoring one iteration; "
             "the run's checkpoint holds every iteration before it"
         )
 
     def _run_dask(self, parts: list[np.ndarray], bounds: list) -> list[tuple]:
+        client = self._conn.client
         futures = [
-            self._client.submit(
-                score_block, self._definition, part, bound, self.threads, pure=False
-            )
+            client.submit(score_block, self._definition, part, bound, self.threads, pure=False)
             for part, bound in zip(parts, bounds, strict=True)
         ]
-        return self._client.gather(futures)
+        return client.gather(futures)
 
 
 def make_cost(

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim._validate import check_range
 from smcsim.control.controllers import (
     CARTPOLE_LQR_KEYS,
     ERROR_LQR_KEYS,
@@ -247,12 +248,23 @@ class TuningProblem:
         bad = set(self.weights) - set(WEIGHTS)
         if bad:
             raise ValueError(f"unknown cost weights {sorted(bad)}; weights: {', '.join(WEIGHTS)}")
+        self.weights = {
+            name: float(check_range(w, f"--weights {name}", low=0.0))
+            for name, w in self.weights.items()
+        }
         if self.weights.get("ptp"):
             sc.check_judged(self.config, "weight ptp weighs the final success window")
         if self.weights.get("cart") and self.config.scenario.plant != "cartpole":
             raise ValueError(
                 f"weight cart weighs the cart's excursion: {self.config.name} has no cart"
             )
+        for case in self.cases:
+            clash = [name for name in self.space.names if name in case]
+            if clash:
+                raise ValueError(
+                    f"--case {clash[0]}={case[clash[0]]}: that gain is tuned; a case that "
+                    "sets it would replace the tuned value in its runs"
+                )
         self._schema = self.config.scenario.schema()
         self._groups = self._group_cases(self.cases)
         sc.build(self.config, self.controller)  # the controller exists for this scenario

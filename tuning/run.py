@@ -26,7 +26,7 @@ from smcsim._validate import check_size
 from smcsim.io import atomic_write_bytes
 from smcsim.study import run_study
 from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
-from smcsim.tuning.parallel import Backend, Evaluator, make_cost
+from smcsim.tuning.parallel import Backend, Connection, Evaluator, make_cost
 from smcsim.tuning.problem import PENALTY, Space, TuningProblem, validation_cases
 from smcsim.tuning.risk import Risk
 from smcsim.tuning.robust import Envelope, gain_sets, holdout_report, plant_cases
@@ -162,6 +162,7 @@ def tune(
     envelope: Envelope | None = None,
     compare: Mapping[str, Mapping[str, float]] | None = None,
     backend: Backend | None = None,
+    connection: Connection | None = None,
 ) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
     """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
     optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
@@ -171,7 +172,9 @@ def tune(
     whatever the ``risk``). ``envelope``: tune over plants drawn from a mismatch
     distribution (in place of ``cases``) and judge the tuned gains, the paper's and those
     of ``compare`` (label: gains) on a held-out draw. ``backend``: where the populations
-    are scored (the same costs on every backend).
+    are scored (the same costs on every backend); ``connection``: that backend's workers
+    already started (:class:`~smcsim.tuning.parallel.Connection`), left running after the
+    run, for a caller that tunes many times.
     """
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
@@ -186,8 +189,18 @@ def tune(
         raise ValueError(f"--subpops must be at most --particles ({particles}), got {subpops}")
     space = Space.make(params, bounds, log, preset)
     risk = Risk.parse(risk) if isinstance(risk, str) else risk
+    if connection is not None:
+        backend = connection.backend
     backend = backend or Backend()
     if envelope is not None:
+        varied = {spec.partition("=")[0].strip() for spec in envelope.vary}
+        tuned_and_varied = [name for name in space.names if name in varied]
+        if tuned_and_varied:
+            raise ValueError(
+                f"--vary {tuned_and_varied[0]}: that gain is tuned (--params); a varied "
+                "value would replace the tuned one in every run. Vary plant or loop "
+                "parameters, or leave the gain out of --params"
+            )
         if list(cases) != [{}]:
             raise ValueError("give --case or --vary, not both: --vary draws the tuning plants")
         config, cases = plant_cases(config, controller, envelope, seed)
@@ -229,7 +242,7 @@ def tune(
         assert envelope is not None
         return holdout_report(problem, controller, envelope, seed, values, run)[0]
 
-    with Evaluator(problem, backend) as evaluator:
+    with Evaluator(problem, None if connection else backend, connection) as evaluator:
         score = make_cost(evaluator)
 
         def timed(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:

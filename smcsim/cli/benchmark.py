@@ -6,12 +6,14 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from pathlib import Path
 
 from smcsim.cli.common import (
     add_backend_options,
     add_weights_option,
     check_outputs,
     flat,
+    note,
     parse_floats,
     print_table,
 )
@@ -73,9 +75,18 @@ def add_benchmark_parser(sub) -> None:
     p.set_defaults(func=cmd_benchmark)
 
 
+def _items(text: str, option: str, what: str) -> list[str]:
+    """A comma-separated option's items; ``ValueError`` naming ``option`` for an empty one."""
+    items = [x.strip() for x in text.split(",")]
+    if not all(items):
+        raise ValueError(f"{option} expects comma-separated {what}, got {text!r}")
+    return items
+
+
 def _sweep(text: str) -> tuple[float, ...]:
+    items = _items(text, "--sweep", "numbers (factors on the effort weight)")
     try:
-        return tuple(float(x) for x in text.split(",") if x.strip())
+        return tuple(float(x) for x in items)
     except ValueError:
         raise ValueError(f"--sweep expects comma-separated numbers, got {text!r}") from None
 
@@ -106,15 +117,19 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         args.workers, args.scheduler, args.dask_local, args.connect_timeout, args.threads
     )
     task = TASKS[args.task]
-    laws = args.laws.split(",") if args.laws else None
-    print(f"benchmark {args.task}: {task.why}")
-    print(
-        f"  budget: {budget.optimizer} {budget.particles} x {budget.iters}, seeds "
-        f"0-{budget.seeds - 1}, robust tuning over {budget.samples} plants, "
-        f"{budget.holdout} held-out plants per seed; weights "
-        + ", ".join(f"{k} {v:g}" for k, v in (weights or task.weights).items())
-    )
-    print(f"  envelope: {' '.join(task.vary)}", flush=True)
+    laws = None if args.laws is None else _items(args.laws, "--laws", "law names")
+    if args.resume and not Path(args.checkpoint).exists():
+        note(f"--resume: {args.checkpoint} does not exist yet; starting the benchmark afresh")
+
+    def on_start(meta: dict) -> None:  # every check has passed; the work starts
+        print(f"benchmark {args.task}: {task.why}")
+        print(
+            f"  budget: {budget.optimizer} {budget.particles} x {budget.iters}, seeds "
+            f"0-{budget.seeds - 1}, robust tuning over {budget.samples} plants, "
+            f"{budget.holdout} held-out plants per seed; weights "
+            + ", ".join(f"{k} {v:g}" for k, v in meta["weights"].items())
+        )
+        print(f"  envelope: {' '.join(task.vary)}", flush=True)
 
     def on_unit(number: int, total: int, unit: dict) -> None:
         cost = "failed" if unit["cost"] is None else f"{unit['cost']:.4g}"
@@ -136,6 +151,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         checkpoint=args.checkpoint,
         resume=args.resume,
         on_unit=on_unit,
+        on_start=on_start,
     )
     table = report["tables"]["summary"]
     print_table([table["columns"], *table["rows"]])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ from smcsim.cli.common import (
     add_weights_option,
     check_outputs,
     flat,
+    note,
     parse_floats,
     parse_pairs,
     parse_sets,
@@ -244,6 +246,11 @@ def _robust_options(args: argparse.Namespace, config, controller: str):
         "--holdout-every": args.holdout_every,
         "--gains": args.gains or None,
     }
+    if args.holdout_every is not None and args.holdout_every < 1:
+        raise ValueError(
+            f"--holdout-every must be a whole number >= 1, got {args.holdout_every} "
+            "(leave it out to judge at the end only)"
+        )
     envelope = None
     if vary:
         envelope = Envelope(
@@ -280,6 +287,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint PATH")
     envelope, compare, backend = _robust_options(args, config, controller)
+    if args.resume and not Path(args.checkpoint).exists():
+        note(f"--resume: {args.checkpoint} does not exist yet; starting the tuning afresh")
     with Trace(args, config.scenario.family.view) as trace:
         with bar(f"tune {config.name}", args.iters, unit="it") as progress:
 

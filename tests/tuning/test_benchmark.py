@@ -96,11 +96,22 @@ def test_the_defaults_row_scores_the_scenarios_own_gains(small_report):
     assert unit["nominal"]["ise"] == pytest.approx(sc.scenario_metrics(config, run)["ise"])
 
 
-def test_every_backend_gives_the_same_numbers(small_report):
+def test_every_backend_gives_the_same_numbers_from_one_pool(small_report, monkeypatch):
+    from smcsim.tuning import parallel
+
+    spawned = []
+
+    def spawn(workers):
+        spawned.append(workers)
+        return spawn_pool(workers)
+
+    spawn_pool = parallel.spawn_pool
+    monkeypatch.setattr(parallel, "spawn_pool", spawn)
     procs = run_benchmark(
         "vdp-track", laws=["pid", "pid-smc"], budget=SMALL, backend=Backend(workers=2)
     )
     assert _numbers(procs) == _numbers(small_report)
+    assert spawned == [2]  # one pool of workers for the 12 tuned units, not one per unit
 
 
 def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
@@ -130,7 +141,18 @@ def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
     [
         (["--laws", "pid,bang-bang"], "unknown law 'bang-bang'"),
         (["--sweep", "0,x"], "--sweep expects comma-separated numbers"),
-        (["--sweep", "-1"], "--sweep factors must be finite and >= 0"),
+        (["--sweep", "-1"], "--sweep factors must be finite numbers >= 0"),
+        (["--sweep", ""], "--sweep expects comma-separated numbers"),
+        (["--sweep", "0,,1"], "--sweep expects comma-separated numbers"),
+        (["--sweep", "0,10,0"], "--sweep gives the factor 0 twice"),
+        (["--laws", ""], "--laws expects comma-separated law names, got ''"),
+        (["--laws", "pid,,smc"], "--laws expects comma-separated law names"),
+        (["--laws", "pid,pid"], "--laws names pid twice"),
+        (["--weights", "effort=-1"], "--weights effort must lie in [0, inf), got -1"),
+        (["--weights", "effort=nan"], "--weights effort must be a number, got nan"),
+        (["--weights", "chatter=inf"], "--weights chatter must lie in [0, inf)"),
+        (["--particles", "100000"], "--particles 100000 x 1 cases: 100000 runs"),
+        (["--particles", "5000", "--robust-samples", "8"], "--particles 5000 x 8 cases"),
         (["--seeds", "0"], "--seeds must be a whole number in [1, 1000]"),
         (["--robust-samples", "-1"], "--robust-samples must be a whole number"),
         (["--resume"], "--resume needs --checkpoint"),
@@ -138,10 +160,34 @@ def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
         (["--weights", "speed=1"], "unknown cost weights ['speed']"),
     ],
 )
-def test_bad_input_is_one_line_before_any_run(capsys, extra, message):
-    assert main(["benchmark", "vdp-track", *extra]) == 2
+def test_bad_input_is_one_line_before_any_run(tmp_path, capsys, extra, message):
+    ck = tmp_path / "ck.json"
+    given = [] if "--resume" in extra else ["--checkpoint", str(ck)]
+    assert main(["benchmark", "vdp-track", *given, *extra]) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith("smcsim: error: ") and message in err and err.count("\n") == 1, err
+    assert out == "" and not ck.exists()  # refused before the first unit: nothing ran
+
+
+def test_an_unreachable_scheduler_is_refused_before_the_first_unit(tmp_path, capsys):
+    from helpers import free_port
+
+    ck = tmp_path / "ck.json"
+    argv = ["benchmark", "vdp-track", "--checkpoint", str(ck), *SMALL_ARGS.split()]
+    scheduler = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
+    assert main([*argv, "--scheduler", scheduler, "--connect-timeout", "1"]) == 2
+    out, err = capsys.readouterr()
+    assert "no Dask scheduler answered within 1 s" in err
+    assert out == "" and not ck.exists()
+
+
+def test_resume_without_a_checkpoint_file_says_it_starts_afresh(tmp_path, capsys):
+    ck = tmp_path / "ck.json"
+    argv = ["benchmark", "vdp-track", "--laws", "pid", *SMALL_ARGS.split()]
+    assert main([*argv, "--checkpoint", str(ck), "--resume"]) == 0
     err = capsys.readouterr().err
-    assert err.startswith("smcsim: error: ") and message in err and err.count("\n") == 1
+    assert f"note: --resume: {ck} does not exist yet; starting the benchmark afresh" in err
+    assert ck.exists()
 
 
 def test_a_checkpoint_of_other_settings_is_refused(tmp_path, capsys):

@@ -220,11 +220,11 @@ def test_a_lost_worker_process_is_replaced_and_its_blocks_run_again():
     with Evaluator(problem, Backend(workers=2)) as ev:
         ev(values[:4])  # both workers are up
         # killed while idle: the next iteration finds the pool broken and starts another
-        os.kill(next(iter(ev._pool._processes)), signal.SIGKILL)
+        os.kill(next(iter(ev._conn.pool._processes)), signal.SIGKILL)
         time.sleep(0.5)
         np.testing.assert_array_equal(ev(values), expected)
         assert ev.retried == 4  # all four blocks went to the new pool
-        costs = _kill_while_scoring(ev, values, next(iter(ev._pool._processes)))
+        costs = _kill_while_scoring(ev, values, next(iter(ev._conn.pool._processes)))
         assert ev.retried > 4
         np.testing.assert_array_equal(costs, expected)
 
@@ -233,7 +233,7 @@ def test_a_lost_dask_worker_is_rescheduled_not_a_lost_run():
     problem, values, expected = _long_problem()
     with Evaluator(problem, Backend(dask_local=2)) as ev:
         ev(values[:4])  # both workers are up and have built the problem
-        pid = next(iter(ev._client.run(os.getpid).values()))
+        pid = next(iter(ev._conn.client.run(os.getpid).values()))
         np.testing.assert_array_equal(_kill_while_scoring(ev, values, pid), expected)
 
 

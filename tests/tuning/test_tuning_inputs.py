@@ -129,3 +129,42 @@ def test_held_out_failures_are_counts_and_the_mean_covers_the_completed_runs(mon
         assert val[f"{name}_failed"] == 1 and costs[1] >= PENALTY
         assert val[f"{name}_mean"] == pytest.approx(np.mean(costs[[0, 2]]), rel=1e-12)
     assert report["penalty"] == PENALTY
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--vary", "kp=*0.5:1.5", "--samples", "2"], "--vary kp: that gain is tuned"),
+        (["--case", "k=3"], "--case k=3: that gain is tuned"),
+        (["--vary", "true_damping=*0.5:2", "--holdout-every", "0"], "--holdout-every must be"),
+        (["--weights", "effort=-1", "--no-cap"], r"--weights effort must lie in \[0, inf\)"),
+        (["--weights", "effort=nan"], "--weights effort must be a number, got nan"),
+        (["--weights", "tv=inf"], r"--weights tv must lie in \[0, inf\)"),
+    ],
+)
+def test_tuning_refuses_what_it_would_misapply(args, message, monkeypatch, capsys):
+    def refuse(*a, **k):
+        raise AssertionError("the tuning run started before its inputs were checked")
+
+    monkeypatch.setattr(tuning_run, "minimize", refuse)
+    code = cli.main(["tune", "vdp-track", *args])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert re.search(message, err), err
+    assert "Warning" not in err
+
+
+def test_varying_a_tuned_gain_is_refused_in_python_too():
+    from smcsim.tuning.robust import Envelope
+
+    config = sc.load("vdp-track", {"duration": 1})
+    with pytest.raises(ValueError, match="--vary kp: that gain is tuned"):
+        tune(config, "pid-smc", params=["kp", "k"], envelope=Envelope(("kp=*0.5:1.5",), 2))
+
+
+def test_resume_without_a_checkpoint_file_says_it_starts_afresh(tmp_path, capsys):
+    ck = tmp_path / "t.npz"
+    assert cli.main([*SHORT, "--checkpoint", str(ck), "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert f"note: --resume: {ck} does not exist yet; starting the tuning afresh" in err
+    assert ck.exists()
