@@ -185,6 +185,37 @@ def affine_batch(kind, y, y_dot, q):
     return f, g
 
 
+@numba.njit(cache=True)
+def predict_output_batch(kind, y, y_dot, in_flight, periods, h, substeps, q):
+    """``(y, y')``, each ``(n,)``, carried over each run's last ``periods[i]`` commands in
+    flight (a row of ``in_flight``, oldest first, the newest last) through
+    ``y'' = f + g u`` on parameter rows ``q``: RK4, ``substeps`` steps of ``h`` a period.
+    The compiled form of :meth:`smcsim.control.prediction.DelayCompensated._carry`."""
+    n, depth = in_flight.shape
+    y_out, v_out = np.empty(n), np.empty(n)
+    for i in range(n):
+        yi, vi = y[i], y_dot[i]
+        start = depth - periods[i]
+        for j in range(periods[i]):
+            u = in_flight[i, start + j]
+            for _ in range(substeps):
+                f, g = affine(kind, yi, vi, q, i)
+                k1q, k1v = vi, f + g * u
+                y2, v2 = yi + 0.5 * h * k1q, vi + 0.5 * h * k1v
+                f, g = affine(kind, y2, v2, q, i)
+                k2q, k2v = v2, f + g * u
+                y3, v3 = yi + 0.5 * h * k2q, vi + 0.5 * h * k2v
+                f, g = affine(kind, y3, v3, q, i)
+                k3q, k3v = v3, f + g * u
+                y4, v4 = yi + h * k3q, vi + h * k3v
+                f, g = affine(kind, y4, v4, q, i)
+                k4q, k4v = v4, f + g * u
+                yi = yi + h * (k1q + 2 * k2q + 2 * k3q + k4q) / 6.0
+                vi = vi + h * (k1v + 2 * k2v + 2 * k3v + k4v) / 6.0
+        y_out[i], v_out[i] = yi, vi
+    return y_out, v_out
+
+
 # ----------------------------------------------------------------------------- plants
 # One RK4 sub-step of one run: state column b of xs (nx, b) and of its parameters p
 # (k, b), command u and disturbance dj held over the step, physics step index `step`.

@@ -45,8 +45,10 @@ class SimResult:
     ``time (nt,)`` s; ``state (n, nt, nx)`` named by ``state_names``; ``output``,
     ``reference``, ``error = reference - output`` (eq. 5), ``sliding`` (``s``, NaN for a
     law without a surface), ``control`` (commanded ``u = u_eq + u_sw``), ``control_eq``,
-    ``control_sw``, ``applied`` (after the actuator limit), ``disturbance`` (its mean over
-    the period), ``error_rate`` (``e'``, NaN for a first-order plant), ``mode`` (int, see
+    ``control_sw``, ``applied`` (what the plant receives: the command after the actuator
+    limit and the loop's delay, 0 until the first command arrives, its mean over the
+    period where the delay splits one), ``disturbance`` (its mean over the period),
+    ``error_rate`` (``e'``, NaN for a first-order plant), ``mode`` (int, see
     ``mode_names``), all ``(n, nt)``.
     """
 

@@ -6,7 +6,10 @@ in flight are the law's own last ``D``, which it keeps. Before each step the mea
 state is carried ``D`` periods ahead through the nominal model with those commands held
 period by period (clipped to the actuator's limits, as the plant gets them; RK4 with
 :data:`SUBSTEPS` steps a period), and the wrapped law computes its command on that
-prediction, as if there were no delay. On the nominal model without disturbance the
+prediction, as if there were no delay. Where the nominal model has a kernel (the tank,
+Van der Pol) the prediction is one compiled call a period
+(:func:`smcsim.kernels.predict_output_batch`, held to the numpy reference by
+``tests/control/test_prediction.py``). On the nominal model without disturbance the
 prediction is exact to the integrator's error, so the loop is the undelayed one shifted
 by ``D`` periods (``tests/control/test_prediction.py``).
 
@@ -119,8 +122,22 @@ class DelayCompensated:
                 q, v = np.where(keep, q_new, q), np.where(keep, v_new, v)
         return q, v
 
-    def _predict_output(self, t, y, y_dot, state):
-        """``(y, y')`` ahead through ``y'' = f + g u``."""
+    def _predict_output(self, t, y, y_dot, state, compiled: bool = True):
+        """``(y, y')`` ahead through ``y'' = f + g u``: one compiled call where the model
+        has a kernel (``compiled``), else :meth:`_carry` (its reference) in numpy."""
+        if compiled and state.rows is not None:
+            n = state.in_flight.shape[0]
+            periods = np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,))
+            return kernels.predict_output_batch(
+                self.model.kernel,  # type: ignore[attr-defined]
+                np.ascontiguousarray(y),
+                np.ascontiguousarray(y_dot),
+                np.ascontiguousarray(state.in_flight),
+                np.ascontiguousarray(periods),
+                self.control_period / SUBSTEPS,
+                SUBSTEPS,
+                state.rows,
+            )
 
         def accel(y, v, u):
             f, g = self._affine(t, y, v, state)

@@ -338,7 +338,9 @@ def run_python(loop: Loop) -> None:
         rec_t["control"][k] = out.u
         rec_t["control_eq"][k] = out.u_eq
         rec_t["control_sw"][k] = out.u_sw
-        rec_t["applied"][k] = applied
+        # what the plant receives over the period: the delayed command (0 until the first
+        # arrives), its mean where a delay of physics steps splits the period
+        rec_t["applied"][k] = actuated if actuated.ndim == 1 else actuated.mean(axis=1)
         rec_t["disturbance"][k] = dperiod[:, k % chunk]
         rec_t["error_rate"][k] = ref[1] - y_dot if vi is not None else np.nan
         if out.mode is not None:

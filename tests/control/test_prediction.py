@@ -25,8 +25,35 @@ def test_on_its_own_model_the_compensated_loop_is_the_undelayed_one_shifted(law)
     early = sc.run(sc.load("vdp-track", {**start, "duration": 4.0 - delay * 0.01}), law)
     n = early.time.size
     np.testing.assert_allclose(late.output[0, delay : delay + n], early.output[0], atol=1e-7)
-    # the command of period k acts from k + D: it is the undelayed loop's command there
-    np.testing.assert_allclose(late.applied[0, :n], early.applied[0], rtol=1e-6, atol=1e-6)
+    # the command of period k reaches the plant at k + D: there it is the undelayed loop's
+    np.testing.assert_allclose(late.control[0, :n], early.control[0], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        late.applied[0, delay : delay + n], early.applied[0], rtol=1e-6, atol=1e-6
+    )
+    assert np.all(late.applied[0, :delay] == 0.0)  # nothing reaches the plant before then
+
+
+@pytest.mark.parametrize("scenario", ["vdp-track", "tank-leak"])
+def test_the_compiled_prediction_is_its_numpy_reference(scenario):
+    """Per run its own delay (0 to 7 periods), its own commands in flight and parameter
+    rows: the one compiled call and the numpy carry agree to rounding."""
+    rng = np.random.default_rng(3)
+    n = 6
+    periods = np.array([0, 1, 2, 3, 5, 7])
+    config = sc.load(scenario, {"delay_periods": 7, "delay_comp": "on"})
+    setup = sc.build(config, "pid-smc")
+    law = setup.controller
+    state = law.init(n)
+    scale = 40.0 if scenario == "tank-leak" else 1.0
+    state = state._replace(in_flight=scale * rng.uniform(0.2, 1.0, state.in_flight.shape))
+    predictor = type(law)(law.law, law.model, periods, law.control_period, law.limits)
+    y = rng.uniform(5, 20, n) if scenario == "tank-leak" else rng.uniform(-1, 1, n)
+    y_dot = np.zeros(n) if scenario == "tank-leak" else rng.uniform(-1, 1, n)
+    fast = predictor._predict_output(0.0, y, y_dot, state)
+    slow = predictor._predict_output(0.0, y, y_dot, state, compiled=False)
+    assert state.rows is not None  # the model has a kernel: the compiled path ran
+    np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+    assert fast[0][0] == y[0] and np.all(fast[0][1:] != y[1:])  # 0 periods: unchanged
 
 
 def test_without_compensation_the_same_delay_is_a_different_loop():

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from smcsim import scenarios as sc
 from smcsim.result import SimResult, Status
 from smcsim.sim.metrics import METRIC_KEYS, compute_metrics
 
@@ -160,3 +161,27 @@ def test_a_limit_cycle_shows_in_the_final_activity_metrics_the_success_rule_lets
     assert noisy["final_mean_abs_u"] > 1.9 > 10 * quiet["final_mean_abs_u"]
     assert noisy["chatter_power_fraction"] > 0.9
     assert noisy["mean_abs_u_steady"] > 1.9
+
+
+def test_a_plant_that_no_command_reaches_has_no_effort():
+    """A delay longer than the run: the plant receives nothing, so every metric of the
+    applied command is 0 (the law's own command is not what the plant gets)."""
+    config = sc.load("vdp-track", {"duration": 3, "delay_periods": 1000})
+    result = sc.run(config)
+    m = sc.scenario_metrics(config, result)
+    assert np.all(result.applied == 0.0) and np.abs(result.control).max() > 100
+    assert m["max_abs_u"] == 0.0 and m["mean_abs_u_steady"] == 0.0
+    assert m["control_tv_steady"] == 0.0
+
+
+def test_the_applied_command_is_the_one_that_has_arrived():
+    """cartpole-swingup with 100 periods of delay: the cart stays put for 1 s while the
+    applied force is 0; from then on it is the command of 100 periods earlier, clipped."""
+    delay = 100
+    config = sc.load("cartpole-swingup", {"delay_periods": delay, "duration": 1.5})
+    result = sc.run(config)
+    assert np.all(result.applied[0, :delay] == 0.0)
+    assert np.abs(result.state[0, :delay, 0]).max() < 1e-9  # the cart has not moved
+    limit = float(config["force_limit"])
+    expected = np.clip(result.control[0, :-delay], -limit, limit)
+    np.testing.assert_array_equal(result.applied[0, delay:], expected)
