@@ -196,8 +196,10 @@ def run_policy(
 
     ``delay_steps``: the actuator gets each ``ctrl`` that many physics steps after the
     policy computed it (zero before the first arrives), a loop with a transport delay.
-    Returns ``time``, ``state`` (the controllers' ``(nt, 4)`` convention), ``ctrl``,
-    ``force`` (N) and ``mode`` (swing-up policies) per physics step.
+    Returns ``time``, ``state`` (the controllers' ``(nt, 4)`` convention), ``ctrl`` (the
+    actuator's units), ``force`` (N: the force the actuator puts on the slider, its
+    scalar force times its gear, MuJoCo's ``qfrc_actuator``) and ``mode`` (swing-up
+    policies) per physics step.
     """
     data = mujoco.MjData(model)
     if qpos0 is not None:
@@ -227,5 +229,6 @@ def run_policy(
         if policy.mode is not None:
             out["mode"][k] = policy.mode[0]
         mujoco.mj_step(model, data)
-        out["force"][k] = data.actuator_force[geo.actuator]
+        # the force on the slider, N: the actuator's force times its gear, as transmitted
+        out["force"][k] = data.qfrc_actuator[geo.slider_dof]
     return out

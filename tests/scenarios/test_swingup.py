@@ -55,11 +55,7 @@ def _criteria(model, out, geometry):
     lo, hi = geometry.ctrl_range
     assert np.all(out["ctrl"][:, geometry.actuator] >= lo - 1e-12)
     assert np.all(out["ctrl"][:, geometry.actuator] <= hi + 1e-12)
-    assert np.all(
-        np.abs(out["force"])
-        * abs(geometry.newton_per_ctrl / model.actuator_gear[geometry.actuator, 0])
-        <= geometry.force_limit + 1e-9
-    )
+    assert np.all(np.abs(out["force"]) <= geometry.force_limit + 1e-9)
     assert np.all(x < geometry.track_limit - 1e-3)
     assert theta[last].max() < 0.05 and x[last].max() < 0.1
     above = np.flatnonzero(theta >= 0.1)
@@ -210,3 +206,18 @@ def test_the_swingup_gains_are_described_once():
         SwingUpGains(accel_fraction=0.005)
     with pytest.raises(ValueError, match=r"swing_accel_fraction must lie in \[0.01, 1\]"):
         sc.load("cartpole-swingup", {"swing_accel_fraction": 0.005})
+
+
+@pytest.mark.parametrize("name", ["long-geared-rk4", "hanging-at-zero-damped"])
+def test_the_recorded_force_is_the_force_on_the_slider_in_newtons(name):
+    """Gear 10, ctrl in [-1, 1]: the slider feels 10 N per unit of ctrl, and the force is
+    recorded as that, not as the actuator's scalar force before its gear."""
+    model = FOREIGN[name]
+    geometry = read_cartpole(model, **NAMES)
+    assert abs(model.actuator_gear[geometry.actuator, 0]) == 10.0
+    policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
+    qpos, qvel = hanging_state(model, geometry, np.random.default_rng(0))
+    out = run_policy(model, policy, duration=1.0, qpos0=qpos, qvel0=qvel)
+    ctrl = out["ctrl"][:, geometry.actuator]
+    np.testing.assert_allclose(out["force"], geometry.newton_per_ctrl * ctrl, atol=1e-9)
+    assert 9.0 < np.abs(out["force"]).max() <= geometry.force_limit + 1e-9  # the pump's push
