@@ -167,3 +167,72 @@ def check_backend(
         raise ValueError("give --workers or --dask-local, not both")
     if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout <= 3600):
         raise ValueError(f"--connect-timeout must lie in (0, 3600] s, got {connect_timeout}")
+
+
+# ----------------------------------------------------------------------------- the API
+# The public functions' checks of their arguments' kinds: a ``TypeError`` naming the
+# argument and what it takes, before any work (see tests/meta/test_api_inputs.py).
+
+
+def check_kind(value: object, name: str, kinds: type | tuple[type, ...], what: str) -> None:
+    """``TypeError`` naming ``name`` unless ``value`` is one of ``kinds`` (``what`` says
+    which, in words)."""
+    if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in _tuple(kinds)):
+        raise TypeError(f"{name} must be {what}, got {type(value).__name__} {value!r:.60}")
+
+
+def _tuple(kinds: type | tuple[type, ...]) -> tuple[type, ...]:
+    return kinds if isinstance(kinds, tuple) else (kinds,)
+
+
+def check_mapping(value: object, name: str, what: str = "names to values") -> None:
+    """``TypeError`` unless ``value`` is a mapping (a dict) of ``what``."""
+    from collections.abc import Mapping
+
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name} must be a mapping of {what}, got {type(value).__name__}")
+
+
+def check_callable(value: object, name: str) -> None:
+    if not callable(value):
+        raise TypeError(f"{name} must be callable, got {type(value).__name__} {value!r:.60}")
+
+
+def check_whole(value: object, name: str, low: int = 0, high: int | None = None) -> int:
+    """``value`` as an int in ``[low, high]``; a bool, a float or a string is refused."""
+    whole = isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if not whole:
+        raise TypeError(f"{name} must be a whole number, got {type(value).__name__} {value!r:.60}")
+    if value < low or (high is not None and value > high):
+        allowed = f"[{low}, inf)" if high is None else f"[{low}, {high}]"
+        raise ValueError(f"{name} must be a whole number in {allowed}, got {value}")
+    return int(value)
+
+
+def check_index(i: object, runs: int, name: str = "i") -> int:
+    """A run's index into a batch of ``runs`` runs."""
+    return check_whole(i, name, 0, runs - 1)
+
+
+def check_result(value: object, name: str = "result") -> None:
+    """``TypeError`` unless ``value`` is a simulation result."""
+    from smcsim.result import SimResult
+
+    if not isinstance(value, SimResult):
+        raise TypeError(
+            f"{name} must be a SimResult (smcsim.run or smcsim.simulate), got "
+            f"{type(value).__name__}"
+        )
+
+
+def check_limits(value: object, name: str) -> tuple[float, float]:
+    """A ``(low, high)`` pair of numbers with ``low < high`` (either may be infinite)."""
+    try:
+        low, high = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"{name} must be a pair (low, high) of numbers, got {value!r:.60}"
+        ) from None
+    if not low < high:
+        raise ValueError(f"{name} must be a pair (low, high) with low < high, got {value!r:.60}")
+    return low, high

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from smcsim._validate import check_callable, check_kind, check_range, check_whole
 from smcsim.tuning.schedules import c1_schedule, c2_schedule, inertia_schedule
 
 __all__ = ["METHODS", "SWARMS", "OptimizeResult", "minimize"]
@@ -281,8 +282,19 @@ def minimize(
     ``sigma``, its initial step as a fraction of the box width. ``cap`` (swarms only):
     pass each particle's best cost to the cost as its bound (see the module's notes).
     """
+    check_callable(cost, "cost")
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    for name, value in (("w", w), ("c1", c1), ("c2", c2)):
+        check_kind(value, name, int | float | np.floating, "a number")
+        check_range(value, name)
+    check_kind(sigma, "sigma", int | float | np.floating, "a number (a fraction of the box)")
+    check_range(sigma, "sigma", low=0.0, low_open=True)
+    check_whole(regroup, "regroup", 1)
+    check_kind(keep_positions, "keep_positions", bool, "True or False")
+    check_kind(cap, "cap", bool, "True or False")
+    if not (seed is None or isinstance(seed, np.random.Generator)):
+        check_whole(seed, "seed", 0)
     if box not in ("clip", "none"):
         raise ValueError(f"box must be clip or none, got {box!r}")
     if vmax is not None and not vmax > 0:

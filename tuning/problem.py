@@ -33,7 +33,13 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim._validate import check_range
+from smcsim._validate import (
+    check_kind,
+    check_limits,
+    check_mapping,
+    check_range,
+    check_whole,
+)
 from smcsim.control.controllers import (
     CARTPOLE_LQR_KEYS,
     ERROR_LQR_KEYS,
@@ -148,6 +154,16 @@ class Space:
     ) -> Space:
         """Default ranges, ``preset="paper"`` ([-5, 5], linear), then ``bounds`` and
         ``log`` overrides. ``ValueError`` naming the parameter for a bad one."""
+        if isinstance(names, str) or not isinstance(names, Sequence):
+            raise TypeError(
+                f"params must be a sequence of gain names (['kp', 'k']), got {names!r:.60}"
+            )
+        if bounds is not None:
+            check_mapping(bounds, "bounds", "gain names to (low, high)")
+            for name, pair in bounds.items():
+                check_limits(pair, f"bounds {name}")
+        if log is not None and (isinstance(log, str) or not isinstance(log, Sequence)):
+            raise TypeError(f"log must be a sequence of gain names, got {log!r:.60}")
         bounds, names = dict(bounds or {}), tuple(names)
         if not names:
             raise ValueError("--params names no parameter to tune")
@@ -239,6 +255,16 @@ class TuningProblem:
     periods_started: int = 0  # and in full, of the runs started
 
     def __post_init__(self) -> None:
+        sc.check_config(self.config)
+        check_kind(self.controller, "controller", str, "a controller name (a string)")
+        if not isinstance(self.space, Space):
+            raise TypeError(f"space must be a Space (Space.make), got {type(self.space).__name__}")
+        if isinstance(self.cases, str | Mapping) or not isinstance(self.cases, Sequence):
+            raise TypeError(f"cases must be a sequence of mappings, got {self.cases!r:.60}")
+        for case in self.cases:
+            check_mapping(case, "each of cases", "parameter names to values")
+        check_mapping(self.weights, "weights", "cost terms to weights")
+        check_whole(self.threads, "threads", 0, 1024)
         if isinstance(self.risk, str):
             self.risk = Risk.parse(self.risk)
         if self.cost not in ("ise", "swingup"):
@@ -470,4 +496,5 @@ def validation_cases(config: sc.ScenarioConfig) -> list[dict[str, Any]]:
     """Held-out cases for a scenario: other initial states, disturbance amplitudes and
     true-plant parameter errors than the tuning case (the scenario as configured), as its
     plant family declares them (:attr:`smcsim.scenarios.Family.held_out`)."""
+    sc.check_config(config)
     return list(config.scenario.family.held_out(config))

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim._validate import check_size
+from smcsim._validate import check_callable, check_mapping, check_size, check_whole
 from smcsim.io import atomic_write_bytes
 from smcsim.study import run_study
 from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
@@ -176,6 +176,12 @@ def tune(
     already started (:class:`~smcsim.tuning.parallel.Connection`), left running after the
     run, for a caller that tunes many times.
     """
+    sc.check_config(config)
+    check_whole(seed, "seed", 0)
+    if weights is not None:
+        check_mapping(weights, "weights", "cost terms to weights")
+    if on_iteration is not None:
+        check_callable(on_iteration, "on_iteration")
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
         raise ValueError(

@@ -59,7 +59,14 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 
 from smcsim import scenarios as sc
-from smcsim._validate import select_rows, substeps
+from smcsim._validate import (
+    check_callable,
+    check_kind,
+    check_mapping,
+    check_whole,
+    select_rows,
+    substeps,
+)
 from smcsim.control.controllers import CHOICE_KEYS, GAIN_KEYS
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
 from smcsim.plants.mjcf import tip_length
@@ -76,13 +83,15 @@ SENSOR_NOISE_KEYS = ("noise_x", "noise_theta", "noise_x_dot", "noise_theta_dot")
 
 def controller_keys(config: sc.ScenarioConfig) -> list[str]:
     """The scenario parameters only a controller reads (refused by :func:`load`)."""
+    sc.check_config(config)
     names = {*GAIN_KEYS, *CHOICE_KEYS, *_CONTROLLER_OPTIONS}
     return sorted(k for k in config.scenario.schema() if k in names or k.startswith("swing_"))
 
 
 class LoopPhysics(dm_mujoco.Physics):
     """The cart-pole's physics with the loop's delay: an action given at physics step
-    ``j`` drives the motor from step ``j + delay`` on (``delay`` whole physics steps)."""
+    ``j`` drives the motor from step ``j + delay`` on (``delay`` whole physics steps).
+    ``received`` sums the motor's ``ctrl`` over the physics steps taken (what it got)."""
 
     delay = 0
 
@@ -90,6 +99,7 @@ class LoopPhysics(dm_mujoco.Physics):
         self._queue: collections.deque = collections.deque()
         self._steps = 0
         self.data.ctrl[:] = 0.0
+        self.received = np.zeros(self.model.nu)
 
     def command(self, action: np.ndarray) -> None:
         """Send ``action`` to the motor; it arrives after ``delay`` physics steps."""
@@ -99,6 +109,7 @@ class LoopPhysics(dm_mujoco.Physics):
         for _ in range(nstep):
             while self._queue and self._queue[0][0] <= self._steps:
                 self.data.ctrl[:] = self._queue.popleft()[1]
+            self.received += self.data.ctrl
             super().step(1)
             self._steps += 1
 
@@ -115,6 +126,7 @@ class CartPoleTask(base.Task):
         end_of_track: float | None = None,
         random=None,
     ) -> None:
+        sc.check_config(config)
         super().__init__(random=random)
         self.config = config
         self.plant = plant  # the simulated cart-pole's parameters (pole-channel torque)
@@ -150,7 +162,18 @@ class CartPoleTask(base.Task):
         super().initialize_episode(physics)
 
     def before_step(self, action, physics) -> None:
-        action = np.asarray(action, dtype=np.float64).reshape(physics.data.ctrl.shape)
+        shape = physics.data.ctrl.shape
+        try:
+            action = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"action must be an array of numbers, got {action!r:.60}") from None
+        if action.size != int(np.prod(shape)):
+            raise ValueError(
+                f"action must have shape {shape} (the motor's force, N), got {action.shape}"
+            )
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action holds a non-finite value (NaN or inf): {action.tolist()}")
+        action = action.reshape(shape)
         physics.command(np.clip(action, -self._force_limit, self._force_limit))
         d = float(
             self._disturbance.means(
@@ -220,6 +243,11 @@ def load(
         raise ValueError(f"unknown environment {name!r}; environments: {', '.join(ENVIRONMENTS)}")
     if not init_noise >= 0:
         raise ValueError(f"init_noise must be >= 0, got {init_noise}")
+    if overrides is not None:
+        check_mapping(overrides, "overrides", "scenario parameter names to values")
+    if seed is not None:
+        check_whole(seed, "seed", 0, 2**32 - 1)
+    check_kind(init_noise, "init_noise", int | float | np.floating, "a number (std)")
     overrides = dict(overrides or {})
     config = sc.load(name, overrides)
     refused = [k for k in controller_keys(config) if k in overrides]
@@ -251,9 +279,12 @@ def rollout(env: control.Environment, act) -> SimResult:
     The result feeds :func:`smcsim.sim.metrics.compute_metrics` and
     :func:`smcsim.sim.metrics.swingup_metrics`, so an agent and our controllers are scored alike.
     """
+    if not isinstance(env, control.Environment):
+        raise TypeError(f"env must be an environment of envs.load, got {type(env).__name__}")
+    check_callable(act, "act")
     physics = env.physics
     spec = env.action_spec()
-    times, states, forces = [], [], []
+    times, states, forces, received = [], [], [], []
     step = env.reset()
     status = Status.OK
     while not step.last():
@@ -262,12 +293,17 @@ def rollout(env: control.Environment, act) -> SimResult:
         states.append([qpos[0], qpos[1], qvel[0], qvel[1]])
         action = np.asarray(act(step), dtype=np.float64).reshape(spec.shape)
         forces.append(float(np.clip(action, spec.minimum, spec.maximum)[0]))
+        before = float(physics.received[0])
+        steps = physics._steps
         step = env.step(action)
+        received.append((float(physics.received[0]) - before) / max(1, physics._steps - steps))
         if step.last() and step.discount == 0.0:
             status = Status.LEFT_TRACK
     state = np.asarray(states)[None]
     theta = state[..., 1]
     force = np.asarray(forces)[None]
+    # what the motor received over each period: the delayed command (0 until it arrives)
+    applied = np.asarray(received)[None]
     v = env.task.config.values
     limit = v["force_limit"]
     nan = np.full_like(theta, np.nan)
@@ -281,7 +317,7 @@ def rollout(env: control.Environment, act) -> SimResult:
         control=force,
         control_eq=force,
         control_sw=np.zeros_like(force),
-        applied=force,
+        applied=applied,
         disturbance=np.zeros_like(force),
         error_rate=-state[..., 3],
         mode=np.zeros(theta.shape, np.int8),

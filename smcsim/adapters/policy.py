@@ -12,7 +12,7 @@ import math
 import mujoco
 import numpy as np
 
-from smcsim._validate import substeps
+from smcsim._validate import check_kind, check_mapping, check_range, substeps
 from smcsim.control.controllers import (
     CARTPOLE_LQR_KEYS,
     CONTROLLERS,
@@ -80,7 +80,37 @@ class Policy:
         limit = self.geometry.force_limit
         return force if limit is None else np.clip(force, -limit, limit)
 
+    def _checked(self, t: float, qpos, qvel) -> tuple[np.ndarray, np.ndarray]:
+        """``qpos``, ``qvel`` as float arrays of the model's sizes, else a one-line error:
+        a policy that sees NaN says so rather than command anything."""
+        check_kind(t, "t", int | float | np.floating, "the simulation time in s (a number)")
+        if not math.isfinite(t):
+            raise ValueError(f"t must be a finite time in s, got {t}")
+        out = []
+        for name, value, size in (
+            ("qpos", qpos, self.geometry.nq),
+            ("qvel", qvel, self.geometry.nv),
+        ):
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise TypeError(f"{name} must be an array of numbers, got {value!r:.60}") from None
+            if arr.ndim not in (1, 2) or arr.shape[-1] != size:
+                raise ValueError(
+                    f"{name} must have shape ({size},) or (n, {size}) for this model, "
+                    f"got {arr.shape}"
+                )
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} holds a non-finite value (NaN or inf): {arr.tolist()}")
+            out.append(arr)
+        if out[0].shape[:-1] != out[1].shape[:-1]:
+            raise ValueError(
+                f"qpos and qvel hold different numbers of states: {out[0].shape}, {out[1].shape}"
+            )
+        return out[0], out[1]
+
     def __call__(self, t: float, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        qpos, qvel = self._checked(t, qpos, qvel)
         single = np.ndim(qpos) == 1
         if self._held is None or self.control_period is None or t >= self._next_time - 1e-9:
             geo = self.geometry
@@ -124,6 +154,19 @@ def make_policy(
     predicts the state over it with its nominal model and the commands in flight
     (:class:`smcsim.control.prediction.DelayCompensated`, the scenarios' ``delay_comp=on``).
     """
+    for name, value in (("slider", slider), ("hinge", hinge), ("controller", controller)):
+        check_kind(value, name, str, "a name (a string)")
+    check_kind(balance_law, "balance_law", str, "a controller name (a string)")
+    if actuator is not None:
+        check_kind(actuator, "actuator", str, "an actuator's name (a string) or None")
+    check_kind(anti_windup, "anti_windup", bool, "True or False")
+    if control_period is not None:
+        check_kind(control_period, "control_period", int | float | np.floating, "seconds or None")
+        check_range(control_period, "control_period", low=0.0, low_open=True)
+    if gains is not None:
+        check_mapping(gains, "gains", "gain names to values")
+    if swingup_gains is not None and not isinstance(swingup_gains, SwingUpGains):
+        raise TypeError(f"swingup_gains must be a SwingUpGains, got {type(swingup_gains).__name__}")
     geometry = read_cartpole(model, slider=slider, hinge=hinge, actuator=actuator)
     if not isinstance(delay_periods, int | np.integer) or not 0 <= delay_periods <= 1000:
         raise ValueError(
@@ -201,15 +244,29 @@ def run_policy(
     scalar force times its gear, MuJoCo's ``qfrc_actuator``) and ``mode`` (swing-up
     policies) per physics step.
     """
-    data = mujoco.MjData(model)
-    if qpos0 is not None:
-        data.qpos[:] = qpos0
-    if qvel0 is not None:
-        data.qvel[:] = qvel0
-    mujoco.mj_forward(model, data)
-    policy.reset()
+    if not isinstance(model, mujoco.MjModel):
+        raise TypeError(f"model must be a compiled mujoco.MjModel, got {type(model).__name__}")
+    if not isinstance(policy, Policy):
+        raise TypeError(f"policy must be a Policy (make_policy), got {type(policy).__name__}")
+    check_kind(duration, "duration", int | float | np.floating, "a number of seconds")
+    check_range(duration, "duration", low=0.0, low_open=True)
     if not isinstance(delay_steps, int | np.integer) or delay_steps < 0:
         raise ValueError(f"delay_steps must be a whole number >= 0, got {delay_steps!r}")
+    data = mujoco.MjData(model)
+    for name, value, size, field in (
+        ("qpos0", qpos0, model.nq, data.qpos),
+        ("qvel0", qvel0, model.nv, data.qvel),
+    ):
+        if value is None:
+            continue
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.shape != (size,):
+            raise ValueError(f"{name} must have shape ({size},) for this model, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} holds a non-finite value (NaN or inf): {arr.tolist()}")
+        field[:] = arr
+    mujoco.mj_forward(model, data)
+    policy.reset()
     steps = round(duration / model.opt.timestep)
     pipe = [np.zeros(model.nu) for _ in range(delay_steps)]
     geo = policy.geometry

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 import numpy as np
 
-from smcsim._validate import check_range
+from smcsim._validate import check_kind, check_limits, check_mapping, check_range
 from smcsim.control.laws import (
     REACHING_LAWS,
     DiscreteRate,
@@ -408,6 +408,16 @@ def build_controller(
     """
     if name not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    check_mapping(gains, "gains", "gain names to values")
+    if not hasattr(model, "relative_degree") or not callable(getattr(model, "affine", None)):
+        raise TypeError(f"model must be a nominal model (NominalModel), got {type(model).__name__}")
+    check_kind(control_period, "control_period", int | float | np.floating, "a number of seconds")
+    check_range(control_period, "control_period", low=0.0, low_open=True)
+    check_kind(input_sign, "input_sign", int | float | np.floating, "+1 or -1")
+    if input_sign not in (1.0, -1.0):
+        raise ValueError(f"input_sign must be +1 or -1, got {input_sign!r}")
+    if windup_limits is not None:
+        check_limits(windup_limits, "windup_limits")
     check_gains(gains)
     missing = [k for k in needed_gains(name, gains) if k not in gains]
     if missing:

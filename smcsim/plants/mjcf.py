@@ -149,6 +149,8 @@ class CartPoleGeometry:
     track_limit: float | None  # half length of the slider range (m), None if unlimited
     timestep: float
     nu: int
+    nq: int = 0  # the model's position coordinates, velocities: what a policy is given
+    nv: int = 0
 
     def to_state(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """``(n, 4)``: cart position from the track centre, theta, their rates."""
@@ -310,6 +312,8 @@ def read_cartpole(
         track_limit=half,
         timestep=float(model.opt.timestep),
         nu=int(model.nu),
+        nq=int(model.nq),
+        nv=int(model.nv),
     )
 
 

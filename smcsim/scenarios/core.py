@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from smcsim._validate import substeps
+from smcsim._validate import check_callable, check_kind, check_mapping, substeps
 from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
 from smcsim.control.prediction import DelayCompensated
 from smcsim.result import SimResult
@@ -50,6 +50,7 @@ __all__ = [
     "Setup",
     "View",
     "build",
+    "check_config",
     "delay_of",
     "disturbance_of",
     "load",
@@ -165,6 +166,7 @@ class ScenarioConfig:
         return self.values[key]
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> ScenarioConfig:
+        check_mapping(overrides, "overrides", "parameter names to values")
         schema = self.scenario.schema()
         values = dict(self.values)
         for key, raw in overrides.items():
@@ -191,8 +193,20 @@ def register(scenario: Scenario) -> Scenario:
     return scenario
 
 
+def check_config(value: object, name: str = "config") -> None:
+    """``TypeError`` unless ``value`` is a scenario configuration (of :func:`load`)."""
+    if not isinstance(value, ScenarioConfig):
+        raise TypeError(
+            f"{name} must be a ScenarioConfig (smcsim.load(name, overrides)), got "
+            f"{type(value).__name__} {value!r:.60}"
+        )
+
+
 def load(name: str, overrides: Mapping[str, Any] | None = None) -> ScenarioConfig:
     """A validated scenario configuration by name, with ``overrides`` applied."""
+    check_kind(name, "name", str, "a scenario name (a string)")
+    if overrides is not None:
+        check_mapping(overrides, "overrides", "parameter names to values")
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
     scenario = SCENARIOS[name]
@@ -379,8 +393,12 @@ def build(
     ``batch`` gives per-run values of batchable parameters (gains, initial states,
     ``true_*`` plant parameters), each ``(n,)``.
     """
-    if not isinstance(n, int | np.integer) or n < 1:
+    check_config(config)
+    check_kind(controller, "controller", str, "a controller name (a string)")
+    if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 1:
         raise ValueError(f"n must be a whole number of runs >= 1, got {n!r}")
+    if batch is not None:
+        check_mapping(batch, "batch", "parameter names to per-run values")
     batch = dict(batch or {})
     _check_batch(config, batch, n)
     scenario = config.scenario
@@ -454,5 +472,8 @@ def run(
     ``controller`` defaults to the scenario's own (``swingup`` for ``cartpole-swingup``);
     ``stop`` may end runs early (:class:`smcsim.sim.loops.StopRule`).
     """
+    check_config(config)
+    if progress is not None:
+        check_callable(progress, "progress")
     setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
     return simulate(setup.spec, setup.controller, progress=progress, stop=stop)

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from smcsim import kernels
-from smcsim._validate import substeps
+from smcsim._validate import check_callable, check_kind, substeps
 from smcsim.control.controllers import ControllerState, ControlOutput
 from smcsim.plants import mjlog
 from smcsim.result import SIGNALS, SimResult, Status
@@ -81,8 +81,11 @@ class Controller(Protocol):
 
 def _check_controller(spec: SimSpec, controller: Controller) -> None:
     period = getattr(controller, "control_period", None)
-    if period is None:
-        raise ValueError(f"{type(controller).__name__} has no control_period")
+    if period is None or not callable(getattr(controller, "step", None)):
+        raise TypeError(
+            "controller must be a controller (smcsim.build_controller or smcsim.build), "
+            f"with control_period, init and step; got {type(controller).__name__}"
+        )
     if abs(period - spec.control_period) > 1e-12 * max(1.0, spec.control_period):
         raise ValueError(
             f"the controller was built for a control period of {period} s but the simulation "
@@ -111,8 +114,12 @@ def simulate(
     keep their samples up to there, with status ``stopped``.
     """
     if not isinstance(spec, SimSpec):
-        raise ValueError(f"simulate takes a SimSpec, got {type(spec).__name__}")
+        raise TypeError(f"spec must be a SimSpec, got {type(spec).__name__}")
     _check_controller(spec, controller)
+    if compiled is not None:
+        check_kind(compiled, "compiled", bool, "True, False or None")
+    if progress is not None:
+        check_callable(progress, "progress")
     plant, x0 = spec.plant, spec.x0
     nsub, nt = spec.nsub, spec.nt
     control_period, physics_step = spec.control_period, spec.physics_step

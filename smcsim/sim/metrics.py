@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from smcsim._validate import check_index, check_kind, check_range, check_result
 from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
 from smcsim.result import SimResult
 
@@ -120,6 +121,11 @@ def compute_metrics(
     ``chatter_power_fraction`` (``None`` at or above the control period's Nyquist
     frequency).
     """
+    check_result(result)
+    check_index(i, result.output.shape[0])
+    check_range(transient_s, "transient_s", low=0.0)
+    check_range(chatter_hz, "chatter_hz", low=0.0, low_open=True)
+    check_kind(step_response, "step_response", bool, "True or False")
     nv = int(result.valid_samples[i])
     m: dict[str, float | None] = dict.fromkeys(METRIC_KEYS)
     if nv == 0:

@@ -44,7 +44,7 @@ def test_a_spec_with_the_wrong_state_width_is_refused(width):
 
 def test_simulate_takes_only_a_spec():
     setup = sc.build(sc.load("vdp-track", {"duration": 1.0}), "pid")
-    with pytest.raises(ValueError, match="simulate takes a SimSpec"):
+    with pytest.raises(TypeError, match="spec must be a SimSpec"):
         simulate(setup.spec.plant, setup.controller)
 
 
