@@ -73,7 +73,7 @@ def main() -> None:
             f"{BUDGET.iters}, 1 seed, {BUDGET.samples} robust plants, {BUDGET.holdout} "
             f"held out; fastest of {args.repeats})",
             "wall time",
-            "/ 2 local processes (target: cluster <= 1.25)",
+            "/ 2 local processes",
             "results identical to this process",
         ],
         "rows": rows,

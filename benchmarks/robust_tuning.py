@@ -69,8 +69,8 @@ def _pct(entry: dict[str, Any]) -> str:
     return f"{100 * entry['success_rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
-def _verdict(met: bool) -> str:
-    return "met" if met else "missed"
+def _verdict(held: bool) -> str:
+    return "within" if held else "outside"
 
 
 def _gains(g: dict[str, float]) -> str:
@@ -151,7 +151,7 @@ def balance(values: dict[str, str]) -> dict[str, Any]:
             ],
             "rows": rows,
         },
-        "balance_targets": {"columns": ["", "measured", "target"], "rows": targets},
+        "balance_targets": {"columns": ["", "measured", "bound (ours)"], "rows": targets},
     }
 
 
@@ -201,7 +201,7 @@ def backends(iters: int, repeats: int, values: dict[str, str]) -> dict[str, Any]
             "columns": [
                 f"backend (robust balance run, 50 x {iters}, 16 plants; fastest of {repeats})",
                 "wall time",
-                "/ 2 local processes (target: cluster <= 1.25)",
+                "/ 2 local processes",
                 "results identical to this process",
             ],
             "rows": rows,
@@ -367,7 +367,7 @@ def swingup(particles: int, iters: int, plants: int, values: dict[str, str]) -> 
         },
         "swingup_ceiling": ceiling,
         "swingup_targets": {
-            "columns": ["", "measured", "target"],
+            "columns": ["", "measured", "bound (ours)"],
             "rows": [
                 [
                     "robust-tuned swing-up over the wide envelope",
