@@ -290,7 +290,7 @@ def minimize(
         check_range(value, name)
     check_kind(sigma, "sigma", int | float | np.floating, "a number (a fraction of the box)")
     check_range(sigma, "sigma", low=0.0, low_open=True)
-    check_whole(regroup, "regroup", 1)
+    check_whole(regroup, "regroup", 0)  # 0: the subpopulations never regroup
     check_kind(keep_positions, "keep_positions", bool, "True or False")
     check_kind(cap, "cap", bool, "True or False")
     if not (seed is None or isinstance(seed, np.random.Generator)):

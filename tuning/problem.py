@@ -35,7 +35,6 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim._validate import (
     check_kind,
-    check_limits,
     check_mapping,
     check_range,
     check_whole,
@@ -160,8 +159,9 @@ class Space:
             )
         if bounds is not None:
             check_mapping(bounds, "bounds", "gain names to (low, high)")
-            for name, pair in bounds.items():
-                check_limits(pair, f"bounds {name}")
+            for name, pair in bounds.items():  # a pair here; its range is checked below
+                if isinstance(pair, str) or np.ndim(pair) != 1 or len(pair) != 2:
+                    raise TypeError(f"bounds {name} must be a pair (low, high), got {pair!r:.60}")
         if log is not None and (isinstance(log, str) or not isinstance(log, Sequence)):
             raise TypeError(f"log must be a sequence of gain names, got {log!r:.60}")
         bounds, names = dict(bounds or {}), tuple(names)

@@ -268,7 +268,7 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
             "sigma",
         ),
         ("seed a string", lambda c: tuning.minimize(_quadratic, [(0, 1)], seed="x"), "seed"),
-        ("regroup 0", lambda c: tuning.minimize(_quadratic, [(0, 1)], regroup=0), "regroup"),
+        ("regroup < 0", lambda c: tuning.minimize(_quadratic, [(0, 1)], regroup=-1), "regroup"),
         ("budget 0", lambda c: tuning.minimize(_quadratic, [(0, 1)], budget=0), "budget"),
     ],
     "smcsim.tuning.tune": [

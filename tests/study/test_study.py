@@ -184,7 +184,8 @@ def test_loop_variations_change_the_loop_as_specified():
         dist="none",
     )
     np.testing.assert_array_equal(r.state[0, :4], r.state[1, :4])
-    assert r.applied[0, 0] != 0.0 and not np.array_equal(r.state[0, 5], r.state[1, 5])
+    assert r.control[0, 0] != 0.0 and not np.array_equal(r.state[0, 5], r.state[1, 5])
+    assert np.all(r.applied[0, :3] == 0.0) and r.applied[0, 3] == r.control[0, 0]
     # sensor noise: the recorded state is the true one; its stream follows run_index
     batch = {"noise_theta": np.array([1e-3, 0.0, 1e-3]), "run_index": np.array([7, 7, 7])}
     r = _run("cartpole-balance", "pid-smc", batch)

@@ -100,8 +100,15 @@ def test_the_whole_checkpoint_still_resumes(tmp_path, checkpoint, capsys):
     ],
 )
 def test_every_tuning_size_has_a_range_and_a_memory_cap(args, message, monkeypatch, capsys):
+    _refused_before_tuning(args, message, monkeypatch, capsys)
+
+
+def _refused_before_tuning(args, message, monkeypatch, capsys) -> None:
+    """``smcsim tune vdp-track ARGS`` is one line matching ``message``, status 2, and the
+    optimiser never starts."""
+
     def refuse(*a, **k):
-        raise AssertionError("the tuning run started before its sizes were checked")
+        raise AssertionError("the tuning run started before its inputs were checked")
 
     monkeypatch.setattr(tuning_run, "minimize", refuse)
     code = cli.main(["tune", "vdp-track", *args])
@@ -143,15 +150,7 @@ def test_held_out_failures_are_counts_and_the_mean_covers_the_completed_runs(mon
     ],
 )
 def test_tuning_refuses_what_it_would_misapply(args, message, monkeypatch, capsys):
-    def refuse(*a, **k):
-        raise AssertionError("the tuning run started before its inputs were checked")
-
-    monkeypatch.setattr(tuning_run, "minimize", refuse)
-    code = cli.main(["tune", "vdp-track", *args])
-    err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1, err
-    assert re.search(message, err), err
-    assert "Warning" not in err
+    _refused_before_tuning(args, message, monkeypatch, capsys)
 
 
 def test_varying_a_tuned_gain_is_refused_in_python_too():
