@@ -216,6 +216,56 @@ def predict_output_batch(kind, y, y_dot, in_flight, periods, h, substeps, q):
     return y_out, v_out
 
 
+@numba.njit(cache=True, inline="always")
+def cartpole_accelerations(theta, theta_dot, force, q, i):
+    """``(x'', theta'')`` of the cart-pole of row ``q[i]`` for cart force ``force`` (N):
+    :meth:`smcsim.plants.cartpole.CartPoleNominal.accelerations` for one run."""
+    pole, inertia, com = q[i, CP_POLE], q[i, CP_INERTIA], q[i, CP_COM]
+    gravity, damping = q[i, CP_GRAVITY], q[i, CP_DAMPING]
+    s, c = np.sin(theta), np.cos(theta)
+    ml = pole * com
+    den = (q[i, CP_CART] + pole) * (inertia + pole * com**2) - (ml * c) ** 2
+    x_acc = (
+        (inertia + pole * com**2) * (force + pole * com * theta_dot**2 * s)
+        - pole * com * c * (pole * gravity * com * s - damping * theta_dot)
+    ) / den
+    f, g = cartpole_affine(CARTPOLE, theta, theta_dot, q, i)
+    return x_acc, f + g * force
+
+
+@numba.njit(cache=True)
+def predict_cartpole_batch(x, in_flight, periods, h, substeps, q):
+    """The cart-pole states ``(n, 4)`` (``x, theta, x', theta'``) carried over each run's
+    last ``periods[i]`` commands in flight through its accelerations on rows ``q``: RK4,
+    ``substeps`` steps of ``h`` a period. The compiled form of
+    :meth:`smcsim.control.prediction.DelayCompensated._predict_state`."""
+    n, depth = in_flight.shape
+    out = np.empty((n, 4))
+    for i in range(n):
+        p0, p1, v0, v1 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        start = depth - periods[i]
+        for j in range(periods[i]):
+            u = in_flight[i, start + j]
+            for _ in range(substeps):
+                a0, a1 = cartpole_accelerations(p1, v1, u, q, i)
+                k1q0, k1q1, k1v0, k1v1 = v0, v1, a0, a1
+                q1, w0, w1 = p1 + 0.5 * h * k1q1, v0 + 0.5 * h * k1v0, v1 + 0.5 * h * k1v1
+                a0, a1 = cartpole_accelerations(q1, w1, u, q, i)
+                k2q0, k2q1, k2v0, k2v1 = w0, w1, a0, a1
+                q1, w0, w1 = p1 + 0.5 * h * k2q1, v0 + 0.5 * h * k2v0, v1 + 0.5 * h * k2v1
+                a0, a1 = cartpole_accelerations(q1, w1, u, q, i)
+                k3q0, k3q1, k3v0, k3v1 = w0, w1, a0, a1
+                q1, w0, w1 = p1 + h * k3q1, v0 + h * k3v0, v1 + h * k3v1
+                a0, a1 = cartpole_accelerations(q1, w1, u, q, i)
+                k4q0, k4q1, k4v0, k4v1 = w0, w1, a0, a1
+                p0 = p0 + h * (k1q0 + 2 * k2q0 + 2 * k3q0 + k4q0) / 6.0
+                p1 = p1 + h * (k1q1 + 2 * k2q1 + 2 * k3q1 + k4q1) / 6.0
+                v0 = v0 + h * (k1v0 + 2 * k2v0 + 2 * k3v0 + k4v0) / 6.0
+                v1 = v1 + h * (k1v1 + 2 * k2v1 + 2 * k3v1 + k4v1) / 6.0
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = p0, p1, v0, v1
+    return out
+
+
 # ----------------------------------------------------------------------------- plants
 # One RK4 sub-step of one run: state column b of xs (nx, b) and of its parameters p
 # (k, b), command u and disturbance dj held over the step, physics step index `step`.

@@ -6,10 +6,10 @@ in flight are the law's own last ``D``, which it keeps. Before each step the mea
 state is carried ``D`` periods ahead through the nominal model with those commands held
 period by period (clipped to the actuator's limits, as the plant gets them; RK4 with
 :data:`SUBSTEPS` steps a period), and the wrapped law computes its command on that
-prediction, as if there were no delay. Where the nominal model has a kernel (the tank,
-Van der Pol) the prediction is one compiled call a period
-(:func:`smcsim.kernels.predict_output_batch`, held to the numpy reference by
-``tests/control/test_prediction.py``). On the nominal model without disturbance the
+prediction, as if there were no delay. The prediction is one compiled call a period
+(:func:`smcsim.kernels.predict_output_batch`, and
+:func:`smcsim.kernels.predict_cartpole_batch` for a full-state law), held to the numpy
+reference by ``tests/control/test_prediction.py``. On the nominal model without disturbance the
 prediction is exact to the integrator's error, so the loop is the undelayed one shifted
 by ``D`` periods (``tests/control/test_prediction.py``).
 
@@ -145,9 +145,21 @@ class DelayCompensated:
 
         return self._carry(state, y, y_dot, accel)
 
-    def _predict_state(self, x, state):
-        """The cart-pole's ``(x, theta, x', theta')`` ahead through its accelerations."""
+    def _predict_state(self, x, state, compiled: bool = True):
+        """The cart-pole's ``(x, theta, x', theta')`` ahead through its accelerations: one
+        compiled call (``compiled``), else the numpy carry (its reference)."""
         model: CartPoleNominal = self.model  # type: ignore[assignment]
+        if compiled and state.rows is not None:
+            n = state.in_flight.shape[0]
+            periods = np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,))
+            return kernels.predict_cartpole_batch(
+                np.ascontiguousarray(x),
+                np.ascontiguousarray(state.in_flight),
+                np.ascontiguousarray(periods),
+                self.control_period / SUBSTEPS,
+                SUBSTEPS,
+                state.rows,
+            )
 
         def accel(q, v, u):
             return np.stack(model.accelerations(q[:, 1], v[:, 1], u), axis=-1)

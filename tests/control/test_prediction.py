@@ -127,3 +127,25 @@ def test_make_policy_refuses_a_delay_it_cannot_predict():
         make_policy(model, "pid-smc", delay_periods=2)
     with pytest.raises(ValueError, match=r"delay_periods must be a whole number in \[0, 1000\]"):
         make_policy(model, "pid-smc", control_period=0.01, delay_periods=-1)
+
+
+def test_the_compiled_cartpole_prediction_is_its_numpy_reference():
+    """A full-state law (the LQR) on the cart-pole: per run its own delay, commands in
+    flight and state; the one compiled call and the numpy carry agree to rounding."""
+    rng = np.random.default_rng(5)
+    n = 5
+    periods = np.array([0, 1, 2, 4, 6])
+    config = sc.load("cartpole-balance", {"delay_periods": 6, "delay_comp": "on"})
+    law = sc.build(config, "lqr").controller
+    predictor = type(law)(law.law, law.model, periods, law.control_period, law.limits)
+    state = predictor.init(n)
+    state = state._replace(in_flight=rng.uniform(-8.0, 8.0, state.in_flight.shape))
+    x = np.column_stack(
+        [rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, (n, 2))]
+    )
+    fast = predictor._predict_state(x, state)
+    slow = predictor._predict_state(x, state, compiled=False)
+    assert state.rows is not None
+    np.testing.assert_allclose(fast, slow, rtol=1e-11, atol=1e-12)
+    np.testing.assert_array_equal(fast[0], x[0])  # no delay: the measured state itself
+    assert np.all(np.abs(fast[1:] - x[1:]).max(axis=1) > 1e-4)
