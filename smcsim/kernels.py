@@ -186,11 +186,12 @@ def affine_batch(kind, y, y_dot, q):
 
 
 @numba.njit(cache=True)
-def predict_output_batch(kind, y, y_dot, in_flight, periods, h, substeps, q):
+def predict_output_batch(kind, y, y_dot, in_flight, periods, h, substeps, q, relative_degree):
     """``(y, y')``, each ``(n,)``, carried over each run's last ``periods[i]`` commands in
     flight (a row of ``in_flight``, oldest first, the newest last) through
-    ``y'' = f + g u`` on parameter rows ``q``: RK4, ``substeps`` steps of ``h`` a period.
-    The compiled form of :meth:`smcsim.control.prediction.DelayCompensated._carry`."""
+    ``y^(r) = f + g u`` on parameter rows ``q``: RK4, ``substeps`` steps of ``h`` a period;
+    at relative degree 1 ``y' = f + g u`` and ``y'`` is returned as given. The compiled form
+    of :meth:`smcsim.control.prediction.DelayCompensated._predict_output`."""
     n, depth = in_flight.shape
     y_out, v_out = np.empty(n), np.empty(n)
     for i in range(n):
@@ -198,6 +199,18 @@ def predict_output_batch(kind, y, y_dot, in_flight, periods, h, substeps, q):
         start = depth - periods[i]
         for j in range(periods[i]):
             u = in_flight[i, start + j]
+            if relative_degree == 1:
+                for _ in range(substeps):
+                    f, g = affine(kind, yi, vi, q, i)
+                    k1 = f + g * u
+                    f, g = affine(kind, yi + 0.5 * h * k1, vi, q, i)
+                    k2 = f + g * u
+                    f, g = affine(kind, yi + 0.5 * h * k2, vi, q, i)
+                    k3 = f + g * u
+                    f, g = affine(kind, yi + h * k3, vi, q, i)
+                    k4 = f + g * u
+                    yi = yi + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+                continue
             for _ in range(substeps):
                 f, g = affine(kind, yi, vi, q, i)
                 k1q, k1v = vi, f + g * u
@@ -439,10 +452,11 @@ def law_batch(
     period,
     out,
 ):
-    """One control period of ``n`` runs: rows ``u, u_eq, u_sw, s, z_next, w_next`` of ``out``."""
+    """One control period of ``n`` runs: rows ``u, u_eq, u_sw, s, z_next, w_next`` of ``out``;
+    ``r, r_dot, r_ddot`` are each run's reference, ``(n,)`` each."""
     for i in range(y.shape[0]):
-        e = r - y[i]
-        e_dot = r_dot - y_dot[i]
+        e = r[i] - y[i]
+        e_dot = r_dot[i] - y_dot[i]
         u, u_eq, u_sw, s, direction = law_row(
             affine,
             model,
@@ -452,8 +466,8 @@ def law_batch(
             e_dot,
             z[i],
             w[i],
-            r_dot,
-            r_ddot,
+            r_dot[i],
+            r_ddot[i],
             laws,
             nominal,
             i,

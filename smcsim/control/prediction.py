@@ -14,14 +14,16 @@ prediction is exact to the integrator's error, so the loop is the undelayed one 
 by ``D`` periods (``tests/control/test_prediction.py``).
 
 A law on the output alone is predicted through ``y^(r) = f + g u`` (the
-:class:`~smcsim.plants.base.NominalModel`); a full-state law on the cart-pole (the LQR,
-the swing-up) through the cart-pole's accelerations. The reference is the current
-period's (exact for set points held over the delay). Whole periods only: the delay's
-extra physics steps (``delay_steps``) are not predicted and are refused.
+:class:`~smcsim.plants.base.NominalModel`, ``r`` its relative degree: the tank's level is
+first order, ``h' = f + g u``); a full-state law on the cart-pole (the LQR, the swing-up)
+through the cart-pole's accelerations. The law tracks the reference where its command
+will act, ``D`` periods ahead. Whole periods only: the delay's extra physics steps
+(``delay_steps``) are not predicted and are refused.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -52,7 +54,10 @@ class DelayCompensated:
 
     ``periods``: the delay in whole periods, a number or ``(n,)`` per run; ``model``: the
     nominal model the prediction uses (a :class:`CartPoleNominal` for a law that needs the
-    plant state); ``limits``: the actuator's, applied to the commands in flight.
+    plant state); ``limits``: the actuator's, applied to the commands in flight;
+    ``reference``: the reference as a table of ``(y_r, y_r', y_r'')`` at given times (s),
+    ``(len(t), 3)``, so that the law tracks it where its command will act, ``D`` periods
+    ahead (``None``: the reference the loop gives, for a set point held over the delay).
     """
 
     law: Any
@@ -60,6 +65,7 @@ class DelayCompensated:
     periods: int | np.ndarray
     control_period: float
     limits: tuple[float, float] | None = None
+    reference: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         check_range(self.control_period, "control_period", low=0.0, low_open=True)
@@ -122,9 +128,27 @@ class DelayCompensated:
                 q, v = np.where(keep, q_new, q), np.where(keep, v_new, v)
         return q, v
 
+    def _carry_first(self, state: PredictorState, y: np.ndarray, rate) -> np.ndarray:
+        """``y`` carried over each run's commands in flight, ``y' = rate(y, u)`` (RK4,
+        :data:`SUBSTEPS` steps a period): the first-order form of :meth:`_carry`."""
+        h = self.control_period / SUBSTEPS
+        for j in range(state.in_flight.shape[1]):
+            u = self._held(state, j)
+            active = np.isfinite(u)
+            u = np.where(active, u, 0.0)
+            for _ in range(SUBSTEPS):
+                k1 = rate(y, u)
+                k2 = rate(y + 0.5 * h * k1, u)
+                k3 = rate(y + 0.5 * h * k2, u)
+                k4 = rate(y + h * k3, u)
+                y = np.where(active, y + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0, y)
+        return y
+
     def _predict_output(self, t, y, y_dot, state, compiled: bool = True):
-        """``(y, y')`` ahead through ``y'' = f + g u``: one compiled call where the model
+        """``(y, y')`` ahead through ``y^(r) = f + g u`` (``r`` the model's relative degree;
+        at 1, ``y' = f + g u`` and ``y'`` stays as given): one compiled call where the model
         has a kernel (``compiled``), else :meth:`_carry` (its reference) in numpy."""
+        degree = int(self.model.relative_degree)
         if compiled and state.rows is not None:
             n = state.in_flight.shape[0]
             periods = np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,))
@@ -137,7 +161,15 @@ class DelayCompensated:
                 self.control_period / SUBSTEPS,
                 SUBSTEPS,
                 state.rows,
+                degree,
             )
+        if degree == 1:
+
+            def rate(y_now, u):
+                f, g = self._affine(t, y_now, y_dot, state)
+                return f + g * u
+
+            return self._carry_first(state, y, rate), y_dot
 
         def accel(y, v, u):
             f, g = self._affine(t, y, v, state)
@@ -167,7 +199,19 @@ class DelayCompensated:
         q, v = self._carry(state, x[:, :2].copy(), x[:, 2:].copy(), accel)
         return np.concatenate([q, v], axis=1)
 
+    def _reference_ahead(self, t: float, ref):
+        """The reference where this period's command acts, ``D`` periods on: one value for
+        every run where they share ``D`` (or the reference is constant), else ``(n,)``."""
+        if self.reference is None:
+            return ref
+        periods = np.asarray(self.periods)
+        ahead = self.reference(np.atleast_1d(t + periods * self.control_period))
+        if periods.ndim == 0 or np.all(ahead == ahead[0]):
+            return tuple(float(v) for v in ahead[0])
+        return ahead[:, 0], ahead[:, 1], ahead[:, 2]
+
     def step(self, state: PredictorState, t, y, y_dot, ref, plant_state=None):
+        ref = self._reference_ahead(t, ref)
         if self.needs_plant_state:
             predicted = self._predict_state(np.asarray(plant_state, dtype=np.float64), state)
             out, inner = self.law.step(

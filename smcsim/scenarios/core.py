@@ -11,6 +11,7 @@ all go through :func:`build`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -25,7 +26,7 @@ from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
 from smcsim.control.prediction import DelayCompensated
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
-from smcsim.sim import fused
+from smcsim.sim import fused, references
 from smcsim.sim.disturbances import (
     Disturbance,
     Impulse,
@@ -295,6 +296,7 @@ def _compensated(ctrl: Controller, v: Values, batch: Batch, n: int, spec: SimSpe
         periods if "delay_periods" in batch else int(v["delay_periods"]),
         spec.control_period,
         spec.control_limits,
+        functools.partial(references.table, spec.reference),
     )
 
 

@@ -281,7 +281,7 @@ def common_params(duration: float, control_period: float, physics_step: float) -
         "delay_comp": Param(
             "off",
             "predict the state over delay_periods with the nominal model and the commands in "
-            "flight before computing the command (on; whole periods only)",
+            "flight, and track the reference delay_periods ahead (on; whole periods only)",
             choices=("off", "on"),
             kind=str,
         ),

@@ -127,15 +127,20 @@ class CompiledController:
 
     def step(self, state, t, y, y_dot, ref):
         out = self._out
+        n = out.shape[1]
+        r, r_dot, r_ddot = (
+            np.ascontiguousarray(np.broadcast_to(np.asarray(part, dtype=np.float64), (n,)))
+            for part in ref[:3]
+        )
         kernels.law_batch(
             self.model_kind,
             np.ascontiguousarray(y, dtype=np.float64),
             np.ascontiguousarray(y_dot, dtype=np.float64),
             state.integral,
             state.twist if state.twist is not None else np.zeros_like(state.integral),
-            float(ref[0]),
-            float(ref[1]),
-            float(ref[2]),
+            r,
+            r_dot,
+            r_ddot,
             self.laws,
             self.nominal,
             self.relative_degree,

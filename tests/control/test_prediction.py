@@ -149,3 +149,72 @@ def test_the_compiled_cartpole_prediction_is_its_numpy_reference():
     np.testing.assert_allclose(fast, slow, rtol=1e-11, atol=1e-12)
     np.testing.assert_array_equal(fast[0], x[0])  # no delay: the measured state itself
     assert np.all(np.abs(fast[1:] - x[1:]).max(axis=1) > 1e-4)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("scenario", ["tank-leak", "vdp-track"])
+def test_the_prediction_is_the_nominal_model_integrated_over_the_commands(scenario, compiled):
+    """From a measured state, the commands in flight held period by period through the
+    nominal model of the plant's own order (the tank's level is first order), integrated
+    independently to 1e-10: the prediction is that, to its RK4 step's error."""
+    from scipy.integrate import solve_ivp
+
+    config = sc.load(scenario, {"delay_periods": 3, "delay_comp": "on"})
+    law = sc.build(config, "pid-smc").controller
+    model, period = law.model, law.control_period
+    commands = [300.0, 280.0, 320.0] if scenario == "tank-leak" else [2.0, -1.0, 3.0]
+    state = law.init(1)._replace(in_flight=np.array([commands]))
+    y0, v0 = (20.0, 0.0) if scenario == "tank-leak" else (0.3, -0.2)
+    y, v = np.array([y0]), np.array([v0])
+    for u in commands:  # the exact answer, period by period
+        if model.relative_degree == 1:
+
+            def rate(t, z, u=u):
+                f, g = model.affine(t, z[:1], np.zeros(1))
+                return [f[0] + g[0] * u]
+
+            y = solve_ivp(rate, (0, period), y, rtol=1e-12, atol=1e-12).y[:, -1]
+        else:
+
+            def rate(t, z, u=u):
+                f, g = model.affine(t, z[:1], z[1:])
+                return [z[1], f[0] + g[0] * u]
+
+            y, v = np.split(
+                solve_ivp(rate, (0, period), [*y, *v], rtol=1e-12, atol=1e-12).y[:, -1], 2
+            )
+    y_p, v_p = law._predict_output(0.0, np.array([y0]), np.array([v0]), state, compiled=compiled)
+    assert abs(y_p[0] - y[0]) < 1e-9 * max(1.0, abs(y[0] - y0)) + 1e-9
+    if model.relative_degree == 2:
+        assert abs(v_p[0] - v[0]) < 1e-8
+    assert abs(y_p[0] - y0) > 1e-3  # the commands moved it: the check has something to see
+
+
+def test_with_a_moving_reference_the_predicted_loop_tracks_as_the_undelayed_one():
+    """vdp-track, its sine reference, model = plant and no disturbance: with three periods
+    of delay and prediction, the RMSE after 2 s is within 2x of the undelayed loop's (the
+    law tracks the reference where its command acts, D periods ahead)."""
+
+    def rmse(overrides):
+        config = sc.load("vdp-track", {"dist": "none", **overrides})
+        r = sc.run(config, "pid-smc")
+        late = r.time >= 2.0
+        return float(np.sqrt(np.mean(r.error[0, late] ** 2)))
+
+    assert sc.load("vdp-track")["ref_amp"] != 0.0
+    undelayed = rmse({})
+    predicted = rmse({"delay_periods": 3, "delay_comp": "on"})
+    assert predicted <= 2.0 * undelayed, (predicted, undelayed)
+    assert rmse({"delay_periods": 3}) > 100 * undelayed  # the delay alone: far worse
+
+
+def test_runs_of_different_delays_each_track_their_own_reference_ahead():
+    """A batch with per-run delays 0 and 3 and a moving reference: each run of the batch
+    is the single run of its own delay (the reference ahead is per run)."""
+    base = {"dist": "none", "delay_comp": "on", "duration": 3.0}
+    batch = sc.run(
+        sc.load("vdp-track", base), "pid-smc", n=2, batch={"delay_periods": np.array([0, 3])}
+    )
+    for i, delay in enumerate((0, 3)):
+        alone = sc.run(sc.load("vdp-track", {**base, "delay_periods": delay}), "pid-smc")
+        np.testing.assert_allclose(batch.output[i], alone.output[0], rtol=1e-9, atol=1e-12)
