@@ -48,9 +48,11 @@ def c2_schedule(t: np.ndarray | int) -> np.ndarray:
 
 
 def stability_bound(w: np.ndarray | float) -> np.ndarray:
-    """Largest ``c1 + c2`` for order-2 stable PSO at inertia ``w``: ``24 (1 - w^2) / (7 - 5 w)``.
+    """Largest ``c1 + c2`` for order-2 stable PSO at inertia ``w``: Poli's bound for the
+    stochastic swarm (uniform random factors), ``24 (1 - w^2) / (7 - 5 w)``.
 
-    Valid for ``|w| < 1``; about 4 at ``w = 0.35``, far below the printed ``C2 ~ 16``.
+    Valid for ``|w| < 1``; about 4 at ``w = 0.35``, far below the printed ``C2 ~ 16``. The
+    deterministic recurrence (eq. 14, no random factors) is stable below ``2 (1 + w)``.
     """
     try:
         w = np.asarray(w, dtype=np.float64)

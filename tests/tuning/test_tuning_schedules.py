@@ -28,6 +28,16 @@ def test_late_schedule_is_far_outside_the_stability_region():
     assert c1_schedule(90) + c2_schedule(90) > 4 * bound
 
 
+def test_the_bounds_docs_paper_md_quotes_at_the_last_update():
+    """A 90-iteration run's last velocity update is at index 88: w = 0.372, where Poli's
+    stochastic bound is 4.02 and the deterministic recurrence's 2 (1 + w) is 2.74."""
+    w = float(inertia_schedule(88, 90))
+    assert w == pytest.approx(0.372, abs=5e-4)
+    assert float(stability_bound(w)) == pytest.approx(4.02, abs=5e-3)
+    assert 2 * (1 + w) == pytest.approx(2.74, abs=5e-3)
+    assert c1_schedule(88) + c2_schedule(88) == pytest.approx(16.07, abs=5e-3)
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="k_max"):
         inertia_schedule(3, 0)
