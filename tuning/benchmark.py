@@ -123,7 +123,7 @@ TASKS: dict[str, Task] = {
         {"u_limit": 25.0},
         {"effort": 1e-8, "chatter": 1e-7},
         ("true_stiffness=*0.8:1.2", "true_damping=*0.8:1.2", "true_input_gain=*0.8:1.2"),
-        "|u| <= 25 (ours): the ideal control y_d'' + a y_d - mu (1 - y_d^2) y_d' - d peaks at 10.4",
+        "|u| <= 25 (ours): the ideal control y_d'' + a y_d - mu (1 - y_d^2) y_d' - d peaks at 9.90",
     ),
     "tank-leak": Task(
         "tank-leak",

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import cli_argv
+from helpers import ROOT, cli_argv
 
 from smcsim import scenarios as sc
 from smcsim.cli import main
@@ -203,3 +203,22 @@ def test_every_task_runs_every_law_it_names():
         assert config.name == task.scenario and task.vary
         for law in LAWS.values():
             assert law.controller in config.scenario.controllers, (name, law.label)
+
+
+def test_the_van_der_pol_task_states_the_ideal_controls_peak():
+    """u = y_d'' + a y_d - mu (1 - y_d^2) y_d' - d on the task's reference and disturbance,
+    over a period of both: its peak is the figure the task and docs/benchmark.md state."""
+    config = TASKS["vdp-track"].config()
+    t = np.linspace(0.0, 2 * np.pi, 200_001)
+    amp, omega = config["ref_amp"], config["ref_omega"]
+    y, y1, y2 = (
+        amp * np.sin(omega * t),
+        amp * omega * np.cos(omega * t),
+        -amp * omega**2 * np.sin(omega * t),
+    )
+    d = config["dist_amp"] * np.sin(config["dist_omega"] * t)
+    ideal = y2 + 2.0 * y - 3.0 * (1 - y**2) * y1 - d
+    stated = f"peaks at {np.abs(ideal).max():.2f}"
+    assert stated in TASKS["vdp-track"].why
+    assert stated in (ROOT / "docs" / "benchmark.md").read_text()
+    assert config["u_limit"] - np.abs(ideal).max() >= 15.0
