@@ -12,8 +12,8 @@ temporary file is created and registered, and while it is renamed
 and unregistered, so every temporary file that exists is in :data:`PENDING`;
 :func:`discard_pending` removes them (the command line calls it as every command ends,
 however it ends). A process killed outright (SIGKILL) cannot clean up: its temporary
-files carry its process id (``.NAME.PID.XXXX.tmp``), and the next write to the same
-target removes those of processes that no longer run.
+files carry its process id (``.NAME.PID.XXXX.tmp``), and the first write of the next
+process to the same target removes those of processes that no longer run.
 
 :func:`check_output_path` is called for every output option before any simulation
 starts, so a missing folder or a directory given as a file is a one-line error naming
@@ -99,8 +99,15 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+_SWEPT: set[Path] = set()  # targets whose dead writers' leftovers this process removed
+
+
 def _remove_stale(target: Path) -> None:
-    """Remove the temporary files of ``target`` left by processes that no longer run."""
+    """Remove the temporary files of ``target`` left by processes that no longer run; once
+    per target and process (what dies later is this process's own, in :data:`PENDING`)."""
+    if target in _SWEPT:
+        return
+    _SWEPT.add(target)
     pattern = re.compile(re.escape(f".{target.name}.") + r"(\d+)\.[^.]+\.tmp")
     with contextlib.suppress(OSError):
         for entry in os.scandir(target.parent):

@@ -195,9 +195,7 @@ def tune(
         raise ValueError(f"--subpops must be at most --particles ({particles}), got {subpops}")
     space = Space.make(params, bounds, log, preset)
     risk = Risk.parse(risk) if isinstance(risk, str) else risk
-    if connection is not None:
-        backend = connection.backend
-    backend = backend or Backend()
+    backend = connection.backend if connection is not None else backend or Backend()
     if envelope is not None:
         varied = {spec.partition("=")[0].strip() for spec in envelope.vary}
         tuned_and_varied = [name for name in space.names if name in varied]
@@ -248,7 +246,7 @@ def tune(
         assert envelope is not None
         return holdout_report(problem, controller, envelope, seed, values, run)[0]
 
-    with Evaluator(problem, None if connection else backend, connection) as evaluator:
+    with Evaluator(problem, backend, connection) as evaluator:
         score = make_cost(evaluator)
 
         def timed(z: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:

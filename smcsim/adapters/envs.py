@@ -241,13 +241,13 @@ def load(
     """
     if name not in ENVIRONMENTS:
         raise ValueError(f"unknown environment {name!r}; environments: {', '.join(ENVIRONMENTS)}")
+    check_kind(init_noise, "init_noise", int | float | np.floating, "a number (std)")
     if not init_noise >= 0:
         raise ValueError(f"init_noise must be >= 0, got {init_noise}")
     if overrides is not None:
         check_mapping(overrides, "overrides", "scenario parameter names to values")
     if seed is not None:
         check_whole(seed, "seed", 0, 2**32 - 1)
-    check_kind(init_noise, "init_noise", int | float | np.floating, "a number (std)")
     overrides = dict(overrides or {})
     config = sc.load(name, overrides)
     refused = [k for k in controller_keys(config) if k in overrides]

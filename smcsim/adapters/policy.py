@@ -41,6 +41,21 @@ LQR_GAINS: dict[str, float] = {
 SWINGUP_BALANCE_GAINS: dict[str, float] = {**DEFAULT_GAINS, **LQR_GAINS, "k": SWINGUP_K}
 
 
+def _coordinates(name: str, value, size: int, *, batched: bool) -> np.ndarray:
+    """``value`` as a float array of ``size`` coordinates (``(size,)``, or ``(n, size)``
+    where ``batched``), all finite; else a ``TypeError``/``ValueError`` naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers, got {value!r:.60}") from None
+    if arr.ndim not in ((1, 2) if batched else (1,)) or arr.shape[-1] != size:
+        shapes = f"({size},) or (n, {size})" if batched else f"({size},)"
+        raise ValueError(f"{name} must have shape {shapes} for this model, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} holds a non-finite value (NaN or inf): {arr.tolist()}")
+    return arr
+
+
 class Policy:
     """``policy(t, qpos, qvel) -> ctrl`` for one model; zero-order hold at ``control_period``.
 
@@ -86,28 +101,13 @@ class Policy:
         check_kind(t, "t", int | float | np.floating, "the simulation time in s (a number)")
         if not math.isfinite(t):
             raise ValueError(f"t must be a finite time in s, got {t}")
-        out = []
-        for name, value, size in (
-            ("qpos", qpos, self.geometry.nq),
-            ("qvel", qvel, self.geometry.nv),
-        ):
-            try:
-                arr = np.asarray(value, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise TypeError(f"{name} must be an array of numbers, got {value!r:.60}") from None
-            if arr.ndim not in (1, 2) or arr.shape[-1] != size:
-                raise ValueError(
-                    f"{name} must have shape ({size},) or (n, {size}) for this model, "
-                    f"got {arr.shape}"
-                )
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name} holds a non-finite value (NaN or inf): {arr.tolist()}")
-            out.append(arr)
-        if out[0].shape[:-1] != out[1].shape[:-1]:
+        qpos = _coordinates("qpos", qpos, self.geometry.nq, batched=True)
+        qvel = _coordinates("qvel", qvel, self.geometry.nv, batched=True)
+        if qpos.shape[:-1] != qvel.shape[:-1]:
             raise ValueError(
-                f"qpos and qvel hold different numbers of states: {out[0].shape}, {out[1].shape}"
+                f"qpos and qvel hold different numbers of states: {qpos.shape}, {qvel.shape}"
             )
-        return out[0], out[1]
+        return qpos, qvel
 
     def __call__(self, t: float, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         qpos, qvel = self._checked(t, qpos, qvel)
@@ -253,18 +253,10 @@ def run_policy(
     if not isinstance(delay_steps, int | np.integer) or delay_steps < 0:
         raise ValueError(f"delay_steps must be a whole number >= 0, got {delay_steps!r}")
     data = mujoco.MjData(model)
-    for name, value, size, field in (
-        ("qpos0", qpos0, model.nq, data.qpos),
-        ("qvel0", qvel0, model.nv, data.qvel),
-    ):
-        if value is None:
-            continue
-        arr = np.asarray(value, dtype=np.float64)
-        if arr.shape != (size,):
-            raise ValueError(f"{name} must have shape ({size},) for this model, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} holds a non-finite value (NaN or inf): {arr.tolist()}")
-        field[:] = arr
+    if qpos0 is not None:
+        data.qpos[:] = _coordinates("qpos0", qpos0, model.nq, batched=False)
+    if qvel0 is not None:
+        data.qvel[:] = _coordinates("qvel0", qvel0, model.nv, batched=False)
     mujoco.mj_forward(model, data)
     policy.reset()
     steps = round(duration / model.opt.timestep)

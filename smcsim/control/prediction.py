@@ -101,10 +101,15 @@ class DelayCompensated:
         y, y_dot = np.ascontiguousarray(y), np.ascontiguousarray(y_dot)
         return kernels.affine_batch(kind, y, y_dot, state.rows)
 
+    def _run_periods(self, state: PredictorState) -> np.ndarray:
+        """Each run's delay in periods, ``(n,)`` int64 (contiguous, for the kernels)."""
+        n = state.in_flight.shape[0]
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,)))
+
     def _held(self, state: PredictorState, j: int) -> np.ndarray:
         """The command acting over the ``j``-th predicted period of each run (0 where its
         own delay is shorter: the prediction has already ended there)."""
-        periods = np.broadcast_to(np.asarray(self.periods), state.in_flight.shape[:1])
+        periods = self._run_periods(state)
         start = state.in_flight.shape[1] - periods  # each run's oldest command in flight
         column = np.clip(start + j, 0, max(state.in_flight.shape[1] - 1, 0))
         u = state.in_flight[np.arange(column.size), column]
@@ -150,14 +155,12 @@ class DelayCompensated:
         has a kernel (``compiled``), else :meth:`_carry` (its reference) in numpy."""
         degree = int(self.model.relative_degree)
         if compiled and state.rows is not None:
-            n = state.in_flight.shape[0]
-            periods = np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,))
             return kernels.predict_output_batch(
                 self.model.kernel,  # type: ignore[attr-defined]
                 np.ascontiguousarray(y),
                 np.ascontiguousarray(y_dot),
                 np.ascontiguousarray(state.in_flight),
-                np.ascontiguousarray(periods),
+                self._run_periods(state),
                 self.control_period / SUBSTEPS,
                 SUBSTEPS,
                 state.rows,
@@ -182,12 +185,10 @@ class DelayCompensated:
         compiled call (``compiled``), else the numpy carry (its reference)."""
         model: CartPoleNominal = self.model  # type: ignore[assignment]
         if compiled and state.rows is not None:
-            n = state.in_flight.shape[0]
-            periods = np.broadcast_to(np.asarray(self.periods, dtype=np.int64), (n,))
             return kernels.predict_cartpole_batch(
                 np.ascontiguousarray(x),
                 np.ascontiguousarray(state.in_flight),
-                np.ascontiguousarray(periods),
+                self._run_periods(state),
                 self.control_period / SUBSTEPS,
                 SUBSTEPS,
                 state.rows,

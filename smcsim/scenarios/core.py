@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from smcsim._validate import check_callable, check_kind, check_mapping, substeps
+from smcsim._validate import check_kind, check_mapping, substeps
 from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
 from smcsim.control.prediction import DelayCompensated
 from smcsim.result import SimResult
@@ -475,7 +475,5 @@ def run(
     ``stop`` may end runs early (:class:`smcsim.sim.loops.StopRule`).
     """
     check_config(config)
-    if progress is not None:
-        check_callable(progress, "progress")
     setup = build(config, controller or config.scenario.default_controller, n=n, batch=batch)
     return simulate(setup.spec, setup.controller, progress=progress, stop=stop)

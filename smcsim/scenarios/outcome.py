@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-from smcsim._validate import check_index, check_result
 from smcsim.plants.cartpole import wrap_angle
 from smcsim.result import SimResult
 from smcsim.scenarios.core import ScenarioConfig, check_config
@@ -72,9 +71,7 @@ def scenario_metrics(config: ScenarioConfig, result: SimResult, i: int = 0) -> d
     plus the swing-up criteria where the scenario has them. Every key is present; one that
     does not apply is ``None``.
     """
-    check_config(config)
-    check_result(result)
-    check_index(i, result.output.shape[0])
+    check_config(config)  # compute_metrics checks result and i
     out: dict[str, Any] = compute_metrics(
         result,
         i,

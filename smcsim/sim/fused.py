@@ -118,6 +118,7 @@ class CompiledController:
         self.input_sign = float(getattr(controller, "input_sign", 1.0))
         self.period = float(controller.control_period)
         self._out = np.empty((6, n))
+        self._ref = np.empty((3, n))  # each run's y_r, y_r', y_r'' of the period
 
     def __getattr__(self, name: str):
         return getattr(self.inner, name)
@@ -126,21 +127,17 @@ class CompiledController:
         return ControllerState.zeros(n)
 
     def step(self, state, t, y, y_dot, ref):
-        out = self._out
-        n = out.shape[1]
-        r, r_dot, r_ddot = (
-            np.ascontiguousarray(np.broadcast_to(np.asarray(part, dtype=np.float64), (n,)))
-            for part in ref[:3]
-        )
+        out, refs = self._out, self._ref
+        refs[0], refs[1], refs[2] = ref[0], ref[1], ref[2]  # a value for all, or one a run
         kernels.law_batch(
             self.model_kind,
             np.ascontiguousarray(y, dtype=np.float64),
             np.ascontiguousarray(y_dot, dtype=np.float64),
             state.integral,
             state.twist if state.twist is not None else np.zeros_like(state.integral),
-            r,
-            r_dot,
-            r_ddot,
+            refs[0],
+            refs[1],
+            refs[2],
             self.laws,
             self.nominal,
             self.relative_degree,

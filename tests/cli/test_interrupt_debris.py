@@ -101,7 +101,7 @@ def test_discard_pending_removes_a_write_that_never_finished(tmp_path):
     assert not out.tmp.exists() and not sio.PENDING
 
 
-def test_a_killed_process_leftover_is_removed_by_the_next_write(tmp_path):
+def test_a_killed_process_leftover_is_removed_by_the_next_writer(tmp_path):
     target = tmp_path / "c.npz"
     dead = subprocess.Popen(["true"])
     dead.wait()  # a process id that no longer runs
