@@ -216,6 +216,11 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
         ("seed a string", lambda c: envs.load("cartpole-balance", seed="x"), "seed"),
         ("seed < 0", lambda c: envs.load("cartpole-balance", seed=-1), "seed"),
         ("init_noise NaN", lambda c: envs.load("cartpole-balance", init_noise=NAN), "init_noise"),
+        (
+            "init_noise a string",
+            lambda c: envs.load("cartpole-balance", init_noise="x"),
+            "init_noise",
+        ),
         ("init_noise < 0", lambda c: envs.load("cartpole-balance", init_noise=-1), "init_noise"),
     ],
     "dm_env step (CartPoleTask.before_step)": [
