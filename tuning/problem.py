@@ -90,11 +90,13 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "swing_cart_kv": (0.1, 30.0, True),
     "swing_lean_kx": (0.01, 1.0, True),
     "swing_lean_kv": (0.01, 1.0, True),
+    "swing_lean_ki": (1e-3, 3.0, True),
     # the LQR's weights, relative to one another: the scale of the others is lqr_r's
     "lqr_q_x": (1e-3, 1e4, True),
     "lqr_q_theta": (1e-3, 1e6, True),
     "lqr_q_x_dot": (1e-3, 1e4, True),
     "lqr_q_theta_dot": (1e-3, 1e4, True),
+    "lqr_q_x_int": (1e-3, 1e4, True),
     "lqr_q_int": (1e-6, 1e6, True),
     "lqr_q_e": (1e-3, 1e6, True),
     "lqr_q_e_dot": (1e-3, 1e4, True),
@@ -115,7 +117,7 @@ CONTROLLER_PARAMS = {
     "pid": ("pid_kp", "pid_ki", "pid_kd"),
     "swingup": ("swing_energy_gain", "swing_cart_kx", "swing_cart_kv", "k"),
     # the LQR's weights: those of the scenario's family (cart-pole state, or the error's)
-    "lqr": (*CARTPOLE_LQR_KEYS, *ERROR_LQR_KEYS, "lqr_r"),
+    "lqr": (*CARTPOLE_LQR_KEYS, "lqr_q_x_int", *ERROR_LQR_KEYS, "lqr_r"),
 }
 
 

@@ -288,6 +288,7 @@ GAIN_KEYS = (
     "gao_qt",
     "gao_eps",
     *CARTPOLE_LQR_KEYS,
+    "lqr_q_x_int",
     *ERROR_LQR_KEYS,
     "lqr_r",
 )
@@ -368,7 +369,8 @@ def _build_lqr(
     weights = tuple(gains[k] for k in keys)
     effort = gains["lqr_r"]
     if isinstance(model, CartPoleNominal):
-        return CartPoleLQR(model.params, period, weights, effort)
+        integral = gains.get("lqr_q_x_int", 0.0)
+        return CartPoleLQR(model.params, period, weights, effort, integral, windup_limits)
     return LinearisingLQR(model, period, weights, effort, windup_limits)
 
 
@@ -402,7 +404,8 @@ def build_controller(
     ``reaching_law`` and the reaching law's own (:data:`LAW_GAINS`: ``k, ksc, alpha``,
     ``st_k1, st_k2`` or ``gao_qt, gao_eps``) for the sliding-mode laws, ``pid_kp,
     pid_ki, pid_kd`` for the PID, and for the LQR ``lqr_r`` with ``lqr_q_x ...
-    lqr_q_theta_dot`` on a cart-pole model, ``lqr_q_int, lqr_q_e``
+    lqr_q_theta_dot`` (and ``lqr_q_x_int``, the cart's integral, if given) on a cart-pole
+    model, ``lqr_q_int, lqr_q_e``
     (and ``lqr_q_e_dot`` at relative degree 2) elsewhere. ``windup_limits``: the
     actuator's limits for conditional integration (``None``: off, as in the paper).
     """

@@ -3,7 +3,8 @@
 The strong model-based baseline of every plant (``lqr``):
 
 - on the cart-pole, a full-state discrete LQR of the model linearised about upright,
-  ``F = -K (x, theta - theta_r, x', theta' - theta_r')`` (:class:`CartPoleLQR`);
+  ``F = -K (x, theta - theta_r, x', theta' - theta_r') - k_i int x dt``, the integral on
+  the cart optional (:class:`CartPoleLQR`);
 - on the tank and Van der Pol, the feedback-linearising law on the nominal model,
   ``u = (y_r^(r) - f + K xi) / g``, which leaves the error the chain of integrators
   ``e^(r) = -K xi`` with ``xi = (int e, e[, e'])``, and ``K`` the discrete LQR of that
@@ -67,20 +68,43 @@ def _rows(*values) -> list[tuple[float, ...]]:
     return list(zip(*columns, strict=True))
 
 
+def _cart_integral_design(
+    ad: np.ndarray, bd: np.ndarray, q: np.ndarray, q_int: float, r: np.ndarray, period: float
+) -> np.ndarray:
+    """The gain ``(K, k_i)`` of the sampled cart-pole ``(Ad, Bd)`` augmented with the
+    cart's integral ``xi[k+1] = xi[k] + T x[k]`` (the rectangle rule the controller
+    integrates with), weight ``q_int`` on ``xi``."""
+    import scipy.linalg
+
+    a5 = np.zeros((5, 5))
+    a5[:4, :4] = ad
+    a5[4, 0], a5[4, 4] = period, 1.0
+    b5 = np.vstack([bd, [[0.0]]])
+    q5 = np.zeros((5, 5))
+    q5[:4, :4], q5[4, 4] = q, q_int
+    riccati = scipy.linalg.solve_discrete_are(a5, b5, q5, r)
+    return np.linalg.solve(r + b5.T @ riccati @ b5, b5.T @ riccati @ a5)[0]
+
+
 @dataclass(frozen=True)
 class CartPoleLQR:
     """Full-state discrete LQR of the cart-pole about upright (``lqr`` on the cart-pole).
 
     ``params`` is the controller's model; ``weights`` weigh ``(x, theta, x', theta')``
-    (SI units) and ``effort`` ``F^2``. The gain is one per run where the model or a weight
-    is per run (a ``(n,)`` array).
+    (SI units), ``integral_weight`` the cart's integral ``int x dt`` (``lqr_q_x_int``; 0:
+    no integral, the 4-state design) and ``effort`` ``F^2``. The gain is one per run where
+    the model or a weight is per run (a ``(n,)`` array).
     The command regulates the cart to ``x = 0`` as well: it needs the whole plant state.
+    With the integral, ``windup_limits`` (the force limits) hold it while the command is
+    beyond a limit and would be pushed further (conditional integration).
     """
 
     params: CartPoleParams
     control_period: float
     weights: tuple = (3.0, 300.0, 10.0, 3.0)
     effort: float | np.ndarray = 0.1
+    integral_weight: float | np.ndarray = 0.0
+    windup_limits: tuple[float, float] | None = None
 
     mode_names: ClassVar[tuple[str, ...]] = ("control",)
     needs_plant_state: ClassVar[bool] = True
@@ -90,6 +114,7 @@ class CartPoleLQR:
         check_range(self.control_period, "control_period", low=0.0, low_open=True)
         _weights(self.weights, 4, "lqr weights (x, theta, x', theta')")
         check_range(self.effort, "lqr_r", low=0.0, low_open=True)
+        check_range(self.integral_weight, "lqr_q_x_int", low=0.0)
         object.__setattr__(self, "_gain", self._design())
 
     def _design(self) -> np.ndarray:
@@ -102,28 +127,37 @@ class CartPoleLQR:
             p.gravity,
             *self.weights,
             self.effort,
+            self.integral_weight,
         )
-        gains = [
-            discrete_lqr(
-                *upright_linearisation(*row[:5]),
-                np.diag(row[5:9]),
-                np.array([[row[9]]]),
-                self.control_period,
-            )[0]
-            for row in rows
-        ]
+        gains = []
+        for row in rows:
+            a, b = upright_linearisation(*row[:5])
+            q, r = np.diag(row[5:9]), np.array([[row[9]]])
+            if row[10] > 0:
+                ad, bd = zero_order_hold(a, b, self.control_period)
+                gains.append(_cart_integral_design(ad, bd, q, row[10], r, self.control_period))
+            else:
+                gains.append(np.append(discrete_lqr(a, b, q, r, self.control_period)[0], 0.0))
         return gains[0] if len(gains) == 1 else np.stack(gains)
 
     @property
     def gain(self) -> np.ndarray:
-        """``K``, ``(4,)`` or ``(n, 4)``: ``F = -K z``, ``z = (x, theta, x', theta')``."""
-        return self._gain  # type: ignore[attr-defined]
+        """``K``, ``(4,)`` or ``(n, 4)``: ``F = -K z - k_i xi``, ``z = (x, theta, x',
+        theta')``."""
+        return self._gain[..., :4]  # type: ignore[attr-defined]
+
+    @property
+    def integral_gain(self) -> np.ndarray | float:
+        """``k_i`` on the cart's integral ``xi = int x dt`` (N/(m s); 0 without one), a float
+        or ``(n,)``."""
+        k = self._gain[..., 4]  # type: ignore[attr-defined]
+        return float(k) if np.ndim(k) == 0 else k
 
     def init(self, n: int) -> ControllerState:
         return ControllerState.zeros(n)
 
     def command(self, z: np.ndarray) -> np.ndarray:
-        """``F = -K z`` for the states ``z`` ``(n, 4)``."""
+        """``F = -K z`` for the states ``z`` ``(n, 4)`` (the integral's term not included)."""
         return -np.sum(self.gain * z, axis=-1)
 
     def step(
@@ -137,8 +171,13 @@ class CartPoleLQR:
     ) -> tuple[ControlOutput, ControllerState]:
         x, x_dot = plant_state[:, 0], plant_state[:, 2]
         z = np.stack([x, wrap_angle(y - ref[0]), x_dot, y_dot - ref[1]], axis=-1)
-        u = self.command(z)
-        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), state
+        k_i = self.integral_gain
+        u = self.command(z) - k_i * state.integral
+        xi = integrate(state.integral, x, self.control_period, u, -np.sign(k_i), self.windup_limits)
+        xi = np.where(k_i == 0, 0.0, xi)
+        return ControlOutput(u, u, np.zeros_like(u), np.full_like(u, np.nan)), ControllerState(
+            xi, state.twist
+        )
 
 
 @dataclass(frozen=True)

@@ -129,6 +129,11 @@ def params() -> dict[str, Param]:
             SwingUpGains().lqr_effort,
             "1/N^2",
         ),
+        "lqr_q_x_int": gain(
+            0.0,
+            "lqr: weight on the cart's integral int x dt (1/(m^2 s^2); 0: no integral; ours)",
+            low=0.0,
+        ),
         **{
             f"swing_{name}": gain(
                 getattr(SwingUpGains(), name),
@@ -427,6 +432,18 @@ register(
 # the rig balance's disturbance: a force on the cart, matched with the motor's, so the
 # ideal controller F = -d holds the pole upright and the cart at rest with |F| <= RIG_DIST_N
 RIG_DIST_N = 2.0
+# the rig's LQR by Bryson's rule (ours): each weight 1 / (what the task accepts)^2, the
+# success bands for x (0.1 m) and theta (0.05 rad), 0.5 m/s and 1 rad/s for the rates,
+# 0.1 m s for the cart's integral (which holds the cart against static friction), the
+# 10 N limit for F
+RIG_LQR = {
+    "lqr_q_x": 100.0,
+    "lqr_q_theta": 400.0,
+    "lqr_q_x_dot": 4.0,
+    "lqr_q_theta_dot": 1.0,
+    "lqr_q_x_int": 100.0,
+    "lqr_r": 0.01,
+}
 register(
     Scenario(
         "cartpole-balance-rig",
@@ -436,7 +453,9 @@ register(
         "disturbance is matched: F = -d holds the pole upright and the cart at rest, within "
         f"{RIG_DIST_N:g} of the 10 N. The balance law runs inside the swing-up controller "
         "(capture by the law itself, the lean loop that centres the cart, braking before "
-        "the track's ends), the same for every law; PID-SMC with the swing-up's k = 5. "
+        "the track's ends), the same for every law; PID-SMC with the swing-up's k = 5, "
+        "the LQR (which centres the cart itself) weighted by Bryson's rule on the success "
+        "bands, with an integral on the cart. "
         "Success as for the swing-up: the "
         "force within the limit, the slider limit never hit, |theta| < 0.05 rad and "
         "|x| < 0.1 m over the last 2 s.",
@@ -451,6 +470,7 @@ register(
             "swing_capture": "law",
             "k": SWINGUP_K,
             "transient": 5.0,
+            **RIG_LQR,
         },
         (10.0, 0.01, 0.001),
         default_controller="swingup",

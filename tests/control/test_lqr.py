@@ -67,6 +67,56 @@ def test_the_error_chain_gain_solves_the_riccati_equation_and_holds_in_closed_fo
     np.testing.assert_allclose(law.gains, expected[0], rtol=1e-6)
 
 
+def test_the_cart_integral_gain_solves_the_augmented_riccati_equation():
+    """With ``lqr_q_x_int`` the design is the sampled cart-pole augmented with the cart's
+    integral as the controller integrates it, ``xi[k+1] = xi[k] + T x[k]``."""
+    params, period = CartPoleParams(), 0.01
+    lqr = CartPoleLQR(params, period, (100.0, 400.0, 4.0, 1.0), 0.01, integral_weight=100.0)
+    a, b = upright_linearisation(
+        params.cart_mass, params.pole_mass, params.pole_com, params.hinge_inertia, params.gravity
+    )
+    ad4, bd4 = _hold_by_series(a, b, period)
+    ad = np.zeros((5, 5))
+    ad[:4, :4], ad[4, 0], ad[4, 4] = ad4, period, 1.0
+    bd = np.vstack([bd4, [[0.0]]])
+    q = np.diag([100.0, 400.0, 4.0, 1.0, 100.0])
+    r = np.array([[0.01]])
+    p = q.copy()
+    for _ in range(200_000):
+        k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
+        new = q + ad.T @ p @ (ad - bd @ k)
+        if np.max(np.abs(new - p)) <= 1e-12 * np.max(np.abs(new)):
+            break
+        p = new
+    expected = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
+    np.testing.assert_allclose([*lqr.gain, lqr.integral_gain], expected, rtol=1e-6)
+    assert np.max(np.abs(np.linalg.eigvals(ad - bd @ expected[None, :]))) < 1.0
+    without = CartPoleLQR(params, period, (100.0, 400.0, 4.0, 1.0), 0.01)
+    assert without.integral_gain == 0.0
+
+
+def test_the_cart_integral_brings_the_cart_home_against_a_steady_push():
+    """A steady 1 N on the cart: without the integral the cart settles where the LQR's
+    cart spring balances it; with it, at the centre."""
+    final = {}
+    for q_int in (0.0, 100.0):
+        config = sc.load(
+            "cartpole-balance",
+            {
+                "dist": "step",
+                "dist_amp": 1.0,
+                "dist_time": 0.0,
+                "dist_channel": "cart",
+                "lqr_q_x_int": q_int,
+                "duration": 15.0,
+            },
+        )
+        result = sc.run(config, "lqr")
+        assert result.status[0].value == "ok"
+        final[q_int] = abs(result.state_of("cart_position_m")[0, -1])
+    assert final[0.0] > 0.1 and final[100.0] < 1e-3
+
+
 def test_per_run_weights_give_per_run_gains():
     params = CartPoleParams()
     lqr = CartPoleLQR(params, 0.01, (3.0, np.array([300.0, 30.0]), 10.0, 3.0), 0.1)
