@@ -247,9 +247,11 @@ OUR_GAINS: dict[str, float] = {
     # paper's disturbances on s' (|d(Kd d)/dt| <= L = 0.8 * 10 * 1 = 8 per s^2)
     "st_k1": 5.0,
     "st_k2": 10.0,
-    # Gao's discrete law (ours): q T of the paper's k = 35 at 10 ms, eps above Kd d_max = 8
+    # Gao's discrete law (ours): q T of the paper's k = 35 at 10 ms; eps above what the
+    # paper's disturbances add to s over a period, (Kd + Kp T/2) d_max = 13.25 per s for
+    # Kp = 105, Kd = 0.8, T = 10 ms, d_max = 10 (the rate split holds Kp T/2 of it)
     "gao_qt": 0.35,
-    "gao_eps": 10.0,
+    "gao_eps": 15.0,
 }
 # every gain's default: the paper's where it gives one, ours elsewhere
 DEFAULT_GAINS: dict[str, float] = {**PAPER_GAINS, **OUR_GAINS}

@@ -113,6 +113,22 @@ def test_discrete_law_holds_gaos_band_on_the_nominal_plant():
     assert np.abs(s[t > 1.0]).max() > band
 
 
+def test_discrete_laws_default_eps_exceeds_what_the_disturbance_adds_per_period():
+    """A disturbance d adds up to (Kd + Kp T/2) d_max T to s over a period (the rate split
+    holds Kp T/2 of it); the default eps T exceeds that, and then on vdp-track (d = 10 sin
+    t) s stays in the band (eps T + Delta) / (1 - q T) that the disturbance widens
+    Gao's eps T / (1 - q T) to."""
+    config = sc.load("vdp-track", {"reaching_law": "discrete"})
+    period, d_max = config["control_period"], config["dist_amp"]
+    delta = (config["kd"] + config["kp"] * period / 2) * d_max * period
+    assert config["gao_eps"] * period > delta
+    result = sc.run(config, "pid-smc")
+    s = result.sliding[0][result.time >= config["transient"]]
+    qt = config["gao_qt"]
+    assert np.abs(s).max() <= (config["gao_eps"] * period + delta) / (1 - qt)
+    assert np.abs(s).max() > config["gao_eps"] * period / (1 - qt)  # d widens the band
+
+
 def test_discrete_law_refuses_a_decay_outside_0_1():
     with pytest.raises(ValueError, match=r"gao_qt .*\[0, 1\)"):
         sc.load("vdp-track", {"reaching_law": "discrete", "gao_qt": 1.0})
