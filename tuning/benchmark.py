@@ -11,21 +11,31 @@ search-range rule (the default range of each of its gains,
 - ``nominal``: tuned on the nominal plant, one run per seed;
 - ``robust``: tuned over ``samples`` plants of the envelope (the mean cost), per seed.
 
+A law's tuned gains on a task are all that it needs there: every sliding law that
+switches with ``sat`` tunes its boundary layer ``phi`` as well (1-SMC and PID-SMC(eq) run
+with ``sat``, their ``sign`` versions are the laws ``smc/sign`` and ``pid-smc-eq/sign``);
+on a swing-up scenario a law that sees only ``theta`` tunes the lean loop that centres the
+cart (``swing_lean_kx, swing_lean_kv, swing_lean_ki``), and the LQR its integral on the
+cart (``lqr_q_x_int``). The cost's weights come from the task alone (:func:`task_weights`).
+
 Each tuned gain set is run on the nominal plant (ISE, peak ``|u|``, steady control TV,
 success) and on a held-out draw of ``holdout`` plants of the envelope, the draw of the
 seed (:mod:`smcsim.tuning.robust`; a nominal and a robust gain set of one seed meet the
 same plants). The effort weight's sweep (``sweep``, factors on the task's effort weight,
 nominal tuning, the first seed) gives each law's points of nominal ISE against peak
 ``|u|`` and against steady TV, and their fronts: the points no other point of the law
-beats on both.
+beats on both. The ranking's sensitivity to the weights (``sensitivity``, factors on each
+weight in turn, nominal tuning, the first seed) orders the laws by their tuned cost at
+each setting (:func:`sensitivity_rows`).
 
-The work is a list of units (law, mode, seed, effort factor), each a tuning run and its
+The work is a list of units (law, mode, seed, scaled weight and factor), each a tuning run and its
 evaluation; a checkpoint holds the finished units (written atomically after each), so a
 killed benchmark resumes where it stopped and ends with the same results.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -37,8 +47,10 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim._validate import check_size
+from smcsim._validate import check_range, check_size
+from smcsim.control.controllers import SLIDING_CONTROLLERS, reaching_law_of
 from smcsim.io import atomic_write_json
+from smcsim.sim.metrics import FINAL_CART_M
 from smcsim.study import run_study
 from smcsim.study.envelopes import CARTPOLE_ENVELOPE
 from smcsim.study.summary import wilson
@@ -48,14 +60,17 @@ from smcsim.tuning.robust import Envelope, holdout_report, plant_cases
 from smcsim.tuning.run import tune
 
 __all__ = [
+    "DEFAULT_LAWS",
     "LAWS",
     "MODES",
     "TASKS",
+    "TERM_SHARE",
     "Budget",
     "Law",
     "Task",
     "front",
     "run_benchmark",
+    "task_weights",
 ]
 
 MODES = ("defaults", "nominal", "robust")
@@ -75,71 +90,131 @@ LAWS: dict[str, Law] = {
     law.label: law
     for law in (
         Law("pid", "pid"),
-        Law("smc", "smc"),
-        Law("pid-smc-eq", "pid-smc-eq"),
+        Law("smc", "smc", {"switching": "sat"}),
+        Law("pid-smc-eq", "pid-smc-eq", {"switching": "sat"}),
         Law("pid-smc", "pid-smc"),
         Law("lqr", "lqr"),
         Law("pid-smc/super-twisting", "pid-smc", {"reaching_law": "super-twisting"}),
         Law("pid-smc/discrete", "pid-smc", {"reaching_law": "discrete"}),
+        # the paper's own switching of its baselines, on request
+        Law("smc/sign", "smc", {"switching": "sign"}),
+        Law("pid-smc-eq/sign", "pid-smc-eq", {"switching": "sign"}),
     )
 }
+# the laws a benchmark runs unless told otherwise: every sliding law with sat (or the
+# sign its reaching law is defined with)
+DEFAULT_LAWS = tuple(name for name in LAWS if not name.endswith("/sign"))
+# the lean loop (the swing-up wrapper's outer loop) a law that sees only theta needs
+LEAN_LOOP = ("swing_lean_kx", "swing_lean_kv", "swing_lean_ki")
+# each added cost term, at its scale, costs this share of a run held at its success band
+TERM_SHARE = 0.1
+
+
+def task_weights(
+    config: sc.ScenarioConfig, control_scale: float, terms: Sequence[str]
+) -> dict[str, float]:
+    """The cost's weights of a task, from the task alone: ``TERM_SHARE * S / scale`` per
+    term, where ``S = success_tol^2 * duration`` is the ISE of a run held at its success
+    band and each term's scale is what the task sets for it, from the control scale ``U``
+    (the peak of the control that holds the reference exactly on the task's plant):
+
+    - ``effort`` (``int u^2 dt``): ``U^2 * duration``;
+    - ``chatter`` (steady TV): ``U * (duration - transient) / 1 s``, a control that swings
+      through its scale once a second;
+    - ``cart`` (``int x^2 dt``): the swing-up's cart band squared times the duration.
+    """
+    check_range(control_scale, "control_scale", low=0.0, low_open=True)
+    duration, tol = float(config["duration"]), float(config["success_tol"])
+    scales = {
+        "effort": control_scale**2 * duration,
+        "chatter": control_scale * (duration - float(config["transient"])),
+        "cart": FINAL_CART_M**2 * duration,
+    }
+    unknown = [t for t in terms if t not in scales]
+    if unknown:
+        raise ValueError(f"no scale for the cost term {unknown[0]!r}; terms: {', '.join(scales)}")
+    ise = tol**2 * duration
+    return {t: float(f"{TERM_SHARE * ise / scales[t]:.3g}") for t in terms}
 
 
 @dataclass(frozen=True)
 class Task:
-    """A benchmark task: ``scenario`` with ``overrides``; ``weights`` of the cost's terms
-    (ours: at the scenario's PID-SMC gains each is about a tenth of the ISE); ``vary``, the
-    mismatch envelope of the robust tuning and the held-out draw; ``why``, what makes it
-    a task a rig could run (or that it is the paper's)."""
+    """A benchmark task: ``scenario`` with ``overrides``; ``control_scale``, the peak of the
+    control that holds the reference exactly on the task's plant (``why`` says how it is
+    got); the cost ``terms`` added to the ISE, weighted by :func:`task_weights` unless
+    ``given_weights`` replace them; ``vary``, the mismatch envelope of the robust tuning
+    and the held-out draw; ``why``, what makes it a task a rig could run (or that it is
+    the paper's)."""
 
     scenario: str
     overrides: Mapping[str, Any]
-    weights: Mapping[str, float]
+    control_scale: float
     vary: tuple[str, ...]
     why: str
+    terms: tuple[str, ...] = ("effort", "chatter")
+    given_weights: Mapping[str, float] | None = None
 
     def config(self) -> sc.ScenarioConfig:
         return sc.load(self.scenario, self.overrides)
+
+    @property
+    def weights(self) -> dict[str, float]:
+        if self.given_weights is not None:
+            return dict(self.given_weights)
+        return task_weights(self.config(), self.control_scale, self.terms)
 
 
 TASKS: dict[str, Task] = {
     "cartpole-balance-rig": Task(
         "cartpole-balance-rig",
         {},
-        {"effort": 3e-5, "chatter": 1e-4, "cart": 0.01},
+        2.0,
         CARTPOLE_ENVELOPE,
         "10 N motor, +-1.5 m track, a matched 2 sin t N disturbance (F = -d rejects it "
-        "within 2 N); success on theta and the cart",
+        "within 2 N, the control scale); success on theta and the cart",
+        ("effort", "chatter", "cart"),
     ),
     "cartpole-balance": Task(
         "cartpole-balance",
         {},
-        {"effort": 1e-7, "chatter": 1e-6},
+        5.2,
         ("true_cart_mass=*0.7:1.3", "true_pole_mass=*0.7:1.3", "true_pole_com=*0.85:1.15"),
-        "the paper's task, for reproduction: no force or track limit",
+        "the paper's task, for reproduction: no force or track limit; F = -d / g(0) holds "
+        "the pole upright against d = 10 sin t in the theta'' channel and peaks at 5.2 N",
     ),
     "vdp-track": Task(
         "vdp-track",
         {"u_limit": 25.0},
-        {"effort": 1e-8, "chatter": 1e-7},
+        9.9,
         ("true_stiffness=*0.8:1.2", "true_damping=*0.8:1.2", "true_input_gain=*0.8:1.2"),
         "|u| <= 25 (ours): the ideal control y_d'' + a y_d - mu (1 - y_d^2) y_d' - d peaks at 9.90",
     ),
     "tank-leak": Task(
         "tank-leak",
         {},
-        {"effort": 1e-6, "chatter": 0.5},
+        355.0,
         ("true_discharge=*0.8:1.2", "true_radius=*0.95:1.05"),
-        "the paper's inflow limit [0, 400] L/h",
+        "the paper's inflow limit [0, 400] L/h; holding 35 cm against the outflow and the "
+        "leak takes (55 + 5) sqrt(35) = 355 L/h",
     ),
 }
+
+
+def _factors(option: str, factors: tuple[float, ...]) -> None:
+    for f in factors:
+        if not (isinstance(f, int | float) and math.isfinite(f) and f >= 0):
+            raise ValueError(f"{option} factors must be finite numbers >= 0, got {f!r}")
+    repeated = sorted({f for f in factors if factors.count(f) > 1})
+    if repeated:
+        raise ValueError(f"{option} gives the factor {repeated[0]:g} twice")
 
 
 @dataclass(frozen=True)
 class Budget:
     """The tuning budget every law gets: optimiser, population, iterations, seeds; the
     robust tuning's ``samples`` plants (0: no robust tuning); the held-out draw's size;
-    the effort weight's ``sweep`` factors (besides 1)."""
+    the effort weight's ``sweep`` factors (besides 1); the ``sensitivity`` factors applied
+    to each weight in turn (besides 1; the effort's shared with the sweep)."""
 
     optimizer: str = "mpso"
     particles: int = 50
@@ -148,6 +223,7 @@ class Budget:
     samples: int = 8
     holdout: int = 200
     sweep: tuple[float, ...] = (0.0, 0.1, 10.0, 100.0)
+    sensitivity: tuple[float, ...] = (0.1, 10.0)
 
     def __post_init__(self) -> None:
         check_size("particles", self.particles)
@@ -155,36 +231,42 @@ class Budget:
         check_size("seeds", self.seeds)
         check_size("holdout", self.holdout)
         check_size("robust_samples", self.samples)
-        for f in self.sweep:
-            if not (isinstance(f, int | float) and math.isfinite(f) and f >= 0):
-                raise ValueError(f"--sweep factors must be finite numbers >= 0, got {f!r}")
-        repeated = sorted({f for f in self.sweep if self.sweep.count(f) > 1})
-        if repeated:
-            raise ValueError(f"--sweep gives the factor {repeated[0]:g} twice")
+        _factors("--sweep", self.sweep)
+        _factors("--sensitivity", self.sensitivity)
 
 
-def _unit_key(law: str, mode: str, seed: int, scale: float) -> str:
-    return f"{law}|{mode}|{seed}|{scale:g}"
+# a unit: (law, mode, seed, the weight scaled ("" for none), its factor)
+Unit = tuple[str, str, int, str, float]
 
 
-def units(laws: Sequence[str], budget: Budget) -> list[tuple[str, str, int, float]]:
+def _unit_key(law: str, mode: str, seed: int, weight: str, factor: float) -> str:
+    scaled = f"{weight}x{factor:g}" if weight else "1"
+    return f"{law}|{mode}|{seed}|{scaled}"
+
+
+def units(laws: Sequence[str], budget: Budget, weights: Sequence[str] = ("effort",)) -> list[Unit]:
     """The benchmark's work in order: per law its defaults, each seed's nominal and robust
-    tuning, then the effort sweep on the first seed."""
-    out = []
+    tuning, then on the first seed the effort sweep and the sensitivity of each of
+    ``weights`` (a setting the sweep has already run is not run twice)."""
+    out: list[Unit] = []
     for law in laws:
-        out.append((law, "defaults", 0, 1.0))
+        out.append((law, "defaults", 0, "", 1.0))
         for seed in range(budget.seeds):
-            out.append((law, "nominal", seed, 1.0))
+            out.append((law, "nominal", seed, "", 1.0))
             if budget.samples:
-                out.append((law, "robust", seed, 1.0))
-        out.extend((law, "nominal", 0, s) for s in budget.sweep if s != 1.0)
+                out.append((law, "robust", seed, "", 1.0))
+        scaled = [("effort", f) for f in budget.sweep if f != 1.0]
+        scaled += [
+            (w, f) for w in weights for f in budget.sensitivity if f != 1.0 and (w, f) not in scaled
+        ]
+        out.extend((law, "nominal", 0, w, f) for w, f in scaled)
     return out
 
 
 def applicable(task: Task, laws: Sequence[str] | None = None) -> list[str]:
     """The laws of ``laws`` (default: all) that run on ``task``; ``ValueError`` naming an
     unknown one."""
-    names = list(LAWS) if laws is None else list(laws)
+    names = list(DEFAULT_LAWS) if laws is None else list(laws)
     if not names:
         raise ValueError(f"--laws names no law; laws: {', '.join(LAWS)}")
     unknown = [n for n in names if n not in LAWS]
@@ -199,7 +281,9 @@ def applicable(task: Task, laws: Sequence[str] | None = None) -> list[str]:
 
 def _setup(task: Task, law: Law) -> tuple[sc.ScenarioConfig, str, tuple[str, ...]]:
     """The configuration, the controller run and the gains tuned of ``law`` on ``task``: on
-    a swing-up scenario the law is the swing-up controller's balance law."""
+    a swing-up scenario the law is the swing-up controller's balance law, and a law that
+    sees only ``theta`` tunes the lean loop; a law that switches with ``sat`` tunes
+    ``phi``."""
     config = task.config()
     if config.scenario.default_controller == "swingup":
         config = config.with_overrides({"balance_law": law.controller, **law.overrides})
@@ -207,7 +291,13 @@ def _setup(task: Task, law: Law) -> tuple[sc.ScenarioConfig, str, tuple[str, ...
     else:
         config = config.with_overrides(dict(law.overrides))
         controller = law.controller
-    return config, controller, default_params(law.controller, config)
+    params = default_params(law.controller, config)
+    sliding = law.controller in SLIDING_CONTROLLERS
+    if sliding and reaching_law_of(law.controller, config.values)[1] == "sat":
+        params = (*params, "phi")
+    if controller == "swingup" and law.controller != "lqr":
+        params = (*params, *LEAN_LOOP)
+    return config, controller, params
 
 
 def _nominal(config: sc.ScenarioConfig, controller: str, gains: Mapping[str, float]) -> dict:
@@ -240,17 +330,20 @@ def run_unit(
     law_name: str,
     mode: str,
     seed: int,
-    scale: float,
+    weight: str,
+    factor: float,
     budget: Budget,
     connection: Connection,
 ) -> dict[str, Any]:
-    """One unit: tune (unless ``defaults``) on the workers of ``connection``, then judge on
-    the nominal plant and, at the task's weights, on the seed's held-out draw."""
+    """One unit: tune (unless ``defaults``) on the workers of ``connection`` with the
+    task's ``weight`` scaled by ``factor`` (``""``: none), then judge on the nominal plant
+    and, at the task's own weights, on the seed's held-out draw."""
     backend = connection.backend
     law = LAWS[law_name]
     config, controller, params = _setup(task, law)
     weights = dict(task.weights)
-    weights["effort"] = weights.get("effort", 0.0) * scale
+    if weight:
+        weights[weight] = weights.get(weight, 0.0) * factor
     env = Envelope(task.vary, budget.samples or None, holdout=budget.holdout)
     t0 = time.perf_counter()
     report: dict[str, Any] = {}
@@ -277,13 +370,13 @@ def run_unit(
         "law": law_name,
         "mode": mode,
         "seed": seed,
-        "effort_factor": scale,
+        "scale": {"weight": weight, "factor": factor} if weight else None,
         "gains": gains,
         "cost": cost if cost < PENALTY else None,
         "nominal": _nominal(config, controller, gains),
         "holdout": None,
     }
-    if scale == 1.0:
+    if not weight:
         if mode == "robust":
             entry = report["holdout"]["gains"]["tuned"]
         else:
@@ -408,6 +501,22 @@ COLUMNS = [
 ]
 
 
+def _first_seed(
+    results: Sequence[Mapping[str, Any]], law: str, weight: str
+) -> dict[float, Mapping[str, Any]]:
+    """The first seed's nominal units of ``law`` by their factor on ``weight`` (the unit
+    at the task's own weights under 1)."""
+    out = {}
+    for r in results:
+        if r["law"] != law or r["mode"] != "nominal" or r["seed"] != 0:
+            continue
+        if r["scale"] is None:
+            out[1.0] = r
+        elif r["scale"]["weight"] == weight:
+            out[r["scale"]["factor"]] = r
+    return out
+
+
 def pareto(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> dict[str, Any]:
     """Per law, the sweep's points (effort factor, nominal ISE, peak |u|, steady TV) of the
     runs that stayed up, and the indices of its two fronts."""
@@ -415,24 +524,20 @@ def pareto(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> dict[st
     for law in laws:
         pts = sorted(
             (
-                r
-                for r in results
-                if r["law"] == law
-                and r["mode"] == "nominal"
-                and r["seed"] == 0
-                and r["nominal"]["status"] == "ok"
-                and r["nominal"]["ise"] is not None
+                (factor, r)
+                for factor, r in _first_seed(results, law, "effort").items()
+                if r["nominal"]["status"] == "ok" and r["nominal"]["ise"] is not None
             ),
-            key=lambda r: r["effort_factor"],
+            key=lambda fr: fr[0],
         )
         points = [
             {
-                "effort_factor": r["effort_factor"],
+                "effort_factor": factor,
                 "ise": r["nominal"]["ise"],
                 "max_abs_u": r["nominal"]["max_abs_u"],
                 "control_tv_steady": r["nominal"]["control_tv_steady"] or 0.0,
             }
-            for r in pts
+            for factor, r in pts
         ]
         out[law] = {
             "points": points,
@@ -440,6 +545,53 @@ def pareto(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> dict[st
             "front_steady_tv": front([(p["ise"], p["control_tv_steady"]) for p in points]),
         }
     return out
+
+
+def _ranking(units: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Laws by tuned cost, best first (a law whose tuning found no completed run last)."""
+    return sorted(units, key=lambda law: (units[law]["cost"] is None, units[law]["cost"] or 0.0))
+
+
+def sensitivity(
+    results: Sequence[Mapping[str, Any]],
+    laws: Sequence[str],
+    weights: Sequence[str],
+    factors: Sequence[float],
+) -> tuple[list[list[str]], dict[str, str]]:
+    """The ranking's sensitivity to the weights: per setting (the task's weights, then
+    each weight times each factor), the laws by their tuned cost at that setting (the
+    first seed's nominal tuning), best first; and the values the docs quote:
+    ``sensitivity.SETTING.best``, ``.order``, and ``sensitivity.same_best`` (settings
+    whose best law is the best at the task's weights)."""
+    settings = [("", 1.0)] + [(w, f) for w in weights for f in factors if f != 1.0]
+    rows, values = [], {}
+    base_best = None
+    same = total = 0
+    for w, f in settings:
+        at = {}
+        for law in laws:
+            unit = _first_seed(results, law, w or "effort").get(f if w else 1.0)
+            if unit is not None:
+                at[law] = unit
+        if len(at) < len(laws):
+            continue
+        order = _ranking(at)
+        label = f"{w} x {f:g}" if w else "the task's weights"
+        key = f"{w}x{f:g}" if w else "base"
+        rows.append([label, " < ".join(f"`{law}`" for law in order), f"`{order[0]}`"])
+        values[f"sensitivity.{key}.best"] = order[0]
+        values[f"sensitivity.{key}.order"] = " < ".join(order)
+        if w:
+            total += 1
+            same += order[0] == base_best
+        else:
+            base_best = order[0]
+    if total:
+        values["sensitivity.same_best"] = f"{same} of {total}"
+    return rows, values
+
+
+SENSITIVITY_COLUMNS = ["weights", "laws by tuned cost, best first", "best"]
 
 
 def plot_pareto(path: str | Path, name: str, fronts: Mapping[str, Any], units: str) -> None:
@@ -508,7 +660,7 @@ def run_benchmark(
         raise ValueError(f"unknown benchmark task {name!r}; tasks: {', '.join(TASKS)}")
     task = TASKS[name]
     if weights is not None:
-        task = Task(task.scenario, task.overrides, dict(weights), task.vary, task.why)
+        task = dataclasses.replace(task, given_weights=dict(weights))
     budget = budget or Budget()
     backend = backend or Backend()
     names = applicable(task, laws)
@@ -543,6 +695,7 @@ def run_benchmark(
             "samples": budget.samples,
             "holdout": budget.holdout,
             "sweep": list(budget.sweep),
+            "sensitivity": list(budget.sensitivity),
         },
     }
     done: dict[str, dict[str, Any]] = {}
@@ -559,31 +712,39 @@ def run_benchmark(
                 "give the same task, laws, budget and weights, or another --checkpoint"
             )
         done = dict(saved["units"])
-    work = units(names, budget)
+    weight_names = list(task.weights)
+    work = units(names, budget, weight_names)
     t0 = time.perf_counter()
     results = []
     # one set of workers for every unit; an unreachable scheduler fails here, before any
     with Connection(backend) as connection:
         if on_start is not None:
             on_start(meta)
-        for number, (law, mode, seed, scale) in enumerate(work):
-            key = _unit_key(law, mode, seed, scale)
+        for number, (law, mode, seed, weight, factor) in enumerate(work):
+            key = _unit_key(law, mode, seed, weight, factor)
             if key not in done:
-                done[key] = run_unit(task, law, mode, seed, scale, budget, connection)
+                done[key] = run_unit(task, law, mode, seed, weight, factor, budget, connection)
                 if checkpoint is not None:
                     atomic_write_json(checkpoint, {"meta": meta, "units": done}, "--checkpoint")
             results.append(done[key])
             if on_unit is not None:
                 on_unit(number + 1, len(work), done[key])
     config, controller, _ = _setup(task, LAWS[names[0]])
+    ranked, ranking_values = sensitivity(results, names, weight_names, budget.sensitivity)
     return {
         **meta,
         "why": task.why,
+        "control_scale": task.control_scale,
         "results": results,
         "pareto": pareto(results, names),
-        "tables": {"summary": {"columns": COLUMNS, "rows": summary_rows(results, names)}},
+        "tables": {
+            "summary": {"columns": COLUMNS, "rows": summary_rows(results, names)},
+            "sensitivity": {"columns": SENSITIVITY_COLUMNS, "rows": ranked},
+        },
         "values": {
             **summary_values(results, names),
+            **ranking_values,
+            **{f"weight.{k}": f"{v:g}" for k, v in task.weights.items()},
             "units_wall": f"{sum(r['wall_s'] for r in results):.0f} s",
         },
         "control_units": sc.build(config, controller).spec.control_units,

@@ -31,16 +31,20 @@ def add_benchmark_parser(sub) -> None:
         help="tune every law alike on a task and judge each on a held-out mismatch draw",
         description="Tune each law (pid, smc, pid-smc-eq, pid-smc, lqr, and PID-SMC with "
         "the super-twisting and the discrete reaching law) with the same optimiser, "
-        "budget, seeds, cost and search-range rule, on the nominal plant and over a "
-        "mismatch envelope; judge each on the nominal plant and on a held-out draw; sweep "
-        "the effort weight for Pareto fronts. Defaults: the paper's budget (50 x 90), "
-        "5 seeds, 8 robust-tuning plants, 200 held-out plants.",
+        "budget, seeds, cost (weights from the task alone) and search-range rule, on the "
+        "nominal plant and over a mismatch envelope; judge each on the nominal plant and "
+        "on a held-out draw; sweep the effort weight for Pareto fronts and each weight "
+        "for the ranking's sensitivity. Defaults: the paper's budget (50 x 90), 5 seeds, "
+        "8 robust-tuning plants, 200 held-out plants.",
     )
     p.add_argument(
         "task", choices=tuple(TASKS), help="the task (a scenario as the benchmark runs it)"
     )
     p.add_argument(
-        "--laws", default=None, help="comma-separated laws (default: every one that applies)"
+        "--laws",
+        default=None,
+        help="comma-separated laws (default: every one that applies, the sign versions "
+        "smc/sign and pid-smc-eq/sign on request)",
     )
     p.add_argument("--optimizer", default="mpso", choices=METHODS)
     p.add_argument("--particles", type=int, default=50, help="population size (default 50)")
@@ -63,6 +67,13 @@ def add_benchmark_parser(sub) -> None:
         help="factors on the effort weight for the Pareto fronts (default 0,0.1,10,100; "
         "the factor 1 is the table's run)",
     )
+    p.add_argument(
+        "--sensitivity",
+        default="0.1,10",
+        metavar="F,F,...",
+        help="factors applied to each weight in turn for the ranking's sensitivity "
+        "(default 0.1,10; the effort's settings are shared with --sweep)",
+    )
     add_weights_option(
         p,
         "the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
@@ -83,12 +94,12 @@ def _items(text: str, option: str, what: str) -> list[str]:
     return items
 
 
-def _sweep(text: str) -> tuple[float, ...]:
-    items = _items(text, "--sweep", "numbers (factors on the effort weight)")
+def _factors(text: str, option: str, what: str) -> tuple[float, ...]:
+    items = _items(text, option, f"numbers (factors on {what})")
     try:
         return tuple(float(x) for x in items)
     except ValueError:
-        raise ValueError(f"--sweep expects comma-separated numbers, got {text!r}") from None
+        raise ValueError(f"{option} expects comma-separated numbers, got {text!r}") from None
 
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
@@ -110,7 +121,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         args.seeds,
         args.robust_samples,
         args.holdout,
-        _sweep(args.sweep),
+        _factors(args.sweep, "--sweep", "the effort weight"),
+        _factors(args.sensitivity, "--sensitivity", "each weight"),
     )
     weights = parse_floats(flat(args.weights), "--weights") if args.weights else None
     backend = Backend(
@@ -135,9 +147,11 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         cost = "failed" if unit["cost"] is None else f"{unit['cost']:.4g}"
         held = unit["holdout"]
         judged = "" if held is None else f", held-out {100 * held['success_rate']:.1f} %"
+        scale = unit["scale"]
+        scaled = "" if scale is None else f" {scale['weight']} x{scale['factor']:g}"
         print(
-            f"  [{number}/{total}] {unit['law']} {unit['mode']} seed {unit['seed']} effort "
-            f"x{unit['effort_factor']:g}: cost {cost}{judged} ({unit['wall_s']:.1f} s)",
+            f"  [{number}/{total}] {unit['law']} {unit['mode']} seed {unit['seed']}"
+            f"{scaled}: cost {cost}{judged} ({unit['wall_s']:.1f} s)",
             file=sys.stderr,
             flush=True,
         )
@@ -153,8 +167,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         on_unit=on_unit,
         on_start=on_start,
     )
-    table = report["tables"]["summary"]
-    print_table([table["columns"], *table["rows"]])
+    for name in ("summary", "sensitivity"):
+        table = report["tables"][name]
+        print_table([table["columns"], *table["rows"]])
     print(f"  wall time {report['wall_time_s']:.1f} s on {report['backend']}")
     if args.json:
         report["command"] = "smcsim " + shlex.join(args.argv)

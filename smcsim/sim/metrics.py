@@ -41,7 +41,7 @@ from smcsim._validate import check_index, check_kind, check_range, check_result
 from smcsim.plants.cartpole import TRACK_MARGIN_M, wrap_angle
 from smcsim.result import SimResult
 
-__all__ = ["METRIC_KEYS", "compute_metrics"]
+__all__ = ["FINAL_CART_M", "METRIC_KEYS", "compute_metrics"]
 
 METRIC_KEYS = (
     "rise_time_s",
@@ -192,6 +192,8 @@ def power_above(u: np.ndarray, dt: float, hz: float) -> float | None:
     return _num(np.sum(power[1:][freq[1:] > hz]) / total)
 
 
+# a swing-up's success band on the cart over its final window (m)
+FINAL_CART_M = 0.1
 SWINGUP_KEYS = (
     "swingup_time_s",
     "max_abs_force_n",
@@ -212,7 +214,7 @@ def swingup_metrics(
     final_window_s: float = 2.0,
     up_angle: float = 0.1,
     final_angle: float = 0.05,
-    final_cart: float = 0.1,
+    final_cart: float = FINAL_CART_M,
 ) -> dict[str, float | bool | None]:
     """Swing-up success criteria of run ``i`` (angles wrapped to ``(-pi, pi]``).
 

@@ -3,6 +3,7 @@ on every backend, resume after SIGKILL, and its inputs checked before any run.""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -15,11 +16,28 @@ from helpers import ROOT, cli_argv
 from smcsim import scenarios as sc
 from smcsim.cli import main
 from smcsim.io import to_jsonable
-from smcsim.tuning.benchmark import LAWS, TASKS, Budget, front, run_benchmark
+from smcsim.sim.metrics import FINAL_CART_M
+from smcsim.tuning.benchmark import (
+    DEFAULT_LAWS,
+    LAWS,
+    LEAN_LOOP,
+    TASKS,
+    TERM_SHARE,
+    Budget,
+    _setup,
+    front,
+    run_benchmark,
+    sensitivity,
+    task_weights,
+)
 from smcsim.tuning.parallel import Backend
 
-SMALL = Budget(particles=4, iters=2, seeds=2, samples=2, holdout=5, sweep=(0.0, 10.0))
-SMALL_ARGS = "--particles 4 --iters 2 --seeds 2 --robust-samples 2 --holdout 5 --sweep 0,10"
+SMALL = Budget(
+    particles=4, iters=2, seeds=2, samples=2, holdout=5, sweep=(0.0, 10.0), sensitivity=(10.0,)
+)
+SMALL_ARGS = (
+    "--particles 4 --iters 2 --seeds 2 --robust-samples 2 --holdout 5 --sweep 0,10 --sensitivity 10"
+)
 
 
 def _numbers(report):
@@ -63,12 +81,18 @@ def test_the_table_has_every_law_and_mode_and_pools_the_seeds_draws(small_report
             ]
             assert [r["seed"] for r in judged] == [0, 1]
             assert all(r["holdout"]["samples"] == SMALL.holdout for r in judged)
-    # the sweep's runs are the first seed's nominal tuning with another effort weight
-    sweep = [r for r in small_report["results"] if r["effort_factor"] != 1.0]
-    assert {(r["law"], r["seed"], r["mode"]) for r in sweep} == {
+    # the sweep's and the sensitivity's runs are the first seed's nominal tuning with one
+    # weight scaled: effort x 0 and x 10 (shared), chatter x 10
+    scaled = [r for r in small_report["results"] if r["scale"] is not None]
+    assert {(r["law"], r["seed"], r["mode"]) for r in scaled} == {
         ("pid", 0, "nominal"),
         ("pid-smc", 0, "nominal"),
     }
+    assert sorted((r["law"], r["scale"]["weight"], r["scale"]["factor"]) for r in scaled) == [
+        (law, w, f)
+        for law in ("pid", "pid-smc")
+        for w, f in (("chatter", 10.0), ("effort", 0.0), ("effort", 10.0))
+    ]
     assert small_report["overrides"] == {"u_limit": 25.0}
     for r in small_report["results"]:
         assert r["nominal"]["max_abs_u"] <= 25.0 + 1e-9  # the task's actuator limit
@@ -130,7 +154,7 @@ def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL  # killed mid-run, not finished
-    assert 3 <= len(json.loads(ck.read_text())["units"]) < 14
+    assert 3 <= len(json.loads(ck.read_text())["units"]) < len(small_report["results"])
     assert not out.exists()
     assert main([*argv[3:], "--resume"]) == 0
     assert _numbers(json.loads(out.read_text())) == _numbers(to_jsonable(small_report))
@@ -145,6 +169,9 @@ def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
         (["--sweep", ""], "--sweep expects comma-separated numbers"),
         (["--sweep", "0,,1"], "--sweep expects comma-separated numbers"),
         (["--sweep", "0,10,0"], "--sweep gives the factor 0 twice"),
+        (["--sensitivity", "10,10"], "--sensitivity gives the factor 10 twice"),
+        (["--sensitivity", "0.1,"], "--sensitivity expects comma-separated numbers"),
+        (["--sensitivity", "-2"], "--sensitivity factors must be finite numbers >= 0"),
         (["--laws", ""], "--laws expects comma-separated law names, got ''"),
         (["--laws", "pid,,smc"], "--laws expects comma-separated law names"),
         (["--laws", "pid,pid"], "--laws names pid twice"),
@@ -222,3 +249,96 @@ def test_the_van_der_pol_task_states_the_ideal_controls_peak():
     assert stated in TASKS["vdp-track"].why
     assert stated in (ROOT / "docs" / "benchmark.md").read_text()
     assert config["u_limit"] - np.abs(ideal).max() >= 15.0
+
+
+def test_each_tasks_control_scale_is_the_control_that_holds_its_reference():
+    """The scale the weights are made from, per task, from the task's own plant: the rig's
+    matched disturbance, the paper's F = -d / g(0), the tank's steady inflow at its top set
+    point with the leak open, Van der Pol's ideal control (the test above)."""
+    rig = TASKS["cartpole-balance-rig"].config()
+    assert rig["dist_channel"] == "cart"
+    assert TASKS["cartpole-balance-rig"].control_scale == rig["dist_amp"]
+    paper = TASKS["cartpole-balance"].config()
+    spec = sc.build(paper, "pid-smc").spec
+    _, g0 = spec.nominal.affine(0.0, np.zeros(1), np.zeros(1))  # theta'' per N, upright
+    assert paper["dist_channel"] == "pole"
+    assert TASKS["cartpole-balance"].control_scale == pytest.approx(
+        paper["dist_amp"] / abs(g0[0]), abs=0.01
+    )
+    tank = TASKS["tank-leak"].config()
+    top = max(float(v) for v in tank["ref_levels"].split(","))
+    hold = (tank["discharge"] + tank["leak_k"]) * np.sqrt(top)  # outflow + leak at 35 cm
+    assert TASKS["tank-leak"].control_scale == pytest.approx(hold, abs=0.5)
+    assert hold <= 400.0  # within the pump
+    vdp = TASKS["vdp-track"]
+    assert f"peaks at {vdp.control_scale:.2f}" in vdp.why
+
+
+def test_the_weights_come_from_the_task_alone():
+    """Each term at its scale costs TERM_SHARE of the ISE of a run held at its success band,
+    whatever the laws' gains: changing a scenario gain leaves the weights alone."""
+    for name, task in TASKS.items():
+        config = task.config()
+        band = config["success_tol"] ** 2 * config["duration"]
+        scale = {
+            "effort": task.control_scale**2 * config["duration"],
+            "chatter": task.control_scale * (config["duration"] - config["transient"]),
+            "cart": FINAL_CART_M**2 * config["duration"],
+        }
+        assert set(task.weights) == set(task.terms), name
+        for term, w in task.weights.items():
+            assert w * scale[term] == pytest.approx(TERM_SHARE * band, rel=5e-3), (name, term)
+        regained = dataclasses.replace(task, overrides={**task.overrides, "kp": 1.0})
+        assert regained.weights == task.weights
+    assert TASKS["cartpole-balance-rig"].terms == ("effort", "chatter", "cart")
+    with pytest.raises(ValueError, match="no scale for the cost term 'ptp'"):
+        task_weights(TASKS["vdp-track"].config(), 1.0, ("ptp",))
+
+
+def test_every_law_tunes_what_it_needs_on_each_task():
+    """phi with sat switching, the lean loop for a law that sees only theta on the rig, the
+    cart's integral for the LQR there; the defined-with-sign laws no phi."""
+    rig, vdp = TASKS["cartpole-balance-rig"], TASKS["vdp-track"]
+    tuned = {law: _setup(rig, LAWS[law])[2] for law in LAWS}
+    for law in ("smc", "pid-smc-eq", "pid-smc"):
+        assert "phi" in tuned[law] and set(LEAN_LOOP) <= set(tuned[law]), law
+        assert _setup(rig, LAWS[law])[0]["switching"] in ("sat", "default")
+    for law in ("pid-smc/super-twisting", "pid-smc/discrete", "smc/sign", "pid-smc-eq/sign"):
+        assert "phi" not in tuned[law] and set(LEAN_LOOP) <= set(tuned[law]), law
+    assert set(LEAN_LOOP) <= set(tuned["pid"])
+    assert "lqr_q_x_int" in tuned["lqr"] and not set(LEAN_LOOP) & set(tuned["lqr"])
+    off_rig = _setup(vdp, LAWS["pid-smc"])[2]
+    assert "phi" in off_rig and not set(LEAN_LOOP) & set(off_rig)
+    assert "lqr_q_x_int" not in _setup(vdp, LAWS["lqr"])[2]
+    assert "smc/sign" not in DEFAULT_LAWS and "smc" in DEFAULT_LAWS
+
+
+def _unit(law, cost, weight="", factor=1.0):
+    return {
+        "law": law,
+        "mode": "nominal",
+        "seed": 0,
+        "scale": {"weight": weight, "factor": factor} if weight else None,
+        "cost": cost,
+    }
+
+
+def test_the_sensitivity_orders_the_laws_by_cost_at_each_setting():
+    results = [
+        _unit("a", 1.0),
+        _unit("b", 2.0),
+        _unit("a", 5.0, "effort", 10.0),
+        _unit("b", 3.0, "effort", 10.0),
+        _unit("a", None, "chatter", 10.0),  # its tuning found no completed run: last
+        _unit("b", 9.0, "chatter", 10.0),
+        _unit("a", 0.5, "chatter", 0.1),  # b has no unit at this setting: no row
+    ]
+    rows, values = sensitivity(results, ["a", "b"], ["effort", "chatter"], [0.1, 10.0])
+    assert rows == [
+        ["the task's weights", "`a` < `b`", "`a`"],
+        ["effort x 10", "`b` < `a`", "`b`"],
+        ["chatter x 10", "`b` < `a`", "`b`"],
+    ]
+    assert values["sensitivity.base.best"] == "a"
+    assert values["sensitivity.chatterx10.order"] == "b < a"
+    assert values["sensitivity.same_best"] == "0 of 2"
