@@ -18,9 +18,11 @@
   balance gains tuned over ``--swing-plants`` plants (cost ``swingup``, risk ``mean``) at
   a reduced budget (``--swing-particles`` x ``--swing-iters``; stated in the table) on the
   same draw, with the nominal swing-up time. Targets: >= 95 % held out, nominal time <= 2.2 s.
-  Beside them, the full-force energy pump (:func:`smcsim.study.pump_limit.full_force_pump`)
-  on each held-out plant: the plants it brings to upright energy before the success
-  window opens, with the cart on its track, the reference the target is read against.
+  Beside them, the reachability reference (:func:`smcsim.study.pump_limit.reachability`)
+  on each held-out plant: the plants that the greedy full-force pump, the pump with
+  recentring or an optimised force sequence bring to upright energy before the success
+  window opens, with the cart on its track; a lower bound on the reachable plants, which
+  the target is read against.
 - ``wilson``: the 95 % Wilson interval of a held-out success rate for several held-out
   sizes (closed form), to choose ``--holdout``, and the chance that M tuning plants
   include one from a region of the envelope of a given share (``1 - (1 - p)^M``), to
@@ -54,7 +56,7 @@ from smcsim.study.envelopes import (
     WIDE_CARTPOLE_ENVELOPE,
     WIDE_CARTPOLE_SENSOR_NOISE,
 )
-from smcsim.study.pump_limit import full_force_pump
+from smcsim.study.pump_limit import reachability
 from smcsim.tuning import tune
 from smcsim.tuning.parallel import Backend
 from smcsim.tuning.robust import Envelope
@@ -235,9 +237,12 @@ def _halves(rows: list[dict[str, Any]]) -> list[list[str]]:
     return out
 
 
-def _pump_reference(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], np.ndarray]:
-    """The full-force energy pump on each held-out plant: its table, and the plants it
-    brings to upright energy before the success window opens, on the track."""
+def _reach_reference(
+    rows: list[dict[str, Any]], values: dict[str, str]
+) -> tuple[dict[str, Any], np.ndarray]:
+    """The reachability reference on each held-out plant: its table, and the plants one of
+    its strategies brings to upright energy before the success window opens, on the
+    track."""
     config = smcsim.load("cartpole-swingup")
     v = config.values
 
@@ -251,7 +256,7 @@ def _pump_reference(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], np.ndar
         pole_com=col("true_pole_com"),
         hinge_damping=col("true_hinge_damping"),
     )
-    reach = full_force_pump(
+    reach = reachability(
         params,
         force_limit=v["force_limit"] * col("true_motor_gain"),
         track_limit=v["track_limit"],
@@ -259,28 +264,45 @@ def _pump_reference(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], np.ndar
         horizon=v["duration"] - 2.0,  # the swing-up's success window is the last 2 s
         control_period=v["control_period"],
         physics_step=v["physics_step"],
+        on_plant=lambda done, total: print(f"  optimised {done} of {total}", flush=True),
     )
     ok = np.array([bool(r["success"]) for r in rows])
     reached, n = reach.reached, len(rows)
     lo, hi = wilson(int(reached.sum()), n)
+    names = {
+        "greedy": "the greedy full-force pump",
+        "recentring": "the pump with recentring (where the greedy one does not)",
+        "optimised": "an optimised force sequence, confirmed on MuJoCo (where neither pump does)",
+    }
+    table_rows = []
+    for key, label in names.items():
+        mine = reach.strategy == key
+        values[f"swing_reach_{key}"] = f"{mine.sum()}"
+        table_rows.append([label, f"{mine.sum()}", f"{ok[mine].sum()} of {mine.sum()}"])
+    table_rows.append(
+        [
+            "reached by one of them: at least this many are reachable",
+            f"{reached.sum()} ({100 * reached.mean():.1f} % [{100 * lo:.1f}, {100 * hi:.1f}])",
+            f"{ok[reached].sum()} of {reached.sum()}",
+        ]
+    )
+    table_rows.append(
+        ["by none of them", f"{(~reached).sum()}", f"{ok[~reached].sum()} of {(~reached).sum()}"]
+    )
+    values["swing_reach_pct"] = f"{100 * reached.mean():.1f} %"
+    values["swing_reach_count"] = f"{reached.sum()} of {n}"
+    values["swing_reach_none"] = f"{(~reached).sum()} of {n}"
+    values["swing_reach_lost"] = f"{reached.sum() - ok[reached].sum()}"
+    if not reached.all():
+        damping = col("true_hinge_damping")
+        values["swing_reach_none_damping"] = f"{damping[~reached].min():.3g}"
     table = {
         "columns": [
-            f"held-out plants ({n})",
-            "plants [95 % CI]",
+            f"held-out plants ({n}), upright energy before the last 2 s on the track, by",
+            "plants",
             "the shipped defaults succeed on",
         ],
-        "rows": [
-            [
-                "the full-force pump reaches upright energy before the last 2 s, on the track",
-                f"{reached.sum()} ({100 * reached.mean():.1f} % [{100 * lo:.1f}, {100 * hi:.1f}])",
-                f"{ok[reached].sum()} of {reached.sum()}",
-            ],
-            [
-                "it does not",
-                f"{(~reached).sum()}",
-                f"{ok[~reached].sum()} of {(~reached).sum()}",
-            ],
-        ],
+        "rows": table_rows,
     }
     return table, reached
 
@@ -300,12 +322,7 @@ def swingup(particles: int, iters: int, plants: int, values: dict[str, str]) -> 
     failed = [r for r in rows if not r["success"]]
     hanging = sum((r["final_max_abs_theta_rad"] or 0.0) > np.pi / 2 for r in failed)
     values["swing_failed_hanging"] = f"{hanging} of {len(failed)}"
-    ceiling, reached = _pump_reference(rows)
-    values["swing_pump_reached"] = f"{100 * reached.mean():.1f} %"
-    values["swing_pump_unreached"] = f"{(~reached).sum()} of {reached.size}"
-    if not reached.all():
-        damping = np.array([r["true_hinge_damping"] for r in rows])
-        values["swing_pump_unreached_damping"] = f"{damping[~reached].min():.3g}"
+    ceiling, reached = _reach_reference(rows, values)
     config = smcsim.load("cartpole-swingup", dict(WIDE_CARTPOLE_SENSOR_NOISE))
     env = Envelope(WIDE_CARTPOLE_ENVELOPE, samples=plants, holdout=200, holdout_seed=holdout_seed)
     t0 = time.perf_counter()
@@ -373,7 +390,7 @@ def swingup(particles: int, iters: int, plants: int, values: dict[str, str]) -> 
                     "robust-tuned swing-up over the wide envelope",
                     f"{_pct(tuned)}; nominal time "
                     + ("failed" if times["tuned"] is None else f"{times['tuned']:.2f} s")
-                    + f"; the full-force pump reaches {100 * reached.mean():.1f} % of the draw",
+                    + f"; at least {100 * reached.mean():.1f} % of the draw is reachable",
                     f">= 95 % held out, nominal <= 2.2 s: {_verdict(met)}",
                 ]
             ],

@@ -40,6 +40,7 @@ __all__ = [
     "affine_batch",
     "law_batch",
     "law_row",
+    "replay_cartpole_forces",
 ]
 
 # kinds of nominal model (affine) and plant (advance)
@@ -709,3 +710,60 @@ _compile_loop = numba.njit(cache=True, error_model="numpy", nogil=True)
 run_tank = _compile_loop(_closed_loop(TANK))
 run_vdp = _compile_loop(_closed_loop(VDP))
 RUN_CHUNK = {TANK: run_tank, VDP: run_vdp}
+
+
+@numba.njit(cache=True, error_model="numpy")
+def replay_cartpole_forces(
+    forces, rows, control_period, substeps, physics_step, track_end, energy_tolerance
+):
+    """Open-loop force sequences ``forces`` ``(n, periods)`` (N, clipped to each plant's
+    force limit) on the true cart-poles of ``rows`` ``(n, 8)``: cart mass, pole mass, centre
+    of mass, hinge inertia, gravity, hinge damping, force limit, slider friction (columns
+    of :class:`smcsim.study.pump_limit._Plants`), each from hanging at rest; per run the
+    time upright energy (within ``energy_tolerance`` m g l) is first reached before the cart
+    reaches ``track_end`` (NaN: never), the highest energy and the cart's largest excursion
+    until then, and whether the cart reached ``track_end`` first.
+    :func:`smcsim.study.pump_limit.replay` is its numpy reference, term for term."""
+    n, periods = forces.shape
+    time_s = np.full(n, np.nan)
+    max_energy = np.full(n, -2.0)
+    max_cart = np.zeros(n)
+    hit = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        cart, m, com, inertia, gravity, damping, force, friction = (
+            rows[i, 0],
+            rows[i, 1],
+            rows[i, 2],
+            rows[i, 3],
+            rows[i, 4],
+            rows[i, 5],
+            rows[i, 6],
+            rows[i, 7],
+        )
+        total, ml, mgl = cart + m, m * com, m * gravity * com
+        x, x_dot, theta, theta_dot = 0.0, 0.0, np.pi, 0.0
+        for k in range(periods):
+            u = min(max(forces[i, k], -force), force)
+            for _ in range(substeps):
+                s, c = np.sin(theta), np.cos(theta)
+                den = total * inertia - (ml * c) ** 2
+                torque = mgl * s - damping * theta_dot
+                if abs(x_dot) > 1e-9:
+                    applied = u - friction * np.sign(x_dot)
+                else:
+                    hold = ml * c * torque / inertia - ml * theta_dot**2 * s
+                    applied = u + min(max(hold - u, -friction), friction)
+                push = applied + ml * theta_dot**2 * s
+                x_dot = x_dot + physics_step * (inertia * push - ml * c * torque) / den
+                theta_dot = theta_dot + physics_step * (total * torque - ml * c * push) / den
+                x = x + physics_step * x_dot
+                theta = theta + physics_step * theta_dot
+                max_cart[i] = max(max_cart[i], abs(x))
+                if abs(x) >= track_end:
+                    hit[i] = True
+            energy = (0.5 * inertia * theta_dot**2 + mgl * (np.cos(theta) - 1.0)) / mgl
+            max_energy[i] = max(max_energy[i], energy)
+            if not hit[i] and energy >= -energy_tolerance:
+                time_s[i] = (k + 1) * control_period
+                break
+    return time_s, max_energy, max_cart, hit
