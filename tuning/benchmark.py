@@ -281,9 +281,9 @@ def applicable(task: Task, laws: Sequence[str] | None = None) -> list[str]:
 
 def _setup(task: Task, law: Law) -> tuple[sc.ScenarioConfig, str, tuple[str, ...]]:
     """The configuration, the controller run and the gains tuned of ``law`` on ``task``: on
-    a swing-up scenario the law is the swing-up controller's balance law, and a law that
-    sees only ``theta`` tunes the lean loop; a law that switches with ``sat`` tunes
-    ``phi``."""
+    a swing-up scenario the law is the swing-up controller's balance law, a law that sees
+    only ``theta`` tunes the lean loop and the LQR its integral on the cart; a law that
+    switches with ``sat`` tunes ``phi``."""
     config = task.config()
     if config.scenario.default_controller == "swingup":
         config = config.with_overrides({"balance_law": law.controller, **law.overrides})
@@ -295,8 +295,8 @@ def _setup(task: Task, law: Law) -> tuple[sc.ScenarioConfig, str, tuple[str, ...
     sliding = law.controller in SLIDING_CONTROLLERS
     if sliding and reaching_law_of(law.controller, config.values)[1] == "sat":
         params = (*params, "phi")
-    if controller == "swingup" and law.controller != "lqr":
-        params = (*params, *LEAN_LOOP)
+    if controller == "swingup":  # the rig: the cart's centring is part of the law
+        params = (*params, "lqr_q_x_int") if law.controller == "lqr" else (*params, *LEAN_LOOP)
     return config, controller, params
 
 

@@ -117,7 +117,8 @@ CONTROLLER_PARAMS = {
     "pid": ("pid_kp", "pid_ki", "pid_kd"),
     "swingup": ("swing_energy_gain", "swing_cart_kx", "swing_cart_kv", "k"),
     # the LQR's weights: those of the scenario's family (cart-pole state, or the error's)
-    "lqr": (*CARTPOLE_LQR_KEYS, "lqr_q_x_int", *ERROR_LQR_KEYS, "lqr_r"),
+    # (the cart-pole's integral on the cart, lqr_q_x_int, where a task asks for it)
+    "lqr": (*CARTPOLE_LQR_KEYS, *ERROR_LQR_KEYS, "lqr_r"),
 }
 
 

@@ -310,6 +310,8 @@ def test_every_law_tunes_what_it_needs_on_each_task():
     off_rig = _setup(vdp, LAWS["pid-smc"])[2]
     assert "phi" in off_rig and not set(LEAN_LOOP) & set(off_rig)
     assert "lqr_q_x_int" not in _setup(vdp, LAWS["lqr"])[2]
+    # the paper's balance has no track: the cart may drift, no integral pulls it back
+    assert "lqr_q_x_int" not in _setup(TASKS["cartpole-balance"], LAWS["lqr"])[2]
     assert "smc/sign" not in DEFAULT_LAWS and "smc" in DEFAULT_LAWS
 
 
