@@ -56,15 +56,33 @@ MODEL_COLUMNS = {
     VDP: ("stiffness", "damping", "input_gain"),
 }
 PLANT_COLUMNS = {
+    # the twin of the MJCF cart-pole: the model's columns, then the slider's damping, the
+    # motor's gain, the disturbance channel (CHANNEL_CODES), the hinge-to-tip length, and
+    # the channel's generalised forces per unit of d over the current period (slider N,
+    # hinge N m; set from the state at each period's start, as MuJoCo's plant takes them)
+    CARTPOLE: (
+        *MODEL_COLUMNS[CARTPOLE],
+        "slider_damping",
+        "motor_gain",
+        "channel",
+        "tip_length",
+        "slider_per_d",
+        "hinge_per_d",
+    ),
     # leak_step: the physics step from which the leak is open
     TANK: ("radius_cm", "height_cm", "discharge", "leak_k", "leak_step", "level_floor_cm"),
     VDP: MODEL_COLUMNS[VDP],
 }
 CP_CART, CP_POLE, CP_INERTIA, CP_COM, CP_GRAVITY, CP_DAMPING = range(6)
+CPP_SLIDER_DAMPING, CPP_GAIN, CPP_CHANNEL, CPP_TIP, CPP_SLIDER_D, CPP_HINGE_D = range(6, 12)
+# the disturbance channels of smcsim.plants.cartpole.CHANNELS, by code
+CHANNEL_CODES = {"pole": 0.0, "cart": 1.0, "tip": 2.0}
 TM_RADIUS, TM_HEIGHT, TM_DISCHARGE, TM_FLOOR = range(4)
 TP_RADIUS, TP_HEIGHT, TP_DISCHARGE, TP_LEAK, TP_LEAK_STEP, TP_FLOOR = range(6)
 VDP_STIFFNESS, VDP_DAMPING, VDP_GAIN = range(3)
 assert MODEL_COLUMNS[CARTPOLE].index("hinge_damping") == CP_DAMPING
+assert PLANT_COLUMNS[CARTPOLE][:6] == MODEL_COLUMNS[CARTPOLE]
+assert PLANT_COLUMNS[CARTPOLE].index("hinge_per_d") == CPP_HINGE_D
 assert MODEL_COLUMNS[TANK].index("level_floor_cm") == TM_FLOOR
 assert PLANT_COLUMNS[TANK].index("level_floor_cm") == TP_FLOOR
 assert PLANT_COLUMNS[TANK].index("leak_step") == TP_LEAK_STEP
@@ -328,6 +346,62 @@ def vdp_step(xs, b, u, dj, step, h, p):
 
 
 @numba.njit(cache=True, inline="always")
+def cartpole_channel(xs, b, p):
+    """Set run ``b``'s channel forces per unit of ``d`` from its state now (the period's
+    start): ``pole`` the hinge torque ``D(theta) / (M + m)`` that adds exactly ``d`` to
+    ``theta''`` on the plant, ``cart`` a force on the cart, ``tip`` a horizontal force at
+    the tip, ``(1, L cos theta)``."""
+    code, c = p[CPP_CHANNEL, b], np.cos(xs[1, b])
+    if code == 0.0:
+        ml_cos = p[CP_POLE, b] * p[CP_COM, b] * c
+        hinge = p[CP_INERTIA, b] + p[CP_POLE, b] * p[CP_COM, b] ** 2
+        p[CPP_SLIDER_D, b] = 0.0
+        p[CPP_HINGE_D, b] = hinge - ml_cos**2 / (p[CP_CART, b] + p[CP_POLE, b])
+    elif code == 1.0:
+        p[CPP_SLIDER_D, b] = 1.0
+        p[CPP_HINGE_D, b] = 0.0
+    else:
+        p[CPP_SLIDER_D, b] = 1.0
+        p[CPP_HINGE_D, b] = p[CPP_TIP, b] * c
+
+
+@numba.njit(cache=True, inline="always")
+def cartpole_step(xs, b, u, dj, step, h, p):
+    """The MJCF cart-pole as MuJoCo's Euler integrator steps it: generalised forces (the
+    motor's ``gain u``, the disturbance through the channel, viscous damping, gravity and
+    the velocity product), accelerations from ``(M(q) + h diag(damping)) qacc = f`` (the
+    joint damping integrated implicitly, as mj_Euler does), then ``qvel += h qacc``,
+    ``qpos += h qvel``. ``p``: ``PLANT_COLUMNS[CARTPOLE]``; no friction, no joint limit
+    (a run ends before the track's end)."""
+    cart, pole, inertia, com = p[CP_CART, b], p[CP_POLE, b], p[CP_INERTIA, b], p[CP_COM, b]
+    gravity, hinge_damping, slider_damping = (
+        p[CP_GRAVITY, b],
+        p[CP_DAMPING, b],
+        p[CPP_SLIDER_DAMPING, b],
+    )
+    theta, x_dot, theta_dot = xs[1, b], xs[2, b], xs[3, b]
+    s, c = np.sin(theta), np.cos(theta)
+    ml = pole * com
+    f_slider = (
+        p[CPP_GAIN, b] * u
+        + dj * p[CPP_SLIDER_D, b]
+        - slider_damping * x_dot
+        + ml * s * theta_dot * theta_dot
+    )
+    f_hinge = dj * p[CPP_HINGE_D, b] - hinge_damping * theta_dot + ml * gravity * s
+    a11 = cart + pole + h * slider_damping
+    a22 = inertia + pole * com * com + h * hinge_damping
+    a12 = ml * c
+    det = a11 * a22 - a12 * a12
+    x_dot = x_dot + h * (a22 * f_slider - a12 * f_hinge) / det
+    theta_dot = theta_dot + h * (a11 * f_hinge - a12 * f_slider) / det
+    xs[0, b] = xs[0, b] + h * x_dot
+    xs[1, b] = theta + h * theta_dot
+    xs[2, b] = x_dot
+    xs[3, b] = theta_dot
+
+
+@numba.njit(cache=True, inline="always")
 def advance(step_fn, xs, u, d, m, k0, h, p, size):
     """Advance the first ``size`` runs of a block in place with ``step_fn`` over ``m``
     sub-steps of ``h`` from physics step ``k0`` with the commands ``u`` held: state
@@ -348,7 +422,11 @@ def advance_batch(kind, x, u, d, k0, h, p):
     xs = np.ascontiguousarray(x.T)
     dt = np.ascontiguousarray(d.T)
     pt = np.ascontiguousarray(p.T)
-    if kind == TANK:
+    if kind == CARTPOLE:  # the channel's forces from the state at the call's start
+        for b in range(xs.shape[1]):
+            cartpole_channel(xs, b, pt)
+        advance(cartpole_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
+    elif kind == TANK:
         advance(tank_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
     elif kind == VDP:
         advance(vdp_step, xs, u, dt, dt.shape[0], k0, h, pt, xs.shape[1])
@@ -519,7 +597,8 @@ ChunkArgs = namedtuple(
 
 
 def _closed_loop(kind):
-    """The closed loop of plant ``kind`` (``TANK`` or ``VDP``), for numba to compile: a
+    """The closed loop of plant ``kind`` (``CARTPOLE``, ``TANK`` or ``VDP``), for numba to
+    compile: a
     closure over the integer ``kind`` alone (numba keys a closure's disk cache on the
     values it closes over; a compiled function there would change the key in every
     process). ``kind`` is a constant of the loop, so numba drops the other plant's branch
@@ -527,8 +606,10 @@ def _closed_loop(kind):
     into one small function per plant, the copy numba makes of it cost more than the rest
     of its compile). A kind without a compiled loop is refused here, not run as another.
     """
-    if kind not in (TANK, VDP):
-        raise ValueError(f"no compiled closed loop for plant kind {kind!r}; kinds: TANK, VDP")
+    if kind not in (CARTPOLE, TANK, VDP):
+        raise ValueError(
+            f"no compiled closed loop for plant kind {kind!r}; kinds: CARTPOLE, TANK, VDP"
+        )
 
     def run_chunk(args):
         """Closed-loop periods ``[k_start, k_stop)`` of a block of runs, in place; ``args``
@@ -619,6 +700,24 @@ def _closed_loop(kind):
                         relative_degree,
                         input_sign,
                     )
+                elif kind == CARTPOLE:
+                    u, u_eq, u_sw, s, direction = law_row(
+                        cartpole_affine,
+                        kind,
+                        y,
+                        y_dot,
+                        e,
+                        e_dot,
+                        z[b],
+                        w[b],
+                        r_dot,
+                        r_ddot,
+                        laws,
+                        nominal,
+                        i,
+                        relative_degree,
+                        input_sign,
+                    )
                 else:
                     u, u_eq, u_sw, s, direction = law_row(
                         vdp_affine,
@@ -662,6 +761,10 @@ def _closed_loop(kind):
                     ended = True
             if kind == TANK:
                 advance(tank_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+            elif kind == CARTPOLE:
+                for b in range(live):
+                    cartpole_channel(xs, b, p)
+                advance(cartpole_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
             else:
                 advance(vdp_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
             for b in range(live):
@@ -707,9 +810,10 @@ def _compact(live, rows, xs, z, w, command, p, alive):
 # the closed loop of each plant kind; the law's model must be the plant's own kind or
 # NO_MODEL (a PID), see smcsim.sim.fused.supported
 _compile_loop = numba.njit(cache=True, error_model="numpy", nogil=True)
+run_cartpole = _compile_loop(_closed_loop(CARTPOLE))
 run_tank = _compile_loop(_closed_loop(TANK))
 run_vdp = _compile_loop(_closed_loop(VDP))
-RUN_CHUNK = {TANK: run_tank, VDP: run_vdp}
+RUN_CHUNK = {CARTPOLE: run_cartpole, TANK: run_tank, VDP: run_vdp}
 
 
 @numba.njit(cache=True, error_model="numpy")

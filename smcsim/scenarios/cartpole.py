@@ -56,6 +56,10 @@ from smcsim.sim.spec import SimSpec
 __all__ = ["CARTPOLE", "PLAIN_SWINGUP_SETTINGS", "params"]
 
 
+# the true plant a cart-pole scenario runs on (smcsim.plants.twin for the second)
+PLANTS = ("mujoco", "twin")
+
+
 def _plain_settings() -> dict[str, Any]:
     """:data:`smcsim.control.swingup.PLAIN_SWINGUP` as scenario settings."""
     plain = dict(PLAIN_SWINGUP)
@@ -108,6 +112,13 @@ def params() -> dict[str, Param]:
             kind=str,
         ),
         "integrator": Param("Euler", "MuJoCo integrator", choices=INTEGRATOR_NAMES, kind=str),
+        "plant": Param(
+            "mujoco",
+            "the true plant: mujoco (the MJCF stepped in MuJoCo) or twin (its analytic twin, "
+            "compiled: the same Euler steps, no Coulomb friction)",
+            choices=PLANTS,
+            kind=str,
+        ),
         "pid_kp": gain(
             DEFAULT_GAINS["pid_kp"], "PID baseline Kp (N/rad; ours, the paper gives none)", low=0.0
         ),
@@ -300,6 +311,16 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
         channel=v["dist_channel"],
         wrap_output=controller == "swingup",
     )
+    if v["plant"] == "twin":
+        from smcsim.plants.twin import CartPoleTwin
+
+        plant = CartPoleTwin.from_model(
+            model,
+            params=truth,
+            joints=joints,
+            channel=plant.channel,
+            wrap_output=plant.wrap_output,
+        )
     x0 = np.stack([per_run(v, batch, k, n) for k in ("x0", "theta0", "x_dot0", "theta_dot0")], 1)
     true_track = None if joints is None else joints.track_limit
     return SimSpec(

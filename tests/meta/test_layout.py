@@ -51,7 +51,7 @@ LAYERS = [
     ["sim.spec", "sim.fused", "sim.loops"],
     ["sim.metrics", "sim.disturbances", "sim.references"],
     ["control.swingup", "control.prediction", "control.lqr", "control.controllers", "control.laws"],
-    ["plants.mujoco_cartpole", "plants.mjcf", "plants.mujoco_fields", "models"],
+    ["plants.mujoco_cartpole", "plants.twin", "plants.mjcf", "plants.mujoco_fields", "models"],
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base", "plants.mjlog"],
     ["kernels"],

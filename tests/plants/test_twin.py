@@ -1,0 +1,102 @@
+"""The analytic twin of the MJCF cart-pole against MuJoCo: the same trajectories on the
+nominal plant, on each varied parameter, through every disturbance channel and under the
+swing-up's modes; its whole loop compiled; and what it does not model, refused."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from smcsim import scenarios as sc
+from smcsim.plants.twin import CartPoleTwin
+from smcsim.sim.engine import simulate
+
+TOL = 1e-6  # rad, over the whole run
+
+
+def _both(name: str, overrides: dict, controller: str, n: int = 1, batch=None):
+    """The same closed loop on MuJoCo and on the scenario's twin (``plant=twin``)."""
+    engine = sc.run(sc.load(name, overrides), controller, n=n, batch=batch)
+    twin = sc.run(sc.load(name, {**overrides, "plant": "twin"}), controller, n=n, batch=batch)
+    return engine, twin
+
+
+def _close(a, b, tol: float = TOL) -> float:
+    assert a.status == b.status
+    np.testing.assert_array_equal(a.valid_samples, b.valid_samples)
+    n = int(a.valid_samples.min())
+    gap = float(np.abs(a.state[:, :n, 1] - b.state[:, :n, 1]).max())
+    assert gap < tol, gap
+    return gap
+
+
+def test_the_papers_balance_on_the_twin_is_mujocos():
+    """Pole channel d = 10 sin t, PID-SMC, 10 s: theta within 1e-6 rad of MuJoCo; the twin's
+    run is the compiled whole loop (no track, no delay)."""
+    engine, twin = _both("cartpole-balance", {}, "pid-smc")
+    _close(engine, twin)
+    config = sc.load("cartpole-balance", {"plant": "twin"})
+    setup = sc.build(config, "pid-smc")
+    assert isinstance(setup.spec.plant, CartPoleTwin)
+    python = simulate(setup.spec, setup.controller, compiled=False)  # the per-period loop
+    np.testing.assert_allclose(python.state, twin.state, rtol=0, atol=1e-12)
+
+
+def test_each_varied_parameter_moves_the_twin_as_it_moves_mujoco():
+    """One run per parameter pushed off the nominal, in one batch: the true masses,
+    inertia, centre of mass, hinge and slider damping, the motor's gain."""
+    batch = {
+        "true_cart_mass": np.array([1.4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]),
+        "true_pole_mass": np.array([0.1, 0.14, 0.1, 0.1, 0.1, 0.1, 0.1]),
+        "true_pole_inertia": np.array([0.006, 0.006, 0.009, 0.006, 0.006, 0.006, 0.006]),
+        "true_pole_com": np.array([0.3, 0.3, 0.3, 0.36, 0.3, 0.3, 0.3]),
+        "true_hinge_damping": np.array([0.0, 0.0, 0.0, 0.0, 0.02, 0.0, 0.0]),
+        "true_slider_damping": np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0]),
+        "true_motor_gain": np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.8]),
+    }
+    engine, twin = _both("cartpole-balance", {}, "pid-smc", n=7, batch=batch)
+    _close(engine, twin)
+    nominal = sc.run(sc.load("cartpole-balance", {"plant": "twin"}), "pid-smc")
+    for i in range(7):  # each run differs from the nominal one: the parameter acted
+        assert np.abs(twin.state[i, :, 1] - nominal.state[0, :, 1]).max() > 1e-4, i
+
+
+@pytest.mark.parametrize("channel", ["pole", "cart", "tip"])
+def test_every_disturbance_channel_enters_the_twin_as_it_enters_mujoco(channel):
+    amp = {"pole": 10.0, "cart": 2.0, "tip": 1.0}[channel]
+    overrides = {"dist_channel": channel, "dist_amp": amp, "true_pole_mass": 0.12}
+    engine, twin = _both("cartpole-balance", overrides, "pid-smc")
+    _close(engine, twin)
+
+
+def test_the_swing_up_switches_modes_in_the_same_periods():
+    """The rig from 0.2 rad and a swing-up from hanging, through the Python loop (the
+    swing-up controller is not compiled): the same mode in every period."""
+    for name in ("cartpole-balance-rig", "cartpole-swingup"):
+        engine, twin = _both(name, {}, "swingup")
+        _close(engine, twin)
+        np.testing.assert_array_equal(engine.mode, twin.mode)
+    assert len(set(engine.mode[0].tolist())) == 3  # swing-up, capture, balance all ran
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"true_slider_friction": 0.3}, "plant=twin models no Coulomb friction"),
+        ({"integrator": "RK4"}, "use integrator=Euler"),
+        ({"plant": "bullet"}, "plant must be one of mujoco, twin"),
+    ],
+)
+def test_what_the_twin_does_not_model_is_refused(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        sc.run(sc.load("cartpole-balance", {"plant": "twin", **overrides}), "pid-smc")
+
+
+def test_the_twin_checks_its_own_fields():
+    with pytest.raises(ValueError, match="motor_gain"):
+        CartPoleTwin(motor_gain=0.0)
+    with pytest.raises(ValueError, match="dist_channel"):
+        CartPoleTwin(channel="side")
+    assert dataclasses.replace(CartPoleTwin(), channel="cart").channel == "cart"
