@@ -561,8 +561,9 @@ def sensitivity(
     """The ranking's sensitivity to the weights: per setting (the task's weights, then
     each weight times each factor), the laws by their tuned cost at that setting (the
     first seed's nominal tuning), best first; and the values the docs quote:
-    ``sensitivity.SETTING.best``, ``.order``, and ``sensitivity.same_best`` (settings
-    whose best law is the best at the task's weights)."""
+    ``sensitivity.SETTING.best``, ``.order``, ``.cost.LAW`` (6 digits), and
+    ``sensitivity.same_best`` (settings whose best law is the best at the task's
+    weights)."""
     settings = [("", 1.0)] + [(w, f) for w in weights for f in factors if f != 1.0]
     rows, values = [], {}
     base_best = None
@@ -581,6 +582,9 @@ def sensitivity(
         rows.append([label, " < ".join(f"`{law}`" for law in order), f"`{order[0]}`"])
         values[f"sensitivity.{key}.best"] = order[0]
         values[f"sensitivity.{key}.order"] = " < ".join(order)
+        for law in order:
+            cost = at[law]["cost"]
+            values[f"sensitivity.{key}.cost.{law.replace('/', '-')}"] = _fmt(cost, 6)
         if w:
             total += 1
             same += order[0] == base_best
