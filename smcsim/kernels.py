@@ -68,6 +68,9 @@ PLANT_COLUMNS = {
         "tip_length",
         "slider_per_d",
         "hinge_per_d",
+        "slider_friction",
+        "hinge_friction",
+        "force_limit",
     ),
     # leak_step: the physics step from which the leak is open
     TANK: ("radius_cm", "height_cm", "discharge", "leak_k", "leak_step", "level_floor_cm"),
@@ -75,6 +78,13 @@ PLANT_COLUMNS = {
 }
 CP_CART, CP_POLE, CP_INERTIA, CP_COM, CP_GRAVITY, CP_DAMPING = range(6)
 CPP_SLIDER_DAMPING, CPP_GAIN, CPP_CHANNEL, CPP_TIP, CPP_SLIDER_D, CPP_HINGE_D = range(6, 12)
+CPP_SLIDER_FRICTION, CPP_HINGE_FRICTION, CPP_FORCE_LIMIT = range(12, 15)
+# the joints' friction as MuJoCo's default soft constraint makes it (solref 0.02 s, 1;
+# solimp 0.9, 0.95): R / A0 = (1 - 0.9) / 0.9, the reference acceleration -b v with
+# b = 2 / (0.95 * 0.02); sweeps of projected Gauss-Seidel over the two joints
+FRICTION_SOFT = (1.0 - 0.9) / 0.9
+FRICTION_B = 2.0 / (0.95 * 0.02)
+FRICTION_SWEEPS = 30
 # the disturbance channels of smcsim.plants.cartpole.CHANNELS, by code
 CHANNEL_CODES = {"pole": 0.0, "cart": 1.0, "tip": 2.0}
 TM_RADIUS, TM_HEIGHT, TM_DISCHARGE, TM_FLOOR = range(4)
@@ -83,6 +93,7 @@ VDP_STIFFNESS, VDP_DAMPING, VDP_GAIN = range(3)
 assert MODEL_COLUMNS[CARTPOLE].index("hinge_damping") == CP_DAMPING
 assert PLANT_COLUMNS[CARTPOLE][:6] == MODEL_COLUMNS[CARTPOLE]
 assert PLANT_COLUMNS[CARTPOLE].index("hinge_per_d") == CPP_HINGE_D
+assert PLANT_COLUMNS[CARTPOLE].index("force_limit") == CPP_FORCE_LIMIT
 assert MODEL_COLUMNS[TANK].index("level_floor_cm") == TM_FLOOR
 assert PLANT_COLUMNS[TANK].index("level_floor_cm") == TP_FLOOR
 assert PLANT_COLUMNS[TANK].index("leak_step") == TP_LEAK_STEP
@@ -366,13 +377,45 @@ def cartpole_channel(xs, b, p):
 
 
 @numba.njit(cache=True, inline="always")
+def _friction(p, b, f_slider, f_hinge, x_dot, theta_dot, m12):
+    """The joints' Coulomb friction forces ``(slider N, hinge N m)`` as MuJoCo's solver makes
+    them: each joint's frictionloss a soft constraint with the default ``solref (0.02, 1)``
+    and ``solimp (0.9, 0.95, ...)``: reference acceleration ``-b v``, ``b = 2 / (0.95 *
+    0.02 s)``, regulariser ``R = (1 - 0.9) / 0.9`` times the joint's inverse inertia at
+    ``qpos0`` (upright), forces in ``[-mu, mu]`` by projected Gauss-Seidel on the inverse
+    inertia ``M(q)^-1`` (damping explicit here, as in MuJoCo's constraint solve)."""
+    cart, pole, inertia, com = p[CP_CART, b], p[CP_POLE, b], p[CP_INERTIA, b], p[CP_COM, b]
+    m11, m22 = cart + pole, inertia + pole * com * com
+    det = m11 * m22 - m12 * m12
+    i11, i22, i12 = m22 / det, m11 / det, -m12 / det  # M(q)^-1
+    ml = pole * com
+    det0 = m11 * m22 - ml * ml  # M at qpos0 (theta = 0): MuJoCo's invweight0
+    r_x = FRICTION_SOFT * m22 / det0
+    r_t = FRICTION_SOFT * m11 / det0
+    # the constraint-free accelerations and the reference's: the residual to cancel
+    e_x = i11 * f_slider + i12 * f_hinge + FRICTION_B * x_dot
+    e_t = i12 * f_slider + i22 * f_hinge + FRICTION_B * theta_dot
+    mu_x, mu_t = p[CPP_SLIDER_FRICTION, b], p[CPP_HINGE_FRICTION, b]
+    lx, lt = 0.0, 0.0
+    for _ in range(FRICTION_SWEEPS):
+        if mu_x > 0.0:
+            res = e_x + (i11 + r_x) * lx + i12 * lt
+            lx = min(max(lx - res / (i11 + r_x), -mu_x), mu_x)
+        if mu_t > 0.0:
+            res = e_t + i12 * lx + (i22 + r_t) * lt
+            lt = min(max(lt - res / (i22 + r_t), -mu_t), mu_t)
+    return lx, lt
+
+
+@numba.njit(cache=True, inline="always")
 def cartpole_step(xs, b, u, dj, step, h, p):
     """The MJCF cart-pole as MuJoCo's Euler integrator steps it: generalised forces (the
-    motor's ``gain u``, the disturbance through the channel, viscous damping, gravity and
-    the velocity product), accelerations from ``(M(q) + h diag(damping)) qacc = f`` (the
-    joint damping integrated implicitly, as mj_Euler does), then ``qvel += h qacc``,
-    ``qpos += h qvel``. ``p``: ``PLANT_COLUMNS[CARTPOLE]``; no friction, no joint limit
-    (a run ends before the track's end)."""
+    motor's ``gain u``, ``u`` within the true force limit, the disturbance through the
+    channel, viscous damping, gravity and the velocity product), accelerations from
+    ``(M(q) + h diag(damping)) qacc = f`` (the joint damping integrated implicitly, as
+    mj_Euler does, with the joints' Coulomb friction forces of :func:`_friction` added),
+    then ``qvel += h qacc``, ``qpos += h qvel``. ``p``: ``PLANT_COLUMNS[CARTPOLE]``; no
+    joint limit (a run ends before the track's end)."""
     cart, pole, inertia, com = p[CP_CART, b], p[CP_POLE, b], p[CP_INERTIA, b], p[CP_COM, b]
     gravity, hinge_damping, slider_damping = (
         p[CP_GRAVITY, b],
@@ -382,17 +425,20 @@ def cartpole_step(xs, b, u, dj, step, h, p):
     theta, x_dot, theta_dot = xs[1, b], xs[2, b], xs[3, b]
     s, c = np.sin(theta), np.cos(theta)
     ml = pole * com
+    limit = p[CPP_FORCE_LIMIT, b]
+    force = p[CPP_GAIN, b] * min(max(u, -limit), limit)
     f_slider = (
-        p[CPP_GAIN, b] * u
-        + dj * p[CPP_SLIDER_D, b]
-        - slider_damping * x_dot
-        + ml * s * theta_dot * theta_dot
+        force + dj * p[CPP_SLIDER_D, b] - slider_damping * x_dot + ml * s * theta_dot * theta_dot
     )
     f_hinge = dj * p[CPP_HINGE_D, b] - hinge_damping * theta_dot + ml * gravity * s
     a11 = cart + pole + h * slider_damping
     a22 = inertia + pole * com * com + h * hinge_damping
     a12 = ml * c
     det = a11 * a22 - a12 * a12
+    mu_x, mu_t = p[CPP_SLIDER_FRICTION, b], p[CPP_HINGE_FRICTION, b]
+    if mu_x > 0.0 or mu_t > 0.0:
+        lx, lt = _friction(p, b, f_slider, f_hinge, x_dot, theta_dot, ml * c)
+        f_slider, f_hinge = f_slider + lx, f_hinge + lt
     x_dot = x_dot + h * (a22 * f_slider - a12 * f_hinge) / det
     theta_dot = theta_dot + h * (a11 * f_hinge - a12 * f_slider) / det
     xs[0, b] = xs[0, b] + h * x_dot

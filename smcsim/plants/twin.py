@@ -5,10 +5,12 @@ call like the tank's and Van der Pol's.
 The twin (:func:`smcsim.kernels.cartpole_step`) has what the MuJoCo plant
 (:class:`smcsim.plants.mujoco_cartpole.MujocoCartPole`) has on a frictionless track: the
 true masses, inertia, centre of mass and gravity, the slider's and the hinge's viscous
-damping (integrated implicitly, as ``mj_Euler`` does), the motor's gain, and the
-disturbance channels with their forces taken at each period's start. It has no Coulomb
-friction and no joint limit: :meth:`CartPoleTwin.from_model` refuses a model or a plant
-with friction, and a run ends before the track's end as on MuJoCo. Its parameters come
+damping (integrated implicitly, as ``mj_Euler`` does), the motor's gain and force
+limit, the disturbance channels with their forces taken at each period's start, and the
+joints' Coulomb friction as MuJoCo's solver makes it: a soft constraint with the default
+``solref`` and ``solimp`` (:func:`smcsim.kernels._friction`; a model with other values is
+refused). It has no joint limit: a run ends before the track's end, as on MuJoCo. Its
+parameters come
 from the same MJCF (:func:`smcsim.plants.mjcf.read_cartpole`), so a twin exists for every
 model the policy adapter accepts that has the shipped layout. ``tests/plants/test_twin.py``
 holds it to MuJoCo.
@@ -16,6 +18,7 @@ holds it to MuJoCo.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -31,7 +34,12 @@ if TYPE_CHECKING:
 
     from smcsim.plants.mujoco_fields import JointMotor
 
-__all__ = ["CartPoleTwin"]
+__all__ = ["FRICTION_SOLIMP", "FRICTION_SOLREF", "CartPoleTwin"]
+
+# the joint friction's soft constraint the twin makes, MuJoCo's default (the first two
+# solimp values enter at zero violation: the impedance 0.9 and dmax 0.95)
+FRICTION_SOLREF = (0.02, 1.0)
+FRICTION_SOLIMP = (0.9, 0.95)
 
 
 @dataclass(frozen=True)
@@ -39,9 +47,10 @@ class CartPoleTwin(AnalyticPlant):
     """The cart-pole of ``params`` (true masses, inertia, centre of mass, gravity, hinge
     damping; each scalar or ``(n,)``), with ``slider_damping`` (N s/m), ``motor_gain`` (the
     force per unit of command), the disturbance ``channel`` and the hinge-to-tip length
-    (m, the ``tip`` channel's lever). State ``(n, 4)``: cart position (m), pole angle
-    (rad), their velocities; output ``theta``, wrapped to ``(-pi, pi]`` if
-    ``wrap_output``."""
+    (m, the ``tip`` channel's lever), the joints' Coulomb friction (N, N m) and the
+    motor's ``force_limit`` (in command units, as MuJoCo's ctrlrange). State ``(n, 4)``:
+    cart position (m), pole angle (rad), their velocities; output ``theta``, wrapped to
+    ``(-pi, pi]`` if ``wrap_output``."""
 
     params: CartPoleParams = field(default_factory=CartPoleParams)
     slider_damping: float | np.ndarray = 0.0
@@ -49,6 +58,9 @@ class CartPoleTwin(AnalyticPlant):
     channel: str = "pole"
     tip_length: float = 0.6
     wrap_output: bool = False
+    slider_friction: float | np.ndarray = 0.0
+    hinge_friction: float | np.ndarray = 0.0
+    force_limit: float | np.ndarray = np.inf
 
     kernel = kernels.CARTPOLE
     state_names = ("cart_position_m", "theta_rad", "cart_velocity_mps", "theta_dot_radps")
@@ -66,6 +78,9 @@ class CartPoleTwin(AnalyticPlant):
         check_range(self.slider_damping, "slider_damping", low=0.0)
         check_range(self.motor_gain, "motor_gain", low=0.0, low_open=True)
         check_range(self.tip_length, "tip_length", low=0.0, low_open=True)
+        check_range(self.slider_friction, "slider_friction", low=0.0)
+        check_range(self.hinge_friction, "hinge_friction", low=0.0)
+        check_range(self.force_limit, "force_limit", low=0.0, low_open=True, allow_inf=True)
 
     @classmethod
     def from_model(
@@ -78,9 +93,10 @@ class CartPoleTwin(AnalyticPlant):
         wrap_output: bool = False,
     ) -> CartPoleTwin:
         """The twin of a compiled cart-pole model, with the overrides a scenario gives the
-        MuJoCo plant (``params``: the true masses; ``joints``: the joints' damping and the
-        motor's gain); ``ValueError`` for what the twin does not model (Coulomb friction,
-        an integrator other than Euler)."""
+        MuJoCo plant (``params``: the true masses; ``joints``: the joints' damping and
+        friction, the motor's gain and force limit); ``ValueError`` for what the twin does
+        not model (an integrator other than Euler, an asymmetric ctrlrange, joint friction
+        with other constraint parameters than MuJoCo's defaults)."""
         import mujoco
 
         from smcsim.plants.mjcf import read_cartpole, tip_length
@@ -88,37 +104,39 @@ class CartPoleTwin(AnalyticPlant):
         geometry = read_cartpole(model)
         if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
             raise ValueError("plant=twin steps as MuJoCo's Euler integrator: use integrator=Euler")
-        friction = model.dof_frictionloss
-        if joints is not None:
-            friction = [
-                np.max(v) if v is not None else 0.0
-                for v in (joints.slider_friction, joints.hinge_friction)
-            ]
-        if np.any(np.asarray(friction) > 0):
+        if geometry.ctrl_range is not None and geometry.ctrl_range[0] != -geometry.ctrl_range[1]:
+            raise ValueError(f"plant=twin needs a symmetric ctrlrange, got {geometry.ctrl_range}")
+        dofs = [geometry.slider_dof, geometry.hinge_dof]
+        soft = np.allclose(model.dof_solref[dofs], FRICTION_SOLREF) and np.allclose(
+            model.dof_solimp[dofs, :2], FRICTION_SOLIMP
+        )
+        if not soft or model.opt.noslip_iterations:
             raise ValueError(
-                "plant=twin models no Coulomb friction (slider or hinge): leave the "
-                "frictions at 0 or use plant=mujoco"
+                "plant=twin makes joint friction as MuJoCo's default soft constraint "
+                f"(solref {FRICTION_SOLREF}, solimp {FRICTION_SOLIMP}, no noslip): this model "
+                "differs; use plant=mujoco"
             )
         truth = params if params is not None else geometry.params
-        hinge = getattr(joints, "hinge_damping", None)
+
+        def given(name: str, model_value):
+            value = None if joints is None else getattr(joints, name)
+            return model_value if value is None else value
+
+        hinge = given("hinge_damping", None)
         if hinge is not None:
-            truth = CartPoleParams(
-                truth.cart_mass,
-                truth.pole_mass,
-                truth.pole_inertia,
-                truth.pole_com,
-                truth.gravity,
-                hinge,
-            )
-        slider = getattr(joints, "slider_damping", None)
-        gain = getattr(joints, "motor_gain", None)
+            truth = dataclasses.replace(truth, hinge_damping=hinge)
+        slider_dof, hinge_dof = geometry.slider_dof, geometry.hinge_dof
+        own_limit = np.inf if geometry.ctrl_range is None else geometry.ctrl_range[1]
         return cls(
             truth,
-            slider_damping=geometry.slider_damping if slider is None else slider,
-            motor_gain=geometry.newton_per_ctrl * (1.0 if gain is None else gain),
+            slider_damping=given("slider_damping", geometry.slider_damping),
+            motor_gain=geometry.newton_per_ctrl * given("motor_gain", 1.0),
             channel=channel,
             tip_length=tip_length(model, truth),
             wrap_output=wrap_output,
+            slider_friction=given("slider_friction", float(model.dof_frictionloss[slider_dof])),
+            hinge_friction=given("hinge_friction", float(model.dof_frictionloss[hinge_dof])),
+            force_limit=given("force_limit", own_limit),
         )
 
     def output(self, x: np.ndarray) -> np.ndarray:
@@ -137,4 +155,7 @@ class CartPoleTwin(AnalyticPlant):
             tip_length=self.tip_length,
             slider_per_d=0.0,  # set by the kernel at each period's start
             hinge_per_d=0.0,
+            slider_friction=self.slider_friction,
+            hinge_friction=self.hinge_friction,
+            force_limit=self.force_limit,
         )

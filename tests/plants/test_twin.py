@@ -1,6 +1,7 @@
 """The analytic twin of the MJCF cart-pole against MuJoCo: the same trajectories on the
-nominal plant, on each varied parameter, through every disturbance channel and under the
-swing-up's modes; its whole loop compiled; and what it does not model, refused."""
+nominal plant, on each varied parameter, with the joints' friction, through every
+disturbance channel and under the swing-up's modes; its whole loop compiled; and what it
+does not model, refused."""
 
 from __future__ import annotations
 
@@ -81,10 +82,73 @@ def test_the_swing_up_switches_modes_in_the_same_periods():
     assert len(set(engine.mode[0].tolist())) == 3  # swing-up, capture, balance all ran
 
 
+MISMATCHED = {
+    "true_pole_mass": 0.07,
+    "true_cart_mass": 1.4,
+    "true_pole_com": 0.34,
+    "true_pole_inertia": 0.008,
+}
+
+
+@pytest.mark.parametrize(
+    "friction",
+    [{"true_slider_friction": 0.8}, {"true_hinge_friction": 0.003}],
+    ids=["slider", "hinge"],
+)
+def test_joint_friction_is_mujocos_soft_constraint(friction):
+    """Coulomb friction on one joint, on a mismatched plant, through a swing-up from hanging
+    and the rig's balance: the same trajectory to rounding (a hard-constraint friction
+    differs here by centimetres)."""
+    for name in ("cartpole-swingup", "cartpole-balance-rig"):
+        engine, twin = _both(name, {**MISMATCHED, **friction}, "swingup")
+        _close(engine, twin, tol=1e-9)
+        np.testing.assert_array_equal(engine.mode, twin.mode)
+
+
+def test_friction_on_both_joints_differs_by_mujocos_solver_tolerance(monkeypatch):
+    """With both joints' friction the two constraints couple, and MuJoCo's PGS stops at its
+    tolerance (1e-8) where the twin's sweeps converge: the trajectories part by micro-
+    radians over 10 s; with MuJoCo's tolerance at 0 they agree to rounding again."""
+    from smcsim.plants import mjcf
+
+    both = {**MISMATCHED, "true_slider_friction": 0.8, "true_hinge_friction": 0.003}
+    engine, twin = _both("cartpole-swingup", both, "swingup")
+    gap = _close(engine, twin, tol=1e-4)
+    assert gap > 1e-9  # it is a difference, and not the single-joint case's rounding
+    np.testing.assert_array_equal(engine.mode, twin.mode)
+    build = mjcf.build_model
+
+    def converged(**kwargs):
+        model = build(**kwargs)
+        model.opt.tolerance, model.opt.iterations = 0.0, 1000
+        return model
+
+    monkeypatch.setattr(mjcf, "build_model", converged)
+    exact = sc.run(sc.load("cartpole-swingup", both), "swingup")
+    _close(exact, twin, tol=1e-9)
+
+
+def test_the_kernels_friction_constants_are_the_stated_soft_constraint():
+    from smcsim import kernels
+    from smcsim.plants.twin import FRICTION_SOLIMP, FRICTION_SOLREF
+
+    impedance, dmax = FRICTION_SOLIMP
+    assert kernels.FRICTION_SOFT == pytest.approx((1 - impedance) / impedance)
+    assert kernels.FRICTION_B == pytest.approx(2 / (dmax * FRICTION_SOLREF[0]))
+
+
+def test_a_model_with_other_friction_constraints_is_refused():
+    from smcsim.plants.mjcf import build_spec
+
+    spec = build_spec(track_limit=1.5, force_limit=10.0)
+    spec.joint("slider").solref_friction = [0.05, 1.0]
+    with pytest.raises(ValueError, match="default soft constraint"):
+        CartPoleTwin.from_model(spec.compile())
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"true_slider_friction": 0.3}, "plant=twin models no Coulomb friction"),
         ({"integrator": "RK4"}, "use integrator=Euler"),
         ({"plant": "bullet"}, "plant must be one of mujoco, twin"),
     ],
