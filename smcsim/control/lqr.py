@@ -65,7 +65,27 @@ def _weights(values, count: int, name: str) -> None:
 def _rows(*values) -> list[tuple[float, ...]]:
     """The runs' rows of ``values``, each a scalar or ``(n,)``: one design per row."""
     columns = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in values))
-    return list(zip(*columns, strict=True))
+    return list(zip(*(c.tolist() for c in columns), strict=True))
+
+
+def _designs(rows: list[tuple[float, ...]], design) -> list[np.ndarray]:
+    """``design(row)`` for every row, each distinct row designed once (the runs of a robust
+    tuning's point share their weights: its plants differ only where the design does not
+    read them), the results kept for the process in :data:`_DESIGNED`."""
+    out = []
+    for row in rows:
+        key = (design.__qualname__, row)
+        if key not in _DESIGNED:
+            if len(_DESIGNED) >= _DESIGNS_KEPT:
+                _DESIGNED.clear()
+            _DESIGNED[key] = design(row)
+        out.append(_DESIGNED[key])
+    return out
+
+
+# the designs made in this process, by the designing method and its row (with the period)
+_DESIGNED: dict[tuple, np.ndarray] = {}
+_DESIGNS_KEPT = 100_000
 
 
 def _cart_integral_design(
@@ -84,6 +104,17 @@ def _cart_integral_design(
     q5[:4, :4], q5[4, 4] = q, q_int
     riccati = scipy.linalg.solve_discrete_are(a5, b5, q5, r)
     return np.linalg.solve(r + b5.T @ riccati @ b5, b5.T @ riccati @ a5)[0]
+
+
+def _cartpole_design(row: tuple[float, ...]) -> np.ndarray:
+    """The gain ``(K, k_i)`` of one run: model ``M, m, l, J, g``, the four state weights,
+    the effort, the integral's weight, the period."""
+    a, b = upright_linearisation(*row[:5])
+    q, r, q_int, period = np.diag(row[5:9]), np.array([[row[9]]]), row[10], row[11]
+    if q_int > 0:
+        ad, bd = zero_order_hold(a, b, period)
+        return _cart_integral_design(ad, bd, q, q_int, r, period)
+    return np.append(discrete_lqr(a, b, q, r, period)[0], 0.0)
 
 
 @dataclass(frozen=True)
@@ -129,15 +160,7 @@ class CartPoleLQR:
             self.effort,
             self.integral_weight,
         )
-        gains = []
-        for row in rows:
-            a, b = upright_linearisation(*row[:5])
-            q, r = np.diag(row[5:9]), np.array([[row[9]]])
-            if row[10] > 0:
-                ad, bd = zero_order_hold(a, b, self.control_period)
-                gains.append(_cart_integral_design(ad, bd, q, row[10], r, self.control_period))
-            else:
-                gains.append(np.append(discrete_lqr(a, b, q, r, self.control_period)[0], 0.0))
+        gains = _designs([(*row, self.control_period) for row in rows], _cartpole_design)
         return gains[0] if len(gains) == 1 else np.stack(gains)
 
     @property
@@ -180,6 +203,16 @@ class CartPoleLQR:
         )
 
 
+def _chain_design(row: tuple[float, ...]) -> np.ndarray:
+    """The gain of the error's chain of integrators for one run: the weights on ``(z, e[,
+    e'])``, the effort, the period (the chain's order is the weights' count less one)."""
+    order = len(row) - 3
+    a = np.diag(np.ones(order), 1)
+    b = np.zeros((order + 1, 1))
+    b[-1, 0] = 1.0
+    return discrete_lqr(a, b, np.diag(row[:-2]), np.array([[row[-2]]]), row[-1])[0]
+
+
 @dataclass(frozen=True)
 class LinearisingLQR:
     """Feedback linearisation on the nominal model with an LQR-designed linear part
@@ -211,14 +244,11 @@ class LinearisingLQR:
         object.__setattr__(self, "_gains", self._design())
 
     def _design(self) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
-        rd = self.model.relative_degree
-        a = np.diag(np.ones(rd), 1)  # z' = e, e' = e_dot, (e_dot' = v)
-        b = np.zeros((rd + 1, 1))
-        b[-1, 0] = 1.0
-        rows = [
-            discrete_lqr(a, b, np.diag(row[:-1]), np.array([[row[-1]]]), self.control_period)[0]
-            for row in _rows(*self.weights, self.effort)
-        ]
+        rd = self.model.relative_degree  # z' = e, e' = e_dot, (e_dot' = v)
+        rows = _designs(
+            [(*row, self.control_period) for row in _rows(*self.weights, self.effort)],
+            _chain_design,
+        )
         k = np.stack(rows)  # (runs, rd + 1)
         k_d = k[:, 2] if rd == 2 else np.zeros(len(rows))
         out = (k[:, 0], k[:, 1], k_d)

@@ -212,3 +212,29 @@ def test_make_policy_builds_the_lqr_for_any_mujoco_cartpole(name):
     last = out["time"] >= out["time"][-1] - 2.0
     assert np.max(np.abs(wrap_angle(out["state"][last, 1]))) < 0.005
     assert np.max(np.abs(out["state"][last, 0])) < 0.1
+
+
+def test_each_distinct_design_is_solved_once(monkeypatch):
+    """A robust tuning's point runs its weights on several plants: the error chain's design
+    does not read the plant, so 8 runs of 2 weight sets solve 2 Riccati equations, and the
+    same sets designed again solve none."""
+    from smcsim.control import lqr
+
+    solved = []
+    solve = lqr.discrete_lqr
+
+    def counting(*args):
+        solved.append(1)
+        return solve(*args)
+
+    monkeypatch.setattr(lqr, "discrete_lqr", counting)
+    monkeypatch.setattr(lqr, "_DESIGNED", {})
+    q_e = np.array([1e4, 2e4] * 4)
+    law = LinearisingLQR(VanDerPolNominal(), 0.01, (1e4, q_e, 10.0), 1e-3)
+    assert len(solved) == 2
+    one = LinearisingLQR(VanDerPolNominal(), 0.01, (1e4, 2e4, 10.0), 1e-3)
+    assert len(solved) == 2  # designed before
+    np.testing.assert_array_equal(law.gains[1][1::2], one.gains[1])
+    params = CartPoleParams(pole_mass=np.array([0.1, 0.1, 0.12]))
+    CartPoleLQR(params, 0.01, (3.0, 300.0, 10.0, 3.0), 0.1)
+    assert len(solved) == 4  # two distinct models
