@@ -33,6 +33,8 @@ Every scenario parameter ``overrides`` sets reaches the environment or is refuse
 - the scenario's disturbance enters as in the batched engine, held over each control
   step; ``transient``, ``chatter_hz``, ``success_tol`` and ``success_window`` stay on
   ``env.task.config`` for :func:`smcsim.scenario_metrics` of a :func:`rollout`;
+- ``plant``: an environment steps the MuJoCo model through dm_control, so only
+  ``mujoco`` is accepted (the analytic twin, ``twin``, runs in the batched engine);
 - a controller's gains and options (``kp`` ... ``pid_kd``, ``lqr_*``, ``reaching_law``,
   ``switching``, ``anti_windup``, ``balance_law``, ``delay_comp``, ``swing_*``) are
   refused: the agent is the controller (:func:`smcsim.make_policy` builds one of ours
@@ -255,6 +257,11 @@ def load(
         raise ValueError(
             f"{', '.join(refused)}: a controller's parameters, and an environment has no "
             "controller (the agent is one; smcsim.make_policy builds ours for it)"
+        )
+    if config["plant"] != "mujoco":
+        raise ValueError(
+            f"plant={config['plant']}: an environment steps the MuJoCo model (dm_control); "
+            "the twin runs in the batched engine (smcsim.run, studies, tuning)"
         )
     if math.isinf(config["force_limit"]):
         config = config.with_overrides({"force_limit": DEFAULT_FORCE_LIMIT})

@@ -107,8 +107,9 @@ def simulate(
     naming both otherwise). ``control_limits`` clips the command; ``track_limit`` marks a
     cart-pole run ``left_track`` once ``|x|`` comes within ``spec.track_margin`` of it.
     ``progress`` is called with the fraction done, about 20 times. ``compiled``: compute a
-    library law (any reaching law, or the PID) in one compiled call per period, and run an
-    analytic plant's whole closed loop compiled (:mod:`smcsim.sim.fused`); ``None`` does so
+    library law (any reaching law, or the PID) or the swing-up controller over one in one
+    compiled call per period, and run an analytic plant's whole closed loop compiled
+    (:mod:`smcsim.sim.fused`); ``None`` does so
     where supported, ``True`` insists (``ValueError`` for other controllers), ``False``
     keeps every step in Python/numpy. ``stop`` (:class:`StopRule`) ends runs early: they
     keep their samples up to there, with status ``stopped``.
@@ -133,7 +134,10 @@ def simulate(
     status = [Status.OK] * n
     valid = np.full(n, nt, dtype=np.int64)
     law_compiled = compiled is not False and fused.compilable(controller)
-    if compiled and not law_compiled:
+    if compiled is not False and fused.swingup_compilable(controller):
+        controller = fused.CompiledSwingUp(controller, n)  # one compiled call a period
+        law_compiled = False
+    elif compiled and not law_compiled:
         raise ValueError("this controller has no compiled form")
     whole_loop = (
         law_compiled

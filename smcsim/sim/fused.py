@@ -25,7 +25,14 @@ from smcsim.control.laws import Saturation
 from smcsim.control.lqr import LinearisingLQR
 from smcsim.plants.base import CompiledNominal, Plant
 
-__all__ = ["CompiledController", "compilable", "law_table", "supported"]
+__all__ = [
+    "CompiledController",
+    "CompiledSwingUp",
+    "compilable",
+    "law_table",
+    "supported",
+    "swingup_compilable",
+]
 
 _COL = {name: j for j, name in enumerate(kernels.LAW_COLUMNS)}
 
@@ -147,3 +154,105 @@ class CompiledController:
         )
         u, u_eq, u_sw, s, z, w = out.copy()
         return ControlOutput(u, u_eq, u_sw, s), ControllerState(integral=z, twist=w)
+
+
+def swingup_compilable(controller) -> bool:
+    """Whether a swing-up controller's step has a compiled form: its balance law is one of
+    the library's theta laws with a compiled form on the cart-pole model, or the LQR."""
+    from smcsim.control.lqr import CartPoleLQR
+    from smcsim.control.swingup import SwingUpController
+
+    if type(controller) is not SwingUpController:
+        return False
+    balance = controller.balance
+    return type(balance) is CartPoleLQR or compilable(balance)
+
+
+class CompiledSwingUp:
+    """A swing-up controller (:class:`smcsim.control.swingup.SwingUpController`) with its
+    per-period step in one compiled call (:func:`smcsim.kernels.swingup_batch`); the Python
+    class is the reference it is held to (``tests/control/test_swingup_compiled.py``).
+    Its state is one ``(n, len(kernels.SWING_STATE))`` array."""
+
+    needs_plant_state = True
+
+    def __init__(self, controller, n: int) -> None:
+        from smcsim.control.lqr import CartPoleLQR
+        from smcsim.control.swingup import GAIN_RANGES
+
+        if not swingup_compilable(controller):
+            raise ValueError("this swing-up controller's balance law has no compiled form")
+        self.inner = controller
+        col = {name: j for j, name in enumerate(kernels.SWING_COLUMNS)}
+        sw = np.zeros((n, len(col)))
+
+        def put(name: str, value) -> None:
+            sw[:, col[name]] = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,))
+
+        p, g = controller.params, controller.gains
+        for name in kernels.MODEL_COLUMNS[kernels.CARTPOLE]:
+            put(name, getattr(p, name))
+        put("force_limit", controller.force_limit)
+        track = controller.track_limit
+        put("track_limit", np.inf if track is None else track)
+        put("slider_damping", controller.slider_damping)
+        for name in (*GAIN_RANGES, "capture_angle", "release_angle", "balance_angle"):
+            put(name, getattr(g, name))
+        put("balance_rate", g.balance_rate)
+        put("energy_observer", float(g.energy_observer))
+        put("capture_lqr", float(g.capture_lqr))
+        if g.capture_lqr:
+            gain = np.broadcast_to(controller.capture_gain, (n, 4))
+            for j in range(4):
+                put(f"capture_k{j}", gain[:, j])
+        balance = controller.balance
+        if type(balance) is CartPoleLQR:
+            put("balance_lqr", 1.0)
+            gain = np.broadcast_to(balance.gain, (n, 4))
+            for j in range(4):
+                put(f"balance_k{j}", gain[:, j])
+            put("balance_ki", balance.integral_gain)
+            lo, hi = balance.windup_limits or (-np.inf, np.inf)
+            put("balance_aw_lo", lo)
+            put("balance_aw_hi", hi)
+            self.laws = np.zeros((n, len(kernels.LAW_COLUMNS)))
+            self.nominal = np.zeros((n, len(kernels.MODEL_COLUMNS[kernels.CARTPOLE])))
+            self.input_sign = 1.0
+        else:
+            self.laws, degree = law_table(balance, n)
+            if degree != 2:
+                raise ValueError("the swing-up's balance law must act at relative degree 2")
+            self.nominal = (
+                np.zeros((n, len(kernels.MODEL_COLUMNS[kernels.CARTPOLE])))
+                if isinstance(balance, PIDController)
+                else balance.model.row_params(n)
+            )
+            self.input_sign = float(getattr(balance, "input_sign", 1.0))
+        self.table = np.ascontiguousarray(sw)
+        self.period = float(controller.control_period)
+        self._out = np.empty((5, n))
+
+    def __getattr__(self, name: str):
+        return getattr(self.inner, name)
+
+    def init(self, n: int) -> np.ndarray:
+        state = np.zeros((n, len(kernels.SWING_STATE)))
+        state[:, kernels.SWING_STATE.index("energy")] = np.nan  # not read yet
+        return state
+
+    def step(self, state, t, y, y_dot, ref, plant_state):
+        out = self._out
+        kernels.swingup_batch(
+            np.ascontiguousarray(y, dtype=np.float64),
+            np.ascontiguousarray(y_dot, dtype=np.float64),
+            np.ascontiguousarray(plant_state, dtype=np.float64),
+            self.table,
+            state,
+            self.laws,
+            self.nominal,
+            self.input_sign,
+            self.period,
+            out,
+        )
+        force, u_eq, u_sw, s, mode = out.copy()
+        return ControlOutput(force, u_eq, u_sw, s, mode.astype(np.int8)), state

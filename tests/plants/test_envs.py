@@ -218,6 +218,11 @@ def test_a_controllers_parameter_is_refused(key):
         envs.load("cartpole-swingup", overrides={key: value})
 
 
+def test_the_twin_is_refused_in_an_environment():
+    with pytest.raises(ValueError, match="plant=twin: an environment steps the MuJoCo model"):
+        envs.load("cartpole-swingup", overrides={"plant": "twin"})
+
+
 def test_every_parameter_is_handled_or_refused():
     """The docstring's accounting covers every scenario parameter: a new one must be
     placed in it (and reach the environment) or be refused."""
@@ -229,6 +234,7 @@ def test_every_parameter_is_handled_or_refused():
         "transient",
         "chatter_hz",
         "integrator",
+        "plant",
         "theta0",
         "theta_dot0",
         "x0",

@@ -123,10 +123,12 @@ def test_compiled_cartpole_model_matches_numpy():
 
 
 def test_compiled_insists_on_a_library_law():
-    config = sc.load("cartpole-swingup", {"duration": 0.1})
-    setup = sc.build(config, "swingup")
+    config = sc.load("vdp-track", {"duration": 0.1, "delay_periods": 2, "delay_comp": "on"})
+    setup = sc.build(config, "pid-smc")  # the delay-compensating wrapper has no compiled form
     with pytest.raises(ValueError, match="no compiled form"):
         simulate(setup.spec, setup.controller, compiled=True)
+    swing = sc.build(sc.load("cartpole-swingup", {"duration": 0.1}), "swingup")
+    simulate(swing.spec, swing.controller, compiled=True)  # the swing-up has one
 
 
 def _with_threads(setup, nthread):
@@ -280,7 +282,7 @@ def test_an_unknown_plant_kind_raises_in_every_kernel_entry():
             99, np.zeros((1, 2)), one, np.zeros((1, 1)), 0, 1e-3, np.zeros((1, 3))
         )
     with pytest.raises(ValueError, match="no compiled closed loop"):
-        kernels._closed_loop(kernels.CARTPOLE)
+        kernels._closed_loop(kernels.NO_MODEL)
     f, g = kernels.affine_batch(kernels.NO_MODEL, one, one, np.zeros((1, 1)))
     assert (f[0], g[0]) == (0.0, 1.0)
 

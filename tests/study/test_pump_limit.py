@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import smcsim
+from smcsim import kernels
 from smcsim.plants.cartpole import CartPoleParams
 from smcsim.plants.mjcf import build_spec
-from smcsim import kernels
 from smcsim.sim.metrics import swingup_metrics
 from smcsim.study.envelopes import WIDE_CARTPOLE_ENVELOPE
 from smcsim.study.pump_limit import (
@@ -131,8 +131,8 @@ def test_the_compiled_replay_is_its_numpy_reference():
     ).forces  # bang-bang sequences that swing the pole up
     forces = np.concatenate([pumped[:2], rng.uniform(-12, 12, (1, 300))])
     ours = replay(params, forces, force_limit=force, track_limit=TRACK, slider_friction=friction)
-    plants, steps = _setup(params, force, friction, TRACK, 3.0, 0.01, 0.001, 0.02)
-    time_s, max_energy, max_cart, hit = kernels.replay_cartpole_forces(
+    plants, _ = _setup(params, force, friction, TRACK, 3.0, 0.01, 0.001, 0.02)
+    time_s, max_energy, max_cart, _ = kernels.replay_cartpole_forces(
         forces, plants.rows, 0.01, 10, 0.001, TRACK - 1e-3, 0.02
     )
     np.testing.assert_array_equal(np.isnan(time_s), np.isnan(ours.time_s))

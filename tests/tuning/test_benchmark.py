@@ -344,4 +344,5 @@ def test_the_sensitivity_orders_the_laws_by_cost_at_each_setting():
     assert values["sensitivity.base.best"] == "a"
     assert values["sensitivity.chatterx10.order"] == "b < a"
     assert values["sensitivity.same_best"] == "0 of 2"
-    assert values["sensitivity.effortx10.cost.b"] == "3" and "sensitivity.chatterx0.1.best" not in values
+    assert values["sensitivity.effortx10.cost.b"] == "3"
+    assert "sensitivity.chatterx0.1.best" not in values
