@@ -120,6 +120,11 @@ class AnalyticPlant:
     def output(self, x: np.ndarray) -> np.ndarray:
         return x[:, self.output_index]
 
+    def select_runs(self, ids: np.ndarray):
+        """The plant of runs ``ids`` only (its per-run ``params`` sliced; a plant with other
+        per-run fields slices those too)."""
+        return replace(self, params=select_rows(self.params, ids))  # type: ignore[type-var]
+
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         """States ``(n, nx)`` advanced over ``d.shape[1]`` sub-steps of ``h`` s from ``k0``."""
         return kernels.advance_batch(
@@ -143,7 +148,7 @@ class _AnalyticStepper:
     def advance(self, ids, x, u, d, k0):
         plant = self.plant
         if ids is not None:  # the plant restricted to runs ids (batched parameters sliced)
-            plant = replace(plant, params=select_rows(plant.params, ids))  # type: ignore[type-var]
+            plant = plant.select_runs(ids)
         if u.ndim == 1:
             return plant.advance(x, u, d, k0, self.h), np.zeros(x.shape[0], dtype=bool)
         for j in range(d.shape[1]):  # a command that changes within the period (a delay)

@@ -164,3 +164,20 @@ def test_the_twin_checks_its_own_fields():
     with pytest.raises(ValueError, match="dist_channel"):
         CartPoleTwin(channel="side")
     assert dataclasses.replace(CartPoleTwin(), channel="cart").channel == "cart"
+
+
+def test_runs_that_end_early_leave_the_others_their_own_plants():
+    """A batch with per-run friction, damping and motor gain where one run leaves the track
+    (it starts at 1.3 m heading out at 2 m/s) and the others go on: each on the twin as on
+    MuJoCo."""
+    batch = {
+        "x0": np.array([0.0, 1.3, 0.0]),
+        "x_dot0": np.array([0.0, 2.0, 0.0]),
+        "true_slider_friction": np.array([0.2, 0.3, 0.5]),
+        "true_slider_damping": np.array([0.0, 0.5, 1.0]),
+        "true_motor_gain": np.array([1.0, 0.9, 1.1]),
+    }
+    overrides = {"dist_amp": 4.0}
+    engine, twin = _both("cartpole-balance-rig", overrides, "swingup", n=3, batch=batch)
+    assert twin.valid_samples.min() < twin.valid_samples.max()  # one ended early
+    _close(engine, twin, tol=1e-9)
