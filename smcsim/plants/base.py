@@ -11,13 +11,12 @@ engine can also run whole in compiled code; the MuJoCo cart-pole implements it w
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from smcsim import kernels
-from smcsim._validate import select_rows
 
 __all__ = [
     "AnalyticPlant",
@@ -120,11 +119,6 @@ class AnalyticPlant:
     def output(self, x: np.ndarray) -> np.ndarray:
         return x[:, self.output_index]
 
-    def select_runs(self, ids: np.ndarray):
-        """The plant of runs ``ids`` only (its per-run ``params`` sliced; a plant with other
-        per-run fields slices those too)."""
-        return replace(self, params=select_rows(self.params, ids))  # type: ignore[type-var]
-
     def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
         """States ``(n, nx)`` advanced over ``d.shape[1]`` sub-steps of ``h`` s from ``k0``."""
         return kernels.advance_batch(
@@ -138,21 +132,34 @@ class AnalyticPlant:
         )
 
     def start(self, x0: np.ndarray, physics_step: float) -> _AnalyticStepper:
-        return _AnalyticStepper(self, physics_step)
+        return _AnalyticStepper(self, physics_step, x0.shape[0])
 
 
 class _AnalyticStepper:
-    def __init__(self, plant: AnalyticPlant, h: float) -> None:
+    """The runs of one batch in flight: the plant's parameter rows made once, those of the
+    live runs ``ids`` taken from them each period."""
+
+    def __init__(self, plant: AnalyticPlant, h: float, n: int) -> None:
         self.plant, self.h = plant, h
+        self.rows = np.ascontiguousarray(plant.row_params(n, h), dtype=np.float64)
+
+    def _advance(self, rows, x, u, d, k0):
+        return kernels.advance_batch(
+            self.plant.kernel,
+            np.ascontiguousarray(x, dtype=np.float64),
+            np.ascontiguousarray(u, dtype=np.float64),
+            np.ascontiguousarray(d, dtype=np.float64),
+            int(k0),
+            float(self.h),
+            rows,
+        )
 
     def advance(self, ids, x, u, d, k0):
-        plant = self.plant
-        if ids is not None:  # the plant restricted to runs ids (batched parameters sliced)
-            plant = plant.select_runs(ids)
+        rows = self.rows if ids is None else self.rows[ids]  # the live runs' parameters
         if u.ndim == 1:
-            return plant.advance(x, u, d, k0, self.h), np.zeros(x.shape[0], dtype=bool)
+            return self._advance(rows, x, u, d, k0), np.zeros(x.shape[0], dtype=bool)
         for j in range(d.shape[1]):  # a command that changes within the period (a delay)
-            x = plant.advance(x, u[:, j], d[:, j : j + 1], k0 + j, self.h)
+            x = self._advance(rows, x, u[:, j], d[:, j : j + 1], k0 + j)
         return x, np.zeros(x.shape[0], dtype=bool)
 
 

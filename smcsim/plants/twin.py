@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from smcsim import kernels
-from smcsim._validate import check_range, select_rows
+from smcsim._validate import check_range
 from smcsim.plants.base import AnalyticPlant, named_columns
 from smcsim.plants.cartpole import CHANNELS, CartPoleParams, wrap_angle
 
@@ -138,21 +138,6 @@ class CartPoleTwin(AnalyticPlant):
             hinge_friction=given("hinge_friction", float(model.dof_frictionloss[hinge_dof])),
             force_limit=given("force_limit", own_limit),
         )
-
-    def select_runs(self, ids: np.ndarray) -> CartPoleTwin:
-        """The twin of runs ``ids`` only: its per-run parameters and joint values sliced."""
-        per_run = {
-            name: np.asarray(getattr(self, name))[ids]
-            for name in (
-                "slider_damping",
-                "motor_gain",
-                "slider_friction",
-                "hinge_friction",
-                "force_limit",
-            )
-            if np.ndim(getattr(self, name)) == 1
-        }
-        return dataclasses.replace(self, params=select_rows(self.params, ids), **per_run)
 
     def output(self, x: np.ndarray) -> np.ndarray:
         theta = x[:, 1]
