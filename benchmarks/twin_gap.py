@@ -1,0 +1,176 @@
+"""The cart-pole's analytic twin (``plant=twin``) against MuJoCo: the same verdicts on a
+mismatch draw, and the speed of each, measured in one run as ratios.
+
+1. ``agreement``: ``cartpole-swingup`` with the shipped swing-up over the wide envelope
+   (:data:`smcsim.study.envelopes.WIDE_CARTPOLE_ENVELOPE`, twice the sensor noise; slider
+   friction, delay and noise included), the 200-plant held-out draw of
+   ``docs/robustness.md`` (seed 1000003), once on MuJoCo and once on the twin: the plants
+   whose success agrees, and each plant's largest angle gap. Target (ours, from the
+   twin's issue): the same success or failure on at least 98 % of the plants.
+2. ``speed``: episodes per second of the closed loop on each plant, one run and 400 runs
+   in one call: the rig with the swing-up controller (its law in numpy each period; the
+   twin steps the plant compiled) and the paper's balance with PID-SMC (on the twin the
+   whole loop is one compiled call). Each timed twice, alternating, the faster kept,
+   after a warm-up call that compiles. Target (ours): the twin's rig with the swing-up at
+   least 30 times MuJoCo's, which needs the swing-up compiled too.
+
+``--json PATH`` writes the tables for ``benchmarks/render_results.py``
+(``docs/results/twin_gap.json``). Run it with nothing else on the machine.
+
+Usage: ``python benchmarks/twin_gap.py [--plants 200] [--json PATH]`` (about 4 minutes on
+2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+from smcsim import scenarios as sc
+from smcsim.io import atomic_write_json
+from smcsim.study import Study, run_study
+from smcsim.study.envelopes import WIDE_CARTPOLE_ENVELOPE, WIDE_CARTPOLE_SENSOR_NOISE
+
+COMMAND = "python benchmarks/twin_gap.py --json docs/results/twin_gap.json"
+HOLDOUT_SEED = 1_000_003
+
+
+def _study(plant: str, plants: int):
+    study = Study(
+        "cartpole-swingup",
+        {**WIDE_CARTPOLE_SENSOR_NOISE, "plant": plant},
+        ("swingup",),
+        WIDE_CARTPOLE_ENVELOPE,
+        plants,
+        HOLDOUT_SEED,
+    )
+    t0 = time.perf_counter()
+    rows = run_study(study).rows
+    return rows, time.perf_counter() - t0
+
+
+def agreement(plants: int, values: dict[str, str]) -> dict[str, Any]:
+    engine, engine_s = _study("mujoco", plants)
+    twin, twin_s = _study("twin", plants)
+    ok_e = np.array([bool(r["success"]) for r in engine])
+    ok_t = np.array([bool(r["success"]) for r in twin])
+    same = ok_e == ok_t
+    times = [np.array([r["swingup_time_s"] for r in rows], dtype=float) for rows in (engine, twin)]
+    both = ok_e & ok_t
+    gap = np.abs(times[0][both] - times[1][both])
+    met = same.mean() >= 0.98
+    values["twin_agreement"] = f"{100 * same.mean():.1f} %"
+    values["twin_disagree"] = f"{(~same).sum()} of {plants}"
+    values["twin_engine_success"] = f"{100 * ok_e.mean():.1f} %"
+    values["twin_success"] = f"{100 * ok_t.mean():.1f} %"
+    values["twin_time_gap_median"] = f"{np.median(gap):.3g} s" if gap.size else "-"
+    return {
+        "agreement": {
+            "columns": [
+                f"shipped swing-up, wide envelope, {plants} held-out plants",
+                "MuJoCo",
+                "twin",
+                "target (ours)",
+            ],
+            "rows": [
+                [
+                    "success",
+                    f"{ok_e.sum()} ({100 * ok_e.mean():.1f} %)",
+                    f"{ok_t.sum()} ({100 * ok_t.mean():.1f} %)",
+                    "",
+                ],
+                [
+                    "the same success or failure",
+                    f"{same.sum()} of {plants} ({100 * same.mean():.1f} %)",
+                    "",
+                    f">= 98 %: {'met' if met else 'missed'}",
+                ],
+                [
+                    "swing-up time where both succeed, median absolute difference",
+                    f"{np.median(gap):.3g} s (max {gap.max():.3g} s)" if gap.size else "-",
+                    "",
+                    "",
+                ],
+                ["study wall time", f"{engine_s:.1f} s", f"{twin_s:.1f} s", ""],
+            ],
+        }
+    }
+
+
+def _rate(name: str, overrides: dict, controller: str, n: int) -> float:
+    config = sc.load(name, overrides)
+    t0 = time.perf_counter()
+    sc.run(config, controller, n=n)
+    return n / (time.perf_counter() - t0)
+
+
+def speed(values: dict[str, str]) -> dict[str, Any]:
+    cases = [
+        ("cartpole-balance-rig", "swingup", "the rig, swing-up controller"),
+        ("cartpole-balance", "pid-smc", "the paper's balance, PID-SMC"),
+    ]
+    rows = []
+    for name, controller, label in cases:
+        for n in (1, 400):
+            for plant in ("mujoco", "twin"):  # warm-up: compile, load
+                _rate(name, {"plant": plant}, controller, 1)
+            best = {"mujoco": 0.0, "twin": 0.0}
+            for _ in range(2):
+                for plant in best:
+                    best[plant] = max(best[plant], _rate(name, {"plant": plant}, controller, n))
+            ratio = best["twin"] / best["mujoco"]
+            key = f"{name}.{n}"
+            values[f"speed.{key}.ratio"] = f"{ratio:.1f}"
+            target = ""
+            if controller == "swingup":
+                target = f">= 30x: {'met' if ratio >= 30 else 'missed'}"
+            rows.append(
+                [
+                    f"{label}, {n} run{'s' if n > 1 else ''}",
+                    f"{best['mujoco']:.3g}",
+                    f"{best['twin']:.3g}",
+                    f"{ratio:.1f}",
+                    target,
+                ]
+            )
+    return {
+        "speed": {
+            "columns": [
+                "closed loop (10 s episodes)",
+                "MuJoCo (episodes/s)",
+                "twin (episodes/s)",
+                "twin / MuJoCo",
+                "target (ours)",
+            ],
+            "rows": rows,
+        }
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--plants", type=int, default=200)
+    p.add_argument("--json", metavar="PATH")
+    args = p.parse_args()
+    values: dict[str, str] = {}
+    tables: dict[str, Any] = {}
+    t0 = time.perf_counter()
+    tables.update(agreement(args.plants, values))
+    print(f"agreement: {time.perf_counter() - t0:.0f} s", flush=True)
+    t0 = time.perf_counter()
+    tables.update(speed(values))
+    print(f"speed: {time.perf_counter() - t0:.0f} s", flush=True)
+    for name, table in tables.items():
+        print(f"\n{name}")
+        for row in [table["columns"], *table["rows"]]:
+            print("  " + " | ".join(str(c) for c in row))
+    if args.json:
+        atomic_write_json(args.json, {"command": COMMAND, "tables": tables, "values": values})
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
