@@ -22,7 +22,8 @@ def _observe(monkeypatch, **overrides):
 
     monkeypatch.setattr(SwingUpController, "_energy", spy)
     config = sc.load("cartpole-swingup", {"swing_observer": "on", **overrides})
-    return simulate(*_setup(config)), log
+    # the Python reference, which the spy sees (the compiled one is held to it)
+    return simulate(*_setup(config), compiled=False), log
 
 
 def _setup(config):
