@@ -7,12 +7,13 @@ mismatch draw, and the speed of each, measured in one run as ratios.
    ``docs/robustness.md`` (seed 1000003), once on MuJoCo and once on the twin: the plants
    whose success agrees, and each plant's largest angle gap. Target (ours, from the
    twin's issue): the same success or failure on at least 98 % of the plants.
-2. ``speed``: episodes per second of the closed loop on each plant, one run and 400 runs
-   in one call: the rig with the swing-up controller (its law in numpy each period; the
-   twin steps the plant compiled) and the paper's balance with PID-SMC (on the twin the
-   whole loop is one compiled call). Each timed twice, alternating, the faster kept,
-   after a warm-up call that compiles. Target (ours): the twin's rig with the swing-up at
-   least 30 times MuJoCo's, which needs the swing-up compiled too.
+2. ``speed``: episodes per second of the closed loop (``simulate`` of a built scenario)
+   on each plant, one run and 400 runs in one call: the rig with the swing-up controller
+   and the paper's balance with PID-SMC (on MuJoCo the engine's period loop, the law
+   compiled; on the twin the whole loop one compiled call). Each timed twice,
+   alternating, the faster kept, after a warm-up call that compiles. Target (ours, from
+   the twin's issue): the twin's rig with the swing-up at least 30 times MuJoCo's, one
+   run and 400.
 
 ``--json PATH`` writes the tables for ``benchmarks/render_results.py``
 (``docs/results/twin_gap.json``). Run it with nothing else on the machine.
@@ -31,6 +32,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.io import atomic_write_json
+from smcsim.sim.engine import simulate
 from smcsim.study import Study, run_study
 from smcsim.study.envelopes import WIDE_CARTPOLE_ENVELOPE, WIDE_CARTPOLE_SENSOR_NOISE
 
@@ -101,9 +103,10 @@ def agreement(plants: int, values: dict[str, str]) -> dict[str, Any]:
 
 
 def _rate(name: str, overrides: dict, controller: str, n: int) -> float:
-    config = sc.load(name, overrides)
+    """Episodes per second of the closed loop (``simulate``; the scenario built before)."""
+    setup = sc.build(sc.load(name, overrides), controller, n=n)
     t0 = time.perf_counter()
-    sc.run(config, controller, n=n)
+    simulate(setup.spec, setup.controller)
     return n / (time.perf_counter() - t0)
 
 

@@ -638,6 +638,17 @@ ChunkArgs = namedtuple(
         "signals",
         "valid",
         "alive",
+        # the cart-pole's: the swing-up controller (swinging) with its per-run table, its
+        # state and mode trace (n, nt); the output wrapped to (-pi, pi]; the track (per run,
+        # inf for none), the margin a run ends at, and which runs left it
+        "swinging",
+        "sw",
+        "swing_state",
+        "mode_out",
+        "wrap",
+        "track",
+        "track_margin",
+        "left",
     ),
 )
 
@@ -704,6 +715,14 @@ def _closed_loop(kind):
         signals = args.signals
         valid = args.valid
         alive = args.alive
+        swinging = args.swinging
+        sw = args.sw
+        swing_state = args.swing_state
+        mode_out = args.mode_out
+        wrap = args.wrap
+        track = args.track
+        track_margin = args.track_margin
+        left = args.left
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -723,6 +742,8 @@ def _closed_loop(kind):
             for b in range(live):
                 i = rows[b]
                 y = xs[oi, b]
+                if wrap:
+                    y = np.pi - np.mod(np.pi - y, 2.0 * np.pi)
                 y_dot = xs[vi, b] if vi >= 0 else 0.0
                 e = r - y
                 e_dot = r_dot - y_dot
@@ -746,6 +767,22 @@ def _closed_loop(kind):
                         relative_degree,
                         input_sign,
                     )
+                elif kind == CARTPOLE and swinging:
+                    u, u_eq, u_sw, s, mode = swingup_row(
+                        i,
+                        y,
+                        y_dot,
+                        xs[0, b],
+                        xs[2, b],
+                        sw,
+                        swing_state,
+                        laws,
+                        nominal,
+                        input_sign,
+                        period,
+                    )
+                    mode_out[i, k] = np.int8(mode)
+                    direction = 0.0
                 elif kind == CARTPOLE:
                     u, u_eq, u_sw, s, direction = law_row(
                         cartpole_affine,
@@ -782,8 +819,11 @@ def _closed_loop(kind):
                         relative_degree,
                         input_sign,
                     )
-                z[b] = next_integral(z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
-                w[b] = next_twist(w[b], s, period, u, direction, laws, i)
+                if not swinging:  # the swing-up keeps its own state
+                    z[b] = next_integral(
+                        z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI]
+                    )
+                    w[b] = next_twist(w[b], s, period, u, direction, laws, i)
                 applied = min(max(u, lo), hi)
                 dmean = 0.0
                 for j in range(nsub):
@@ -820,6 +860,12 @@ def _closed_loop(kind):
                             _drop(b, rows[b], k, xs, command, valid, alive)
                             ended = True
                             break
+                # a cart that comes within the margin of its track's end leaves the run
+                if kind == CARTPOLE and alive[rows[b]]:
+                    if np.abs(xs[0, b]) >= track[rows[b]] - track_margin:
+                        left[rows[b]] = True
+                        _drop(b, rows[b], k, xs, command, valid, alive)
+                        ended = True
         return live
 
     return run_chunk
@@ -1034,155 +1080,166 @@ def _lean(sw, i, x, x_dot, push):
     return lean
 
 
-@numba.njit(cache=True)
-def swingup_batch(y, y_dot, plant_state, sw, st, laws, nominal, input_sign, period, out):
-    """One control period of the swing-up controller for every run: its output
-    ``(force, u_eq, u_sw, s, mode)`` in the rows of ``out (5, n)``, its state ``st (n,
-    len(SWING_STATE))`` advanced in place. ``sw``: the per-run :data:`SWING_COLUMNS`;
+@numba.njit(cache=True, inline="always")
+def swingup_row(i, y, y_dot, x, x_dot, sw, st, laws, nominal, input_sign, period):
+    """One control period of the swing-up controller for run ``i`` (measured ``theta = y``,
+    its rate, the cart's position and velocity): ``(force, u_eq, u_sw, s, mode)``, its
+    state ``st[i]`` advanced in place. ``sw``: the per-run :data:`SWING_COLUMNS`;
     ``laws``, ``nominal``: the balance law's law table and model rows (a theta law of
     :func:`law_row`) unless ``balance_lqr``. The arithmetic is
     :meth:`smcsim.control.swingup.SwingUpController.step`'s, term for term
     (``tests/control/test_swingup_compiled.py``)."""
-    n = y.shape[0]
-    for i in range(n):
-        x, x_dot = plant_state[i, 0], plant_state[i, 2]
-        theta = np.pi - np.mod(np.pi - y[i], 2.0 * np.pi)
-        theta_dot = y_dot[i]
-        before = st[i, ST_MODE]
-        mode = before
-        # the mode of this period, and the lean the capture holds
-        if mode == SWING_MODE and np.abs(theta) < sw[i, SW_CANGLE]:
-            mode = CAPTURE_MODE
-        captured = _lean(
-            sw, i, x, x_dot, sw[i, SW_CLEAN] * (sw[i, SW_LKX] * x + sw[i, SW_LKV] * x_dot)
-        )
-        settled = (
-            np.abs(theta - captured) < sw[i, SW_BANGLE] and np.abs(theta_dot) < sw[i, SW_BRATE]
-        )
-        if mode == CAPTURE_MODE and settled:
-            mode = BALANCE_MODE
-        if np.abs(theta) > sw[i, SW_RANGLE]:
+    theta = np.pi - np.mod(np.pi - y, 2.0 * np.pi)
+    theta_dot = y_dot
+    before = st[i, ST_MODE]
+    mode = before
+    # the mode of this period, and the lean the capture holds
+    if mode == SWING_MODE and np.abs(theta) < sw[i, SW_CANGLE]:
+        mode = CAPTURE_MODE
+    captured = _lean(sw, i, x, x_dot, sw[i, SW_CLEAN] * (sw[i, SW_LKX] * x + sw[i, SW_LKV] * x_dot))
+    settled = np.abs(theta - captured) < sw[i, SW_BANGLE] and np.abs(theta_dot) < sw[i, SW_BRATE]
+    if mode == CAPTURE_MODE and settled:
+        mode = BALANCE_MODE
+    if np.abs(theta) > sw[i, SW_RANGLE]:
+        mode = SWING_MODE
+    if mode == CAPTURE_MODE and sw[i, SW_CBRAKE] > 0.0:
+        if _overrun(sw, i, x, x_dot, sw[i, SW_CBRAKE]):
             mode = SWING_MODE
-        if mode == CAPTURE_MODE and sw[i, SW_CBRAKE] > 0.0:
-            if _overrun(sw, i, x, x_dot, sw[i, SW_CBRAKE]):
-                mode = SWING_MODE
-        balancing = mode != SWING_MODE
-        # the lean loop that centres the cart, integrating only near the centre
-        xi = st[i, ST_XI] if mode == BALANCE_MODE else 0.0
-        push = sw[i, SW_LKX] * x + sw[i, SW_LKV] * x_dot + sw[i, SW_LKI] * xi
-        held = (np.abs(push) >= sw[i, SW_LMAX] and push * x > 0.0) or np.abs(x) > sw[i, SW_LZONE]
-        if mode == BALANCE_MODE and not held:
-            xi = xi + x * period
-        theta_ref = _lean(sw, i, x, x_dot, push) if mode == BALANCE_MODE else captured
-        fresh = before == SWING_MODE  # the balance law starts afresh on capture
-        z_in = 0.0 if fresh else st[i, ST_Z]
-        w_in = 0.0 if fresh else st[i, ST_W]
-        if sw[i, SW_BLQR] > 0.5:  # the full-state LQR centres the cart itself
-            k_i = sw[i, SW_BKI]
-            u = (
-                -(
-                    sw[i, SW_BK] * x
-                    + sw[i, SW_BK + 1] * theta
-                    + sw[i, SW_BK + 2] * x_dot
-                    + sw[i, SW_BK + 3] * theta_dot
-                )
-                - k_i * z_in
+    balancing = mode != SWING_MODE
+    # the lean loop that centres the cart, integrating only near the centre
+    xi = st[i, ST_XI] if mode == BALANCE_MODE else 0.0
+    push = sw[i, SW_LKX] * x + sw[i, SW_LKV] * x_dot + sw[i, SW_LKI] * xi
+    held = (np.abs(push) >= sw[i, SW_LMAX] and push * x > 0.0) or np.abs(x) > sw[i, SW_LZONE]
+    if mode == BALANCE_MODE and not held:
+        xi = xi + x * period
+    theta_ref = _lean(sw, i, x, x_dot, push) if mode == BALANCE_MODE else captured
+    fresh = before == SWING_MODE  # the balance law starts afresh on capture
+    z_in = 0.0 if fresh else st[i, ST_Z]
+    w_in = 0.0 if fresh else st[i, ST_W]
+    if sw[i, SW_BLQR] > 0.5:  # the full-state LQR centres the cart itself
+        k_i = sw[i, SW_BKI]
+        u = (
+            -(
+                sw[i, SW_BK] * x
+                + sw[i, SW_BK + 1] * theta
+                + sw[i, SW_BK + 2] * x_dot
+                + sw[i, SW_BK + 3] * theta_dot
             )
-            u_eq, u_sw, s = u, 0.0, np.nan
-            z_new = next_integral(z_in, x, period, u, -np.sign(k_i), sw[i, SW_BLO], sw[i, SW_BHI])
-            if k_i == 0.0:
-                z_new = 0.0
-            w_new = w_in
-        else:
-            e, e_dot = theta_ref - theta, -theta_dot
-            u, u_eq, u_sw, s, direction = law_row(
-                cartpole_affine,
-                CARTPOLE,
-                theta,
-                theta_dot,
-                e,
-                e_dot,
-                z_in,
-                w_in,
-                0.0,
-                0.0,
-                laws,
-                nominal,
-                i,
-                2,
-                input_sign,
-            )
-            z_new = next_integral(z_in, e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
-            w_new = next_twist(w_in, s, period, u, direction, laws, i)
-        # the sign of theta' flips only once theta' leaves the dead band
-        rate_sign = (
-            np.sign(theta_dot) if np.abs(theta_dot) > sw[i, SW_DEADBAND] else st[i, ST_RSIGN]
+            - k_i * z_in
         )
-        weight = theta_dot * np.cos(theta)
-        # the energy the pump drives to 0, from the model or the parameter-free observer
-        cart, pole, com = sw[i, CP_CART], sw[i, CP_POLE], sw[i, CP_COM]
-        gravity = sw[i, CP_GRAVITY]
-        hinge = sw[i, CP_INERTIA] + pole * com * com
-        mgl = pole * gravity * com
-        model_e = 0.5 * hinge * theta_dot**2 + mgl * (np.cos(theta) - 1.0)
-        observed, loss, swept = st[i, ST_E], st[i, ST_LOSS], st[i, ST_SWEPT]
-        if sw[i, SW_OBSERVER] < 0.5:
-            energy = model_e - sw[i, SW_EMARGIN] * mgl
+        u_eq, u_sw, s = u, 0.0, np.nan
+        z_new = next_integral(z_in, x, period, u, -np.sign(k_i), sw[i, SW_BLO], sw[i, SW_BHI])
+        if k_i == 0.0:
+            z_new = 0.0
+        w_new = w_in
+    else:
+        e, e_dot = theta_ref - theta, -theta_dot
+        u, u_eq, u_sw, s, direction = law_row(
+            cartpole_affine,
+            CARTPOLE,
+            theta,
+            theta_dot,
+            e,
+            e_dot,
+            z_in,
+            w_in,
+            0.0,
+            0.0,
+            laws,
+            nominal,
+            i,
+            2,
+            input_sign,
+        )
+        z_new = next_integral(z_in, e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI])
+        w_new = next_twist(w_in, s, period, u, direction, laws, i)
+    # the sign of theta' flips only once theta' leaves the dead band
+    rate_sign = np.sign(theta_dot) if np.abs(theta_dot) > sw[i, SW_DEADBAND] else st[i, ST_RSIGN]
+    weight = theta_dot * np.cos(theta)
+    # the energy the pump drives to 0, from the model or the parameter-free observer
+    cart, pole, com = sw[i, CP_CART], sw[i, CP_POLE], sw[i, CP_COM]
+    gravity = sw[i, CP_GRAVITY]
+    hinge = sw[i, CP_INERTIA] + pole * com * com
+    mgl = pole * gravity * com
+    model_e = 0.5 * hinge * theta_dot**2 + mgl * (np.cos(theta) - 1.0)
+    observed, loss, swept = st[i, ST_E], st[i, ST_LOSS], st[i, ST_SWEPT]
+    if sw[i, SW_OBSERVER] < 0.5:
+        energy = model_e - sw[i, SW_EMARGIN] * mgl
+    else:
+        mean_weight = 0.5 * (st[i, ST_WEIGHT] + weight)
+        previous = observed - (x_dot - st[i, ST_XRATE]) * mean_weight / gravity
+        swinging = before == SWING_MODE and mode == SWING_MODE
+        last = st[i, ST_RSIGN]
+        apex = rate_sign != last and last != 0.0 and swinging and not np.isnan(previous)
+        if apex and swept > 1.0:
+            missed = previous - model_e / mgl
+            loss = min(max(loss + 0.7 * missed / swept, 0.0), 1.0)
+        if apex or np.isnan(previous) or not swinging:
+            observed, swept = model_e / mgl, 0.0
         else:
-            mean_weight = 0.5 * (st[i, ST_WEIGHT] + weight)
-            previous = observed - (x_dot - st[i, ST_XRATE]) * mean_weight / gravity
-            swinging = before == SWING_MODE and mode == SWING_MODE
-            last = st[i, ST_RSIGN]
-            apex = rate_sign != last and last != 0.0 and swinging and not np.isnan(previous)
-            if apex and swept > 1.0:
-                missed = previous - model_e / mgl
-                loss = min(max(loss + 0.7 * missed / swept, 0.0), 1.0)
-            if apex or np.isnan(previous) or not swinging:
-                observed, swept = model_e / mgl, 0.0
-            else:
-                observed = previous
-            energy = (observed - sw[i, SW_EMARGIN]) * mgl
-        # the pump's cart acceleration, and the force that gives it on the model
-        a_max = _a_max(sw, i)
-        direction = np.sign(rate_sign * np.cos(theta))
-        if direction == 0.0:
-            direction = 1.0  # kick off from rest
-        pump = min(max(sw[i, SW_EGAIN] * energy * direction, -a_max), a_max)
-        accel = min(max(pump - sw[i, SW_CKX] * x - sw[i, SW_CKV] * x_dot, -a_max), a_max)
-        if _overrun(sw, i, x, x_dot, sw[i, SW_MARGIN]):  # heading for an end: brake
-            accel = -np.sign(x_dot) * a_max
-        sn, cs = np.sin(theta), np.cos(theta)
-        mlc = pole * com * cs
-        den = (cart + pole) * hinge - mlc**2
-        torque = mgl * sn - sw[i, CP_DAMPING] * theta_dot
-        swing = (accel * den + mlc * torque) / hinge - pole * com * sn * theta_dot**2
-        law, law_eq, law_sw = u, u_eq, u_sw
-        if sw[i, SW_CLQR] > 0.5 and mode == CAPTURE_MODE:
-            law = -(
-                sw[i, SW_CK] * x
-                + sw[i, SW_CK + 1] * theta
-                + sw[i, SW_CK + 2] * x_dot
-                + sw[i, SW_CK + 3] * theta_dot
-            )
-            law_eq, law_sw = law, 0.0
-        damping = sw[i, SW_SLIDER] * x_dot
-        limit = sw[i, SW_FORCE]
-        command = (law if balancing else swing) + damping
-        out[0, i] = min(max(command, -limit), limit)
-        out[1, i] = (law_eq if balancing else swing) + damping
-        out[2, i] = law_sw if balancing else 0.0
-        out[3, i] = s if balancing else np.nan
-        out[4, i] = mode
-        if sw[i, SW_OBSERVER] > 0.5:  # the losses over the coming period
-            observed = observed - loss * theta_dot**2 * period
-            swept = swept + theta_dot**2 * period
-        st[i, ST_Z] = z_new if balancing else 0.0
-        st[i, ST_MODE] = mode
-        st[i, ST_E] = observed
-        st[i, ST_RSIGN] = rate_sign
-        st[i, ST_LOSS] = loss
-        st[i, ST_SWEPT] = swept
-        st[i, ST_XI] = xi
-        st[i, ST_XRATE] = x_dot
-        st[i, ST_WEIGHT] = weight
-        st[i, ST_W] = w_new if balancing else 0.0
+            observed = previous
+        energy = (observed - sw[i, SW_EMARGIN]) * mgl
+    # the pump's cart acceleration, and the force that gives it on the model
+    a_max = _a_max(sw, i)
+    direction = np.sign(rate_sign * np.cos(theta))
+    if direction == 0.0:
+        direction = 1.0  # kick off from rest
+    pump = min(max(sw[i, SW_EGAIN] * energy * direction, -a_max), a_max)
+    accel = min(max(pump - sw[i, SW_CKX] * x - sw[i, SW_CKV] * x_dot, -a_max), a_max)
+    if _overrun(sw, i, x, x_dot, sw[i, SW_MARGIN]):  # heading for an end: brake
+        accel = -np.sign(x_dot) * a_max
+    sn, cs = np.sin(theta), np.cos(theta)
+    mlc = pole * com * cs
+    den = (cart + pole) * hinge - mlc**2
+    torque = mgl * sn - sw[i, CP_DAMPING] * theta_dot
+    swing = (accel * den + mlc * torque) / hinge - pole * com * sn * theta_dot**2
+    law, law_eq, law_sw = u, u_eq, u_sw
+    if sw[i, SW_CLQR] > 0.5 and mode == CAPTURE_MODE:
+        law = -(
+            sw[i, SW_CK] * x
+            + sw[i, SW_CK + 1] * theta
+            + sw[i, SW_CK + 2] * x_dot
+            + sw[i, SW_CK + 3] * theta_dot
+        )
+        law_eq, law_sw = law, 0.0
+    damping = sw[i, SW_SLIDER] * x_dot
+    limit = sw[i, SW_FORCE]
+    command = (law if balancing else swing) + damping
+    force = min(max(command, -limit), limit)
+    u_eq_out = (law_eq if balancing else swing) + damping
+    u_sw_out = law_sw if balancing else 0.0
+    s_out = s if balancing else np.nan
+    if sw[i, SW_OBSERVER] > 0.5:  # the losses over the coming period
+        observed = observed - loss * theta_dot**2 * period
+        swept = swept + theta_dot**2 * period
+    st[i, ST_Z] = z_new if balancing else 0.0
+    st[i, ST_MODE] = mode
+    st[i, ST_E] = observed
+    st[i, ST_RSIGN] = rate_sign
+    st[i, ST_LOSS] = loss
+    st[i, ST_SWEPT] = swept
+    st[i, ST_XI] = xi
+    st[i, ST_XRATE] = x_dot
+    st[i, ST_WEIGHT] = weight
+    st[i, ST_W] = w_new if balancing else 0.0
+    return force, u_eq_out, u_sw_out, s_out, mode
+
+
+@numba.njit(cache=True)
+def swingup_batch(y, y_dot, plant_state, sw, st, laws, nominal, input_sign, period, out):
+    """:func:`swingup_row` for every run: ``(force, u_eq, u_sw, s, mode)`` in the rows of
+    ``out (5, n)``, ``st (n, len(SWING_STATE))`` advanced in place."""
+    for i in range(y.shape[0]):
+        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = swingup_row(
+            i,
+            y[i],
+            y_dot[i],
+            plant_state[i, 0],
+            plant_state[i, 2],
+            sw,
+            st,
+            laws,
+            nominal,
+            input_sign,
+            period,
+        )

@@ -134,14 +134,14 @@ def simulate(
     status = [Status.OK] * n
     valid = np.full(n, nt, dtype=np.int64)
     law_compiled = compiled is not False and fused.compilable(controller)
-    if compiled is not False and fused.swingup_compilable(controller):
+    swinging = compiled is not False and fused.swingup_compilable(controller)
+    if swinging:
         controller = fused.CompiledSwingUp(controller, n)  # one compiled call a period
-        law_compiled = False
     elif compiled and not law_compiled:
         raise ValueError("this controller has no compiled form")
     whole_loop = (
-        law_compiled
-        and spec.track_limit is None
+        (law_compiled or swinging)
+        and (spec.track_limit is None or plant.kernel == kernels.CARTPOLE)
         and spec.delay is None
         and spec.sensor_noise is None
         and fused.supported(plant, controller)
@@ -154,10 +154,12 @@ def simulate(
     else:
         state_t = np.empty((nt, n, nx))
         signals_t = np.empty((len(SIGNALS), nt, n))
-    mode_t = np.zeros((nt, n), dtype=np.int8)
+    mode_t = np.zeros((n, nt) if whole_loop else (nt, n), dtype=np.int8)
     loop = Loop(
         plant=plant,
-        controller=fused.CompiledController(controller, n) if law_compiled else controller,
+        controller=fused.CompiledController(controller, n)
+        if law_compiled and not swinging
+        else controller,
         x0=x0,
         time=time,
         nsub=nsub,
@@ -184,7 +186,7 @@ def simulate(
     # buffers as NaN instead cost a 1200 s tank batch 10 - 15 % more: its runs go on)
     for i in np.flatnonzero(valid < nt):
         end = valid[i]
-        if whole_loop:  # (it writes no mode: all zeros)
+        if whole_loop:  # (its modes past the end stay 0)
             state_t[i, end:] = np.nan
             signals_t[:, i, end:] = np.nan
         else:
@@ -196,7 +198,7 @@ def simulate(
     else:
         state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
         rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
-    mode = np.ascontiguousarray(mode_t.T)
+    mode = mode_t if whole_loop else np.ascontiguousarray(mode_t.T)
     boundary = controller.boundary_layer
     return SimResult(
         time=time,

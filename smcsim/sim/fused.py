@@ -100,7 +100,10 @@ def compilable(controller) -> bool:
 
 def supported(plant: Plant, controller) -> bool:
     """Whether this whole closed loop can run compiled: an analytic plant, and a law
-    that is the PID or model-based on that plant's own kind of model."""
+    that is the PID or model-based on that plant's own kind of model, or the compiled
+    swing-up on the cart-pole's twin."""
+    if isinstance(controller, CompiledSwingUp):
+        return plant.kernel == kernels.CARTPOLE
     if plant.kernel not in kernels.RUN_CHUNK or not compilable(controller):
         return False
     return isinstance(controller, PIDController) or controller.model.kernel == plant.kernel
@@ -175,6 +178,7 @@ class CompiledSwingUp:
     Its state is one ``(n, len(kernels.SWING_STATE))`` array."""
 
     needs_plant_state = True
+    relative_degree = 2  # of the balance law, on theta
 
     def __init__(self, controller, n: int) -> None:
         from smcsim.control.lqr import CartPoleLQR

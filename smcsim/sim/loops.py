@@ -86,6 +86,16 @@ def run_compiled(loop: Loop) -> None:
     lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
     ref = references.table(loop.reference, time)
     truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
+    # the swing-up controller's table and state (a placeholder for a law's loop), the
+    # track each run ends at, and which runs left it
+    swinging = hasattr(law, "table")
+    sw = law.table if swinging else np.zeros((1, 1))
+    swing_state = law.init(n) if swinging else np.zeros((1, 1))
+    track = np.broadcast_to(
+        np.asarray(np.inf if loop.track_limit is None else loop.track_limit, dtype=np.float64),
+        (n,),
+    ).copy()
+    left = np.zeros(n, dtype=bool)
     vi = -1 if plant.velocity_index is None else plant.velocity_index
     alive = np.ones(n, dtype=bool)
     rule = loop.stop
@@ -142,6 +152,14 @@ def run_compiled(loop: Loop) -> None:
             signals=loop.signals_t,
             valid=loop.valid,
             alive=alive,
+            swinging=swinging,
+            sw=sw,
+            swing_state=swing_state,
+            mode_out=loop.mode_t,
+            wrap=bool(getattr(plant, "wrap_output", False)),
+            track=track,
+            track_margin=float(loop.track_margin),
+            left=left,
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 
@@ -183,7 +201,7 @@ def run_compiled(loop: Loop) -> None:
             loop.progress(w1 / nt)
     for i in np.flatnonzero(~alive):
         if loop.status[i] == Status.OK:
-            loop.status[i] = Status.DIVERGED
+            loop.status[i] = Status.LEFT_TRACK if left[i] else Status.DIVERGED
 
 
 # below this many sub-steps of all runs a chunk, one thread: handing blocks to threads

@@ -80,3 +80,29 @@ def test_the_engine_steps_the_swing_up_compiled_by_default():
     np.testing.assert_allclose(default.state, python.state, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="no compiled form"):
         fused.CompiledSwingUp(setup.controller.balance, 1)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"balance_law": "lqr"},
+        {"reaching_law": "discrete"},  # leaves the track: status and last sample as in Python
+        {"true_slider_friction": 0.8, "true_pole_mass": 0.07},
+    ],
+)
+def test_on_the_twin_the_whole_loop_runs_compiled_as_the_period_loop_does(overrides):
+    """On the twin the swing-up runs inside the compiled closed loop (the track's end
+    checked there too); the run is the engine's period-by-period one on the same plant."""
+    name = "cartpole-swingup" if "true_pole_mass" in overrides else "cartpole-balance-rig"
+    setup = sc.build(sc.load(name, {**overrides, "plant": "twin"}), "swingup", n=2)
+    assert fused.supported(setup.spec.plant, fused.CompiledSwingUp(setup.controller, 2))
+    whole = simulate(setup.spec, setup.controller)
+    period = simulate(setup.spec, setup.controller, compiled=False)
+    assert whole.status == period.status
+    np.testing.assert_array_equal(whole.valid_samples, period.valid_samples)
+    np.testing.assert_array_equal(whole.mode, period.mode)
+    for signal in ("state", "output", "control", "applied"):
+        np.testing.assert_allclose(
+            getattr(whole, signal), getattr(period, signal), rtol=0, atol=1e-12, err_msg=signal
+        )
