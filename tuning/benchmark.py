@@ -334,13 +334,17 @@ def run_unit(
     factor: float,
     budget: Budget,
     connection: Connection,
+    plant: str = "mujoco",
 ) -> dict[str, Any]:
     """One unit: tune (unless ``defaults``) on the workers of ``connection`` with the
-    task's ``weight`` scaled by ``factor`` (``""``: none), then judge on the nominal plant
-    and, at the task's own weights, on the seed's held-out draw."""
+    task's ``weight`` scaled by ``factor`` (``""``: none), on the cart-pole's ``plant``
+    (``twin``: its analytic twin), then judge on the task's nominal plant and, at the
+    task's own weights, on the seed's held-out draw, both on MuJoCo (and, tuned on the
+    twin, the held-out draw on the twin too: ``holdout_tuned_plant``)."""
     backend = connection.backend
     law = LAWS[law_name]
     config, controller, params = _setup(task, law)
+    tuned_on = config if plant == "mujoco" else config.with_overrides({"plant": plant})
     weights = dict(task.weights)
     if weight:
         weights[weight] = weights.get(weight, 0.0) * factor
@@ -348,12 +352,12 @@ def run_unit(
     t0 = time.perf_counter()
     report: dict[str, Any] = {}
     if mode == "defaults":
-        problem = TuningProblem(config, controller, Space.make(params), weights=weights)
+        problem = TuningProblem(tuned_on, controller, Space.make(params), weights=weights)
         gains = {n: float(config[n]) for n in params}
         cost = float(problem.score(np.array([[gains[n] for n in params]]))[0])
     else:
         report, _, problem = tune(
-            config,
+            tuned_on,
             controller,
             params=params,
             method=budget.optimizer,
@@ -377,18 +381,19 @@ def run_unit(
         "holdout": None,
     }
     if not weight:
-        if mode == "robust":
-            entry = report["holdout"]["gains"]["tuned"]
+
+        def judged(on: TuningProblem) -> dict[str, Any]:
+            runner = lambda study: run_study(study, threads=backend.threads)  # noqa: E731
+            return holdout_report(on, controller, env, seed, {"tuned": gains}, runner)[0]["tuned"]
+
+        # tuned on this plant: its own held-out verdict (the robust run made it already)
+        own = report["holdout"]["gains"]["tuned"] if mode == "robust" else None
+        if plant == "mujoco":
+            out["holdout"] = _holdout_entry(own or judged(problem))
         else:
-            entry = holdout_report(
-                problem,
-                controller,
-                env,
-                seed,
-                {"tuned": gains},
-                lambda study: run_study(study, threads=backend.threads),
-            )[0]["tuned"]
-        out["holdout"] = _holdout_entry(entry)
+            engine = TuningProblem(config, controller, Space.make(params), weights=weights)
+            out["holdout"] = _holdout_entry(judged(engine))
+            out["holdout_tuned_plant"] = _holdout_entry(own or judged(problem))
     out["wall_s"] = time.perf_counter() - t0
     return out
 
@@ -448,6 +453,9 @@ def _judged(results: Sequence[Mapping[str, Any]], laws: Sequence[str]):
                     "tv": _fmt(_median([m["control_tv_steady"] for m in nom]), 3),
                     "wins": sum(r["holdout"]["successes"] for r in mine),
                     "n": sum(r["holdout"]["samples"] for r in mine),
+                    "twin": [
+                        r["holdout_tuned_plant"] for r in mine if r.get("holdout_tuned_plant")
+                    ],
                 },
             )
 
@@ -472,6 +480,10 @@ def summary_rows(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) -> l
                 f"{sum(r['wall_s'] for r in mine):.0f}",
             ]
         )
+        if st["twin"]:  # tuned on the twin: the same draw judged there
+            wins, n = (sum(e[k] for e in st["twin"]) for k in ("successes", "samples"))
+            lo, hi = wilson(wins, n)
+            rows[-1].append(f"{100 * wins / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
     return rows
 
 
@@ -483,11 +495,15 @@ def summary_values(results: Sequence[Mapping[str, Any]], laws: Sequence[str]) ->
     for law, mode, _, st in _judged(results, laws):
         key = f"{law.replace('/', '-')}.{mode}"
         out[f"{key}.held_out"] = f"{100 * st['wins'] / st['n']:.1f} %"
+        if st["twin"]:
+            wins, n = (sum(e[k] for e in st["twin"]) for k in ("successes", "samples"))
+            out[f"{key}.held_out_twin"] = f"{100 * wins / n:.1f} %"
         for name in ("ise", "peak_u", "tv"):
             out[f"{key}.{name}"] = st[name]
     return out
 
 
+TWIN_COLUMN = "held-out success on the twin %, [95 % CI]"
 COLUMNS = [
     "law",
     "gains",
@@ -649,11 +665,14 @@ def run_benchmark(
     resume: bool = False,
     on_unit: Callable[[int, int, dict[str, Any]], None] | None = None,
     on_start: Callable[[dict[str, Any]], None] | None = None,
+    plant: str = "mujoco",
 ) -> dict[str, Any]:
     """The benchmark of task ``name`` (:data:`TASKS`) as a JSON-ready report: the settings,
     every unit's result, the table (``tables.summary``) and the Pareto fronts.
 
-    ``weights`` replace the task's cost weights; ``checkpoint``: where finished units are
+    ``weights`` replace the task's cost weights; ``plant``: what the cart-pole tasks tune
+    on (``twin``: the analytic twin; every judgement stays on MuJoCo, the held-out draw
+    judged on the twin as well); ``checkpoint``: where finished units are
     kept, ``resume``: start from them (``ValueError`` if they belong to other settings).
     Every check that can be made before the first unit is made before it (the laws, each
     law's gains and cost, each tuning population's trace, the checkpoint, the backend's
@@ -667,12 +686,18 @@ def run_benchmark(
         task = dataclasses.replace(task, given_weights=dict(weights))
     budget = budget or Budget()
     backend = backend or Backend()
+    if plant not in ("mujoco", "twin"):
+        raise ValueError(f"--plant must be mujoco or twin, got {plant!r}")
+    if plant != "mujoco" and "plant" not in task.config().values:
+        raise ValueError(f"--plant {plant} applies to the cart-pole tasks; {name} is analytic")
     names = applicable(task, laws)
     if not names:
         raise ValueError(f"none of the laws given runs on {name}")
     env = Envelope(task.vary, budget.samples or None, holdout=budget.holdout)
     for law in names:  # every law's scenario, gains, cost and population, before any run
         config, controller, params = _setup(task, LAWS[law])
+        if plant != "mujoco":
+            config = config.with_overrides({"plant": plant})
         if not params:
             raise ValueError(f"{law} has no gain to tune on {name}")
         space = Space.make(params)
@@ -691,6 +716,7 @@ def run_benchmark(
         "weights": dict(task.weights),
         "vary": list(task.vary),
         "laws": names,
+        "plant": plant,
         "budget": {
             "optimizer": budget.optimizer,
             "particles": budget.particles,
@@ -727,7 +753,9 @@ def run_benchmark(
         for number, (law, mode, seed, weight, factor) in enumerate(work):
             key = _unit_key(law, mode, seed, weight, factor)
             if key not in done:
-                done[key] = run_unit(task, law, mode, seed, weight, factor, budget, connection)
+                done[key] = run_unit(
+                    task, law, mode, seed, weight, factor, budget, connection, plant
+                )
                 if checkpoint is not None:
                     atomic_write_json(checkpoint, {"meta": meta, "units": done}, "--checkpoint")
             results.append(done[key])
@@ -742,7 +770,10 @@ def run_benchmark(
         "results": results,
         "pareto": pareto(results, names),
         "tables": {
-            "summary": {"columns": COLUMNS, "rows": summary_rows(results, names)},
+            "summary": {
+                "columns": COLUMNS + ([TWIN_COLUMN] if plant != "mujoco" else []),
+                "rows": summary_rows(results, names),
+            },
             "sensitivity": {"columns": SENSITIVITY_COLUMNS, "rows": ranked},
         },
         "values": {

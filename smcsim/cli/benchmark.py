@@ -10,6 +10,7 @@ from pathlib import Path
 
 from smcsim.cli.common import (
     add_backend_options,
+    add_plant_option,
     add_weights_option,
     check_outputs,
     flat,
@@ -78,6 +79,7 @@ def add_benchmark_parser(sub) -> None:
         p,
         "the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
     )
+    add_plant_option(p, " the cart-pole tasks tune on (judged on MuJoCo, and on the twin too)")
     p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
     p.add_argument("--png", metavar="PATH", help="write the Pareto fronts as PNG (matplotlib)")
     p.add_argument("--checkpoint", metavar="PATH", help="keep finished units here (resumable)")
@@ -166,6 +168,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         resume=args.resume,
         on_unit=on_unit,
         on_start=on_start,
+        plant=args.plant or "mujoco",
     )
     for name in ("summary", "sensitivity"):
         table = report["tables"][name]

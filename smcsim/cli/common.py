@@ -14,6 +14,7 @@ from smcsim.network import CONNECT_TIMEOUT_S
 
 __all__ = [
     "add_backend_options",
+    "add_plant_option",
     "add_set_option",
     "add_vary_options",
     "add_weights_option",
@@ -23,6 +24,7 @@ __all__ = [
     "parse_floats",
     "parse_pairs",
     "parse_sets",
+    "plant_override",
     "print_table",
     "read_gains",
 ]
@@ -123,6 +125,32 @@ def add_set_option(p: argparse.ArgumentParser, what: str = "") -> None:
         help=f"override scenario parameters{what} (--set a=1 b=2; repeatable); see "
         "'smcsim list --params SCENARIO'",
     )
+
+
+def add_plant_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--plant mujoco|twin``: the cart-pole's true plant (MuJoCo, or its analytic twin)."""
+    p.add_argument(
+        "--plant",
+        choices=("mujoco", "twin"),
+        default=None,
+        help=f"the cart-pole's true plant{what}: mujoco (the default) or twin, the MJCF's "
+        "compiled analytic twin (see docs/scenarios.md)",
+    )
+
+
+def plant_override(plant: str | None, scenario: str, sets: dict[str, str]) -> dict[str, str]:
+    """``--plant`` as the scenario override ``plant`` (none if not given); ``ValueError``
+    for a scenario that is not a cart-pole, or a ``--set plant=`` that says otherwise."""
+    if plant is None:
+        return {}
+    from smcsim import scenarios as sc
+
+    config = sc.load(scenario)
+    if "plant" not in config.values:
+        raise ValueError(f"--plant applies to the cart-pole scenarios; {scenario} is analytic")
+    if sets.get("plant", plant) != plant:
+        raise ValueError(f"--plant {plant} and --set plant={sets['plant']} disagree")
+    return {"plant": plant}
 
 
 def add_vary_options(p: argparse.ArgumentParser, samples_help: str) -> None:

@@ -8,12 +8,14 @@ from typing import Any
 from smcsim import scenarios as sc
 from smcsim.cli.common import (
     add_backend_options,
+    add_plant_option,
     add_set_option,
     add_vary_options,
     check_outputs,
     flat,
     note,
     parse_sets,
+    plant_override,
     print_table,
     read_gains,
 )
@@ -67,6 +69,7 @@ def add_robust_parser(sub) -> None:
         help="worst samples per controller traced with --rrd (default 3)",
     )
     add_set_option(p, " of the nominal study")
+    add_plant_option(p, " of the study")
     add_trace_options(p)
     p.set_defaults(func=cmd_robust)
 
@@ -125,7 +128,8 @@ def cmd_robust(args: argparse.Namespace) -> int:
     nominal = sc.load(args.scenario)
     controllers = tuple(flat(args.controller)) or (nominal.scenario.default_controller,)
     gains = read_gains(args.gains, args.scenario, controllers)
-    overrides = {**gains, **parse_sets(args.set)}
+    sets = parse_sets(args.set)
+    overrides = {**gains, **sets, **plant_override(args.plant, args.scenario, sets)}
     config = sc.load(args.scenario, overrides)
     study = Study(
         args.scenario,

@@ -13,6 +13,7 @@ import numpy as np
 from smcsim import scenarios as sc
 from smcsim.cli.common import (
     add_backend_options,
+    add_plant_option,
     add_set_option,
     add_vary_options,
     add_weights_option,
@@ -22,6 +23,7 @@ from smcsim.cli.common import (
     parse_floats,
     parse_pairs,
     parse_sets,
+    plant_override,
     print_table,
     read_gains,
 )
@@ -153,6 +155,7 @@ def add_tune_parser(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
     add_set_option(p)
+    add_plant_option(p, " tuned on")
     add_trace_options(p)
     p.set_defaults(func=cmd_tune)
 
@@ -277,7 +280,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from smcsim.tuning import tune
     from smcsim.tuning.problem import default_params
 
-    config = sc.load(args.scenario, parse_sets(args.set))
+    sets = parse_sets(args.set)
+    config = sc.load(args.scenario, {**sets, **plant_override(args.plant, args.scenario, sets)})
     config, controller = sc.resolve_controller(config, args.controller)
     params = args.params.split(",") if args.params else list(default_params(controller, config))
     log = args.log.split(",") if args.log else None

@@ -346,3 +346,36 @@ def test_the_sensitivity_orders_the_laws_by_cost_at_each_setting():
     assert values["sensitivity.same_best"] == "0 of 2"
     assert values["sensitivity.effortx10.cost.b"] == "3"
     assert "sensitivity.chatterx0.1.best" not in values
+
+
+def test_tuned_on_the_twin_it_is_judged_on_mujoco_and_on_the_twin():
+    budget = Budget(
+        particles=4, iters=2, seeds=1, samples=2, holdout=6, sweep=(), sensitivity=()
+    )
+    report = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget, plant="twin")
+    assert report["plant"] == "twin"
+    assert report["tables"]["summary"]["columns"][-1].startswith("held-out success on the twin")
+    for unit in report["results"]:
+        engine, twin = unit["holdout"], unit["holdout_tuned_plant"]
+        assert engine["samples"] == twin["samples"] == 6
+        assert engine["successes"] == twin["successes"]  # the twin's verdicts are MuJoCo's
+    mujoco = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget)
+    assert "holdout_tuned_plant" not in mujoco["results"][0]
+    assert mujoco["results"][0]["nominal"] == report["results"][0]["nominal"]  # defaults
+    with pytest.raises(ValueError, match="applies to the cart-pole tasks; vdp-track"):
+        run_benchmark("vdp-track", laws=["pid"], budget=budget, plant="twin")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["tune", "vdp-track", "--plant", "twin"], "--plant applies to the cart-pole scenarios"),
+        (
+            ["robust", "cartpole-balance", "--plant", "twin", "--set", "plant=mujoco"],
+            "--plant twin and --set plant=mujoco disagree",
+        ),
+    ],
+)
+def test_plant_is_refused_where_it_does_not_apply(capsys, argv, message):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
