@@ -349,9 +349,7 @@ def test_the_sensitivity_orders_the_laws_by_cost_at_each_setting():
 
 
 def test_tuned_on_the_twin_it_is_judged_on_mujoco_and_on_the_twin():
-    budget = Budget(
-        particles=4, iters=2, seeds=1, samples=2, holdout=6, sweep=(), sensitivity=()
-    )
+    budget = Budget(particles=4, iters=2, seeds=1, samples=2, holdout=6, sweep=(), sensitivity=())
     report = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget, plant="twin")
     assert report["plant"] == "twin"
     assert report["tables"]["summary"]["columns"][-1].startswith("held-out success on the twin")
