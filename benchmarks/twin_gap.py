@@ -14,11 +14,15 @@ mismatch draw, and the speed of each, measured in one run as ratios.
    alternating, the faster kept, after a warm-up call that compiles. Target (ours, from
    the twin's issue): the twin's rig with the swing-up at least 30 times MuJoCo's, one
    run and 400.
+3. ``workloads``: ``smcsim tune cartpole-balance`` at the paper's budget on MuJoCo and on
+   the twin (target, ours: 3x), and 200 swing-ups of the standard envelope in one engine
+   call, the swing-up compiled on MuJoCo and on the twin, against the Python swing-up on
+   MuJoCo (``compiled=False``; target, ours: 5x).
 
 ``--json PATH`` writes the tables for ``benchmarks/render_results.py``
 (``docs/results/twin_gap.json``). Run it with nothing else on the machine.
 
-Usage: ``python benchmarks/twin_gap.py [--plants 200] [--json PATH]`` (about 4 minutes on
+Usage: ``python benchmarks/twin_gap.py [--plants 200] [--json PATH]`` (about 6 minutes on
 2 cores).
 """
 
@@ -153,6 +157,70 @@ def speed(values: dict[str, str]) -> dict[str, Any]:
     }
 
 
+def workloads(values: dict[str, str]) -> dict[str, Any]:
+    """The commands the twin is for, on each plant in the same run: a tuning run of the
+    paper's balance at the paper's budget (MPSO 50 x 90, the command's defaults), and 200
+    swing-ups over the standard envelope in one engine call (the swing-up compiled, and, as
+    the baseline, the Python swing-up on MuJoCo)."""
+    from smcsim.study.envelopes import CARTPOLE_ENVELOPE
+    from smcsim.study.vary import design, parse_variation
+    from smcsim.tuning import tune
+    from smcsim.tuning.problem import default_params
+
+    rows = []
+    wall = {}
+    for plant in ("mujoco", "twin"):
+        config = sc.load("cartpole-balance", {"plant": plant})
+        t0 = time.perf_counter()
+        tune(config, "pid-smc", params=default_params("pid-smc", config), seed=0)
+        wall[plant] = time.perf_counter() - t0
+    ratio = wall["mujoco"] / wall["twin"]
+    values["tune.ratio"] = f"{ratio:.1f}"
+    rows.append(
+        [
+            "smcsim tune cartpole-balance (MPSO 50 x 90): on MuJoCo, then --plant twin",
+            f"{wall['mujoco']:.1f} s",
+            f"{wall['twin']:.1f} s",
+            f"{ratio:.1f}",
+            f">= 3x: {'met' if ratio >= 3 else 'missed'}",
+        ]
+    )
+    base = sc.load("cartpole-swingup")
+    draw = design(tuple(parse_variation(v, base) for v in CARTPOLE_ENVELOPE), 200, 0)
+    batch = {name: np.asarray(col) for name, col in draw.values.items()}
+    times = {}
+    for label, plant, compiled in (
+        ("python", "mujoco", False),
+        ("mujoco", "mujoco", None),
+        ("twin", "twin", None),
+    ):
+        setup = sc.build(
+            sc.load("cartpole-swingup", {"plant": plant}), "swingup", n=200, batch=batch
+        )
+        t0 = time.perf_counter()
+        simulate(setup.spec, setup.controller, compiled=compiled)
+        times[label] = time.perf_counter() - t0
+    for label in ("mujoco", "twin"):
+        ratio = times["python"] / times[label]
+        values[f"swingups.{label}.ratio"] = f"{ratio:.1f}"
+        rows.append(
+            [
+                f"200 swing-ups, standard envelope, {'MuJoCo' if label == 'mujoco' else 'twin'}"
+                ", the swing-up compiled",
+                f"{times['python']:.2f} s (the Python swing-up on MuJoCo)",
+                f"{times[label]:.2f} s",
+                f"{ratio:.1f}",
+                f">= 5x: {'met' if ratio >= 5 else 'missed'}",
+            ]
+        )
+    return {
+        "workloads": {
+            "columns": ["workload", "baseline", "this way", "speed-up", "target (ours)"],
+            "rows": rows,
+        }
+    }
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--plants", type=int, default=200)
@@ -166,6 +234,9 @@ def main() -> None:
     t0 = time.perf_counter()
     tables.update(speed(values))
     print(f"speed: {time.perf_counter() - t0:.0f} s", flush=True)
+    t0 = time.perf_counter()
+    tables.update(workloads(values))
+    print(f"workloads: {time.perf_counter() - t0:.0f} s", flush=True)
     for name, table in tables.items():
         print(f"\n{name}")
         for row in [table["columns"], *table["rows"]]:

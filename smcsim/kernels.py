@@ -649,6 +649,10 @@ ChunkArgs = namedtuple(
         "track",
         "track_margin",
         "left",
+        # whole control periods of delay per run, and each run's ring of the commands in
+        # transit (n, max delay + 2; one column without a delay)
+        "delay",
+        "ring",
     ),
 )
 
@@ -723,6 +727,8 @@ def _closed_loop(kind):
         track = args.track
         track_margin = args.track_margin
         left = args.left
+        delay = args.delay
+        ring = args.ring
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -825,6 +831,12 @@ def _closed_loop(kind):
                     )
                     w[b] = next_twist(w[b], s, period, u, direction, laws, i)
                 applied = min(max(u, lo), hi)
+                # the command the plant gets: the one of delay[i] periods before (0 until
+                # the first arrives), through the run's ring of commands in transit
+                size = ring.shape[1]
+                ring[i, k % size] = applied
+                late = k - delay[i]
+                actuated = ring[i, late % size] if late >= 0 else 0.0
                 dmean = 0.0
                 for j in range(nsub):
                     dmean += block_dist[j, b]
@@ -837,11 +849,11 @@ def _closed_loop(kind):
                 signals[CONTROL, i, k] = u
                 signals[CONTROL_EQ, i, k] = u_eq
                 signals[CONTROL_SW, i, k] = u_sw
-                signals[APPLIED, i, k] = applied
+                signals[APPLIED, i, k] = actuated
                 signals[DISTURBANCE, i, k] = dmean / nsub
                 signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
                 if np.abs(applied) < RUNAWAY:
-                    command[b] = applied
+                    command[b] = actuated
                 else:
                     _drop(b, i, k, xs, command, valid, alive)
                     ended = True

@@ -96,6 +96,11 @@ def run_compiled(loop: Loop) -> None:
         (n,),
     ).copy()
     left = np.zeros(n, dtype=bool)
+    # a delay of whole periods per run (the engine runs a split period in Python)
+    delay = np.zeros(n, dtype=np.int64)
+    if loop.delay is not None:
+        delay = np.broadcast_to(np.asarray(loop.delay).astype(np.int64) // nsub, (n,)).copy()
+    ring = np.zeros((n, int(delay.max()) + 2 if delay.any() else 1))
     vi = -1 if plant.velocity_index is None else plant.velocity_index
     alive = np.ones(n, dtype=bool)
     rule = loop.stop
@@ -160,6 +165,8 @@ def run_compiled(loop: Loop) -> None:
             track=track,
             track_margin=float(loop.track_margin),
             left=left,
+            delay=delay,
+            ring=ring,
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 

@@ -302,3 +302,32 @@ def test_parameter_rows_are_filled_by_column_name():
     assert model[1, kernels.MODEL_COLUMNS[kernels.TANK].index("radius_cm")] == params.radius_cm
     with pytest.raises(ValueError, match=r"missing \['height_cm'\], unknown \['heigth_cm'\]"):
         named_columns(("radius_cm", "height_cm"), 1, radius_cm=1.0, heigth_cm=2.0)
+
+
+@pytest.mark.parametrize(
+    ("name", "controller", "overrides"),
+    [
+        ("vdp-track", "pid-smc", {"delay_periods": 3}),
+        ("tank-leak", "pid-smc", {"delay_periods": 5, "duration": 100.0}),
+        ("cartpole-swingup", "swingup", {"delay_periods": 2, "plant": "twin"}),
+    ],
+)
+def test_a_delay_of_whole_periods_runs_in_the_compiled_loop_as_in_the_period_loop(
+    monkeypatch, name, controller, overrides
+):
+    """Per-run delays (one run undelayed): the compiled loop's ring of commands in transit
+    gives the period loop's runs, what the plant received included."""
+    from smcsim.sim import engine
+
+    calls = []
+    compiled = engine.run_compiled
+    monkeypatch.setattr(engine, "run_compiled", lambda loop: calls.append(1) or compiled(loop))
+    batch = {"delay_periods": np.array([overrides["delay_periods"], 0])}
+    setup = sc.build(sc.load(name, overrides), controller, n=2, batch=batch)
+    whole = simulate(setup.spec, setup.controller)
+    assert calls  # the whole loop ran compiled
+    period = simulate(setup.spec, setup.controller, compiled=False)
+    np.testing.assert_allclose(whole.state, period.state, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(whole.applied, period.applied, rtol=0, atol=1e-12)
+    assert whole.applied[0, 0] == 0.0 and whole.applied[1, 0] != 0.0  # in transit, or not
+    assert whole.status == period.status
