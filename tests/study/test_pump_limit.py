@@ -159,16 +159,21 @@ def _held_out(index: int) -> dict:
     return draw.sample(index)
 
 
-def _mujoco_replay(plant: dict, forces: np.ndarray) -> tuple[float | None, float]:
-    """The forces on the MuJoCo model of ``plant``: when upright energy is first reached
-    (None: never), and the cart's largest excursion until then."""
-    params = CartPoleParams(
+def _params(plant: dict) -> CartPoleParams:
+    """The true masses, inertia, centre of mass and hinge damping of a drawn plant."""
+    return CartPoleParams(
         cart_mass=plant["true_cart_mass"],
         pole_mass=plant["true_pole_mass"],
         pole_inertia=plant["true_pole_inertia"],
         pole_com=plant["true_pole_com"],
         hinge_damping=plant["true_hinge_damping"],
     )
+
+
+def _mujoco_replay(plant: dict, forces: np.ndarray) -> tuple[float | None, float]:
+    """The forces on the MuJoCo model of ``plant``: when upright energy is first reached
+    (None: never), and the cart's largest excursion until then."""
+    params = _params(plant)
     spec = build_spec(
         track_limit=TRACK, force_limit=FORCE * plant["true_motor_gain"], params=params
     )
@@ -191,13 +196,7 @@ def _mujoco_replay(plant: dict, forces: np.ndarray) -> tuple[float | None, float
 
 
 def _reach(plant: dict, **kwargs):
-    params = CartPoleParams(
-        cart_mass=plant["true_cart_mass"],
-        pole_mass=plant["true_pole_mass"],
-        pole_inertia=plant["true_pole_inertia"],
-        pole_com=plant["true_pole_com"],
-        hinge_damping=plant["true_hinge_damping"],
-    )
+    params = _params(plant)
     return reachability(
         params,
         force_limit=FORCE * plant["true_motor_gain"],
