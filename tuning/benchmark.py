@@ -665,14 +665,15 @@ def run_benchmark(
     resume: bool = False,
     on_unit: Callable[[int, int, dict[str, Any]], None] | None = None,
     on_start: Callable[[dict[str, Any]], None] | None = None,
-    plant: str = "mujoco",
+    plant: str | None = None,
 ) -> dict[str, Any]:
     """The benchmark of task ``name`` (:data:`TASKS`) as a JSON-ready report: the settings,
     every unit's result, the table (``tables.summary``) and the Pareto fronts.
 
     ``weights`` replace the task's cost weights; ``plant``: what the cart-pole tasks tune
-    on (``twin``: the analytic twin; every judgement stays on MuJoCo, the held-out draw
-    judged on the twin as well); ``checkpoint``: where finished units are
+    on (``twin``, the default: the analytic twin, every judgement still on MuJoCo and the
+    held-out draw judged on the twin as well; ``mujoco``); ``checkpoint``: where finished
+    units are
     kept, ``resume``: start from them (``ValueError`` if they belong to other settings).
     Every check that can be made before the first unit is made before it (the laws, each
     law's gains and cost, each tuning population's trace, the checkpoint, the backend's
@@ -686,9 +687,12 @@ def run_benchmark(
         task = dataclasses.replace(task, given_weights=dict(weights))
     budget = budget or Budget()
     backend = backend or Backend()
+    cartpole = "plant" in task.config().values
+    if plant is None:  # tune the cart-pole on its twin, judge on MuJoCo
+        plant = "twin" if cartpole else "mujoco"
     if plant not in ("mujoco", "twin"):
         raise ValueError(f"--plant must be mujoco or twin, got {plant!r}")
-    if plant != "mujoco" and "plant" not in task.config().values:
+    if plant != "mujoco" and not cartpole:
         raise ValueError(f"--plant {plant} applies to the cart-pole tasks; {name} is analytic")
     names = applicable(task, laws)
     if not names:

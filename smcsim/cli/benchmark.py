@@ -79,7 +79,9 @@ def add_benchmark_parser(sub) -> None:
         p,
         "the cost's weights in place of the task's (effort, chatter, tv, cart, ...)",
     )
-    add_plant_option(p, " the cart-pole tasks tune on (judged on MuJoCo, and on the twin too)")
+    add_plant_option(
+        p, " the cart-pole tasks tune on (default twin; judged on MuJoCo, and on the twin too)"
+    )
     p.add_argument("--json", metavar="PATH", help="write the results as JSON (atomically)")
     p.add_argument("--png", metavar="PATH", help="write the Pareto fronts as PNG (matplotlib)")
     p.add_argument("--checkpoint", metavar="PATH", help="keep finished units here (resumable)")
@@ -168,7 +170,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         resume=args.resume,
         on_unit=on_unit,
         on_start=on_start,
-        plant=args.plant or "mujoco",
+        plant=args.plant,
     )
     for name in ("summary", "sensitivity"):
         table = report["tables"][name]

@@ -133,8 +133,8 @@ def add_plant_option(p: argparse.ArgumentParser, what: str) -> None:
         "--plant",
         choices=("mujoco", "twin"),
         default=None,
-        help=f"the cart-pole's true plant{what}: mujoco (the default) or twin, the MJCF's "
-        "compiled analytic twin (see docs/scenarios.md)",
+        help=f"the cart-pole's true plant{what}: mujoco or twin, the MJCF's compiled "
+        "analytic twin (see docs/scenarios.md)",
     )
 
 

@@ -357,7 +357,9 @@ def test_tuned_on_the_twin_it_is_judged_on_mujoco_and_on_the_twin():
         engine, twin = unit["holdout"], unit["holdout_tuned_plant"]
         assert engine["samples"] == twin["samples"] == 6
         assert engine["successes"] == twin["successes"]  # the twin's verdicts are MuJoCo's
-    mujoco = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget)
+    default = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget)
+    assert default["plant"] == "twin"  # the cart-pole tasks tune on the twin by default
+    mujoco = run_benchmark("cartpole-balance-rig", laws=["lqr"], budget=budget, plant="mujoco")
     assert "holdout_tuned_plant" not in mujoco["results"][0]
     assert mujoco["results"][0]["nominal"] == report["results"][0]["nominal"]  # defaults
     with pytest.raises(ValueError, match="applies to the cart-pole tasks; vdp-track"):
