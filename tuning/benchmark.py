@@ -368,6 +368,7 @@ def run_unit(
             envelope=env if mode == "robust" else None,
             connection=connection,
             validation=[],
+            judge_defaults=False,  # the defaults unit judges those
         )
         gains, cost = report["best_gains"], report["best_cost"]
     out: dict[str, Any] = {

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
-from smcsim._validate import check_callable, check_mapping, check_size, check_whole
+from smcsim._validate import check_callable, check_kind, check_mapping, check_size, check_whole
 from smcsim.io import atomic_write_bytes
 from smcsim.study import run_study
 from smcsim.tuning.optimizers import SWARMS, OptimizeResult, minimize
@@ -163,6 +163,7 @@ def tune(
     compare: Mapping[str, Mapping[str, float]] | None = None,
     backend: Backend | None = None,
     connection: Connection | None = None,
+    judge_defaults: bool = True,
 ) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
     """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
     optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
@@ -174,7 +175,8 @@ def tune(
     of ``compare`` (label: gains) on a held-out draw. ``backend``: where the populations
     are scored (the same costs on every backend); ``connection``: that backend's workers
     already started (:class:`~smcsim.tuning.parallel.Connection`), left running after the
-    run, for a caller that tunes many times.
+    run, for a caller that tunes many times. ``judge_defaults=False`` leaves the paper's
+    (the scenario's) gains out of the held-out draw, for a caller that judges them itself.
     """
     sc.check_config(config)
     check_whole(seed, "seed", 0)
@@ -182,6 +184,7 @@ def tune(
         check_mapping(weights, "weights", "cost terms to weights")
     if on_iteration is not None:
         check_callable(on_iteration, "on_iteration")
+    check_kind(judge_defaults, "judge_defaults", bool, "True or False")
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
         raise ValueError(
@@ -292,10 +295,10 @@ def tune(
         paper = {name: float(config[name]) for name in names}
         holdout = None
         if envelope is not None:
-            holdout = {
-                **envelope.to_json(seed),
-                "gains": judge(gain_sets(names, best, paper, compare)),
-            }
+            judged = gain_sets(names, best, paper, compare)
+            if not judge_defaults:
+                del judged["paper"]
+            holdout = {**envelope.to_json(seed), "gains": judge(judged)}
         retried = evaluator.retried
     simulated, periods = problem.periods_simulated, problem.periods_started
     paper_row = np.array([[paper[n] for n in space.names]])

@@ -292,6 +292,11 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
         ),
         ("seed < 0", lambda c: tuning.tune(c["config"], "pid-smc", params=["kp"], seed=-1), "seed"),
         (
+            "judge_defaults a string",
+            lambda c: tuning.tune(c["config"], "pid-smc", params=["kp"], judge_defaults="no"),
+            "judge_defaults",
+        ),
+        (
             "bounds NaN",
             lambda c: tuning.tune(c["config"], "pid-smc", params=["kp"], bounds={"kp": (NAN, 1)}),
             "kp",

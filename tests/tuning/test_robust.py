@@ -176,6 +176,19 @@ def test_the_held_out_draw_is_the_robust_study_of_the_same_seed():
         report["nominal_cost"]["tuned"]
         == problem.score(np.array([[report["best_gains"][n] for n in PARAMS]]), [{}])[0]
     )
+    # a caller that judges the defaults itself leaves them out: the same tuned verdict
+    alone, _, _ = tune(
+        config,
+        "pid-smc",
+        params=PARAMS,
+        particles=6,
+        iters=3,
+        envelope=env,
+        validation=[],
+        judge_defaults=False,
+    )
+    assert set(alone["holdout"]["gains"]) == {"tuned"}
+    assert alone["holdout"]["gains"]["tuned"] == tuned
     assert Envelope(VARY, 2).held_out_seed(3) != 3
 
 
