@@ -36,6 +36,7 @@ __all__ = [
     "VDP",
     "ChunkArgs",
     "advance_batch",
+    "advance_batch_split",
     "affine",
     "affine_batch",
     "law_batch",
@@ -459,6 +460,37 @@ def advance(step_fn, xs, u, d, m, k0, h, p, size):
     for j in range(m):
         for b in range(size):
             step_fn(xs, b, u[b], d[j, b], k0 + j, h, p)
+
+
+@numba.njit(cache=True, inline="always")
+def advance_split(step_fn, xs, u, d, m, k0, h, p, size):
+    """:func:`advance` with a command per sub-step, ``u (m, b)`` like ``d``: a delay of
+    physics steps that splits the period between two commands."""
+    for j in range(m):
+        for b in range(size):
+            step_fn(xs, b, u[j, b], d[j, b], k0 + j, h, p)
+
+
+@numba.njit(cache=True)
+def advance_batch_split(kind, x, u, d, k0, h, p):
+    """:func:`advance_batch` over one period whose command changes within it: ``u (n, m)``,
+    a command per sub-step (the cart-pole's channel forces taken at the period's start, as
+    for a held command)."""
+    xs = np.ascontiguousarray(x.T)
+    ut = np.ascontiguousarray(u.T)
+    dt = np.ascontiguousarray(d.T)
+    pt = np.ascontiguousarray(p.T)
+    if kind == CARTPOLE:
+        for b in range(xs.shape[1]):
+            cartpole_channel(xs, b, pt)
+        advance_split(cartpole_step, xs, ut, dt, dt.shape[0], k0, h, pt, xs.shape[1])
+    elif kind == TANK:
+        advance_split(tank_step, xs, ut, dt, dt.shape[0], k0, h, pt, xs.shape[1])
+    elif kind == VDP:
+        advance_split(vdp_step, xs, ut, dt, dt.shape[0], k0, h, pt, xs.shape[1])
+    else:
+        raise ValueError("advance_batch_split: unknown plant kind")
+    return np.ascontiguousarray(xs.T)
 
 
 @numba.njit(cache=True)

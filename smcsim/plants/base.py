@@ -143,8 +143,11 @@ class _AnalyticStepper:
         self.plant, self.h = plant, h
         self.rows = np.ascontiguousarray(plant.row_params(n, h), dtype=np.float64)
 
-    def _advance(self, rows, x, u, d, k0):
-        return kernels.advance_batch(
+    def advance(self, ids, x, u, d, k0):
+        rows = self.rows if ids is None else self.rows[ids]  # the live runs' parameters
+        # one call a period; a command that changes within it (a delay) one per sub-step
+        step = kernels.advance_batch if u.ndim == 1 else kernels.advance_batch_split
+        x = step(
             self.plant.kernel,
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
@@ -153,13 +156,6 @@ class _AnalyticStepper:
             float(self.h),
             rows,
         )
-
-    def advance(self, ids, x, u, d, k0):
-        rows = self.rows if ids is None else self.rows[ids]  # the live runs' parameters
-        if u.ndim == 1:
-            return self._advance(rows, x, u, d, k0), np.zeros(x.shape[0], dtype=bool)
-        for j in range(d.shape[1]):  # a command that changes within the period (a delay)
-            x = self._advance(rows, x, u[:, j], d[:, j : j + 1], k0 + j)
         return x, np.zeros(x.shape[0], dtype=bool)
 
 

@@ -181,3 +181,11 @@ def test_runs_that_end_early_leave_the_others_their_own_plants():
     engine, twin = _both("cartpole-balance-rig", overrides, "swingup", n=3, batch=batch)
     assert twin.valid_samples.min() < twin.valid_samples.max()  # one ended early
     _close(engine, twin, tol=1e-9)
+
+
+def test_a_delay_that_splits_the_period_keeps_the_channel_of_its_start():
+    """A delay of 5 physics steps: the command changes within each period, and the pole
+    channel's torque is still the one of the period's start, as the MuJoCo plant takes it
+    (taken at each sub-step instead, theta parts by 1e-4 rad over the paper's balance)."""
+    engine, twin = _both("cartpole-balance", {"delay_steps": 5}, "pid-smc")
+    _close(engine, twin, tol=1e-9)
