@@ -157,9 +157,7 @@ def simulate(
     mode_t = np.zeros((n, nt) if whole_loop else (nt, n), dtype=np.int8)
     loop = Loop(
         plant=plant,
-        controller=fused.CompiledController(controller, n)
-        if law_compiled and not swinging
-        else controller,
+        controller=fused.CompiledController(controller, n) if law_compiled else controller,
         x0=x0,
         time=time,
         nsub=nsub,

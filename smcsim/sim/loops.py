@@ -18,7 +18,7 @@ import numpy as np
 
 from smcsim import kernels
 from smcsim.result import SIGNALS, Status
-from smcsim.sim import disturbances, references
+from smcsim.sim import disturbances, fused, references
 from smcsim.sim.disturbances import Disturbance
 from smcsim.sim.references import Reference
 
@@ -88,7 +88,7 @@ def run_compiled(loop: Loop) -> None:
     truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
     # the swing-up controller's table and state (a placeholder for a law's loop), the
     # track each run ends at, and which runs left it
-    swinging = hasattr(law, "table")
+    swinging = isinstance(law, fused.CompiledSwingUp)
     sw = law.table if swinging else np.zeros((1, 1))
     swing_state = law.init(n) if swinging else np.zeros((1, 1))
     track = np.broadcast_to(

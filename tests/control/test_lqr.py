@@ -27,8 +27,12 @@ def _hold_by_series(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.nda
 
 
 def _gain_by_iteration(a, b, q, r, period) -> np.ndarray:
+    """The DARE's gain of ``z' = A z + B u`` held over ``period``, by iteration."""
+    return _discrete_gain_by_iteration(*_hold_by_series(a, b, period), q, r)
+
+
+def _discrete_gain_by_iteration(ad, bd, q, r) -> np.ndarray:
     """The DARE's gain from iterating the Riccati difference equation to convergence."""
-    ad, bd = _hold_by_series(a, b, period)
     p = q.copy()
     for _ in range(200_000):
         k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
@@ -80,15 +84,7 @@ def test_the_cart_integral_gain_solves_the_augmented_riccati_equation():
     ad[:4, :4], ad[4, 0], ad[4, 4] = ad4, period, 1.0
     bd = np.vstack([bd4, [[0.0]]])
     q = np.diag([100.0, 400.0, 4.0, 1.0, 100.0])
-    r = np.array([[0.01]])
-    p = q.copy()
-    for _ in range(200_000):
-        k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
-        new = q + ad.T @ p @ (ad - bd @ k)
-        if np.max(np.abs(new - p)) <= 1e-12 * np.max(np.abs(new)):
-            break
-        p = new
-    expected = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
+    expected = _discrete_gain_by_iteration(ad, bd, q, np.array([[0.01]]))[0]
     np.testing.assert_allclose([*lqr.gain, lqr.integral_gain], expected, rtol=1e-6)
     assert np.max(np.abs(np.linalg.eigvals(ad - bd @ expected[None, :]))) < 1.0
     without = CartPoleLQR(params, period, (100.0, 400.0, 4.0, 1.0), 0.01)
