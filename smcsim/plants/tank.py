@@ -73,7 +73,7 @@ class TankNominal(CompiledNominal):
 
 @dataclass(frozen=True)
 class TankPlant(AnalyticPlant):
-    """The "true" tank, fixed-step RK4 over a batch (:func:`smcsim.kernels.tank_advance`);
+    """The "true" tank, fixed-step RK4 over a batch (:func:`smcsim.kernels.tank.tank_step`);
     may differ from the nominal model.
 
     State ``(n, 1)``: level in cm. ``leak_k`` in (L/h)/sqrt(cm) from ``leak_time_s`` on.

@@ -8,7 +8,7 @@ true masses, inertia, centre of mass and gravity, the slider's and the hinge's v
 damping (integrated implicitly, as ``mj_Euler`` does), the motor's gain and force
 limit, the disturbance channels with their forces taken at each period's start, and the
 joints' Coulomb friction as MuJoCo's solver makes it: a soft constraint with the default
-``solref`` and ``solimp`` (:func:`smcsim.kernels._friction`; a model with other values is
+``solref`` and ``solimp`` (:func:`smcsim.kernels.cartpole._friction`; a model with other values is
 refused). It has no joint limit: a run ends before the track's end, as on MuJoCo. Its
 parameters come
 from the same MJCF (:func:`smcsim.plants.mjcf.read_cartpole`), so a twin exists for every

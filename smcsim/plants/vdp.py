@@ -51,7 +51,7 @@ class VanDerPolNominal(CompiledNominal):
 
 @dataclass(frozen=True)
 class VanDerPolPlant(AnalyticPlant):
-    """The "true" oscillator, fixed-step RK4 over a batch (:func:`smcsim.kernels.vdp_advance`).
+    """The "true" oscillator, fixed-step RK4 over a batch (:func:`smcsim.kernels.vdp.vdp_step`).
     State ``(n, 2)``: ``x1, x2``."""
 
     params: VanDerPolParams = VanDerPolParams()

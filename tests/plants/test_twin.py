@@ -129,12 +129,12 @@ def test_friction_on_both_joints_differs_by_mujocos_solver_tolerance(monkeypatch
 
 
 def test_the_kernels_friction_constants_are_the_stated_soft_constraint():
-    from smcsim import kernels
+    from smcsim.kernels import cartpole
     from smcsim.plants.twin import FRICTION_SOLIMP, FRICTION_SOLREF
 
     impedance, dmax = FRICTION_SOLIMP
-    assert kernels.FRICTION_SOFT == pytest.approx((1 - impedance) / impedance)
-    assert kernels.FRICTION_B == pytest.approx(2 / (dmax * FRICTION_SOLREF[0]))
+    assert cartpole.FRICTION_SOFT == pytest.approx((1 - impedance) / impedance)
+    assert cartpole.FRICTION_B == pytest.approx(2 / (dmax * FRICTION_SOLREF[0]))
 
 
 def test_a_model_with_other_friction_constraints_is_refused():

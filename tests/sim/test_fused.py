@@ -200,7 +200,7 @@ def test_the_whole_loop_compiles_once_per_plant():
         setup = sc.build(config, "pid-smc", n=n, batch=batch)
         simulate(setup.spec, setup.controller)
         simulate(_with_threads(setup, 2), setup.controller)
-    assert len(kernels.run_vdp.signatures) == 1
+    assert len(kernels.loop.run_vdp.signatures) == 1
 
 
 def test_a_law_on_another_plants_model_runs_in_the_python_loop():
@@ -282,7 +282,7 @@ def test_an_unknown_plant_kind_raises_in_every_kernel_entry():
             99, np.zeros((1, 2)), one, np.zeros((1, 1)), 0, 1e-3, np.zeros((1, 3))
         )
     with pytest.raises(ValueError, match="no compiled closed loop"):
-        kernels._closed_loop(kernels.NO_MODEL)
+        kernels.loop._closed_loop(kernels.NO_MODEL)
     f, g = kernels.affine_batch(kernels.NO_MODEL, one, one, np.zeros((1, 1)))
     assert (f[0], g[0]) == (0.0, 1.0)
 
