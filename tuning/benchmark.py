@@ -369,6 +369,7 @@ def run_unit(
             connection=connection,
             validation=[],
             judge_defaults=False,  # the defaults unit judges those
+            summary=False,  # the unit reads the best gains and cost alone
         )
         gains, cost = report["best_gains"], report["best_cost"]
     out: dict[str, Any] = {

@@ -63,8 +63,9 @@ class CostCap:
     those not run yet), into the number compared with its room: any function monotone in
     every run's cost keeps the stop exact (:class:`smcsim.tuning.risk.Risk`).
 
-    A :class:`smcsim.sim.loops.SizedStopRule`: applied at each stop-rule window, where it is
-    told which runs are still going; one instance serves one simulation.
+    A :class:`smcsim.sim.loops.SizedStopRule` and :class:`smcsim.sim.loops.SumStopRule`:
+    applied at each stop-rule window, where it is told which runs are still going; one
+    instance serves one simulation.
     """
 
     def __init__(
@@ -116,6 +117,17 @@ class CostCap:
         )
         self.last = np.zeros(self.runs)
         self.last[live] = applied[:, -1]
+        return self._over(alive)
+
+    def on_sums(self, k1: int, sums: Mapping[str, np.ndarray], alive: np.ndarray, /) -> np.ndarray:
+        """The runs to stop, told each run's sums over its samples before ``k1``
+        (:class:`smcsim.sim.sums.RunSums`' terms) by runs that keep no trace: the same
+        :func:`quadratic_cost`, from the sums."""
+        self.sofar = sums["ise"] + self.tv * sums["tv"] + self.effort * sums["effort"]
+        self.sofar[~alive] = self.ended
+        return self._over(alive)
+
+    def _over(self, alive: np.ndarray) -> np.ndarray:
         costs = np.concatenate([self.prior, self.sofar.reshape(-1, self.group)], axis=1)
         over = self.aggregate(costs) > self.room
         return np.repeat(over, self.group) & alive

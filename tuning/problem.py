@@ -47,9 +47,10 @@ from smcsim.control.controllers import (
     reaching_law_of,
 )
 from smcsim.result import SimResult, Status
-from smcsim.sim.engine import check_trace_size, simulate
+from smcsim.sim.engine import check_trace_size, compiles_whole_loop, simulate, simulate_sums
 from smcsim.sim.metrics import swingup_metrics
-from smcsim.tuning.cap import CostCap, quadratic_cost, row_sums
+from smcsim.sim.sums import RunSums
+from smcsim.tuning.cap import CostCap
 from smcsim.tuning.risk import Risk
 
 __all__ = [
@@ -347,9 +348,13 @@ class TuningProblem:
 
     def check_population(self, points: int) -> None:
         """``ValueError`` where evaluating ``points`` points at once would exceed the
-        engine's trace limit (:data:`smcsim.sim.engine.MAX_TRACE_BYTES`) in any engine call."""
+        engine's trace limit (:data:`smcsim.sim.engine.MAX_TRACE_BYTES`) in any engine call
+        that keeps a trace (cost ``ise`` on a compiled closed loop keeps none)."""
         for config, runs in self._groups:
-            spec = sc.build(config, self.controller).spec
+            setup = sc.build(config, self.controller)
+            spec = setup.spec
+            if self.cost == "ise" and compiles_whole_loop(spec, setup.controller):
+                continue
             try:
                 check_trace_size(points * len(runs), spec.nt, spec.x0.shape[1])
             except ValueError as err:
@@ -443,11 +448,20 @@ class TuningProblem:
                 spec = dataclasses.replace(
                     spec, plant=dataclasses.replace(spec.plant, nthread=self.threads)
                 )
-            result = simulate(spec, setup.controller, stop=stop)
+            if self.cost == "ise":
+                result = simulate_sums(
+                    spec,
+                    setup.controller,
+                    stop=stop,
+                    late=float(config["transient"]),
+                    window=sc.final_window(config),
+                )
+            else:
+                result = simulate(spec, setup.controller, stop=stop)
             if own:
                 self.evaluations += todo.size * m
                 self.periods_simulated += int(result.valid_samples.sum())
-                self.periods_started += todo.size * m * result.time.size
+                self.periods_started += todo.size * m * spec.nt
             costs[np.ix_(todo, columns)] = self._run_costs(config, result).reshape(todo.size, m)
             stopped = np.array([st == Status.STOPPED for st in result.status])
             cut[todo] |= stopped.reshape(todo.size, m).any(axis=1)
@@ -456,11 +470,14 @@ class TuningProblem:
         out[ok] = self.risk(costs[ok])
         return out, costs
 
-    def _run_costs(self, config: sc.ScenarioConfig, result: SimResult) -> np.ndarray:
-        dt, nt = result.control_period, result.time.size
+    def _run_costs(self, config: sc.ScenarioConfig, result: SimResult | RunSums) -> np.ndarray:
+        """Each run's cost: its swing-up time (cost ``swingup``, from its trace), or the
+        weighted sum of its terms (cost ``ise``, from its sums); a run that did not end
+        well costs :data:`DIVERGED` and more the sooner it ended."""
+        nt = result.nt if isinstance(result, RunSums) else result.time.size
         valid = result.valid_samples
         done = np.array([s in (Status.OK, Status.STOPPED) for s in result.status])
-        if self.cost == "swingup":
+        if isinstance(result, SimResult):
             cost = np.empty(result.n)
             for i in range(result.n):
                 m = swingup_metrics(
@@ -472,26 +489,11 @@ class TuningProblem:
                     cost[i] = 2 * config["duration"] + (m["final_max_abs_theta_rad"] or np.pi)
         else:
             w = self.weights
-            cost = quadratic_cost(
-                result.error, result.applied, dt, w.get("tv", 0.0), w.get("effort", 0.0)
-            )
-            if w.get("chatter"):
-                late = result.time >= config["transient"]
-                u = np.where(np.isnan(result.applied), 0.0, result.applied)[:, late]
-                cost = cost + w["chatter"] * row_sums(np.abs(np.diff(u, axis=1)))
-            if w.get("ptp"):
-                window = sc.in_final_window(config, result.time)
-                e = np.where(np.isnan(result.error), 0.0, result.error)[:, window]
-                cost = cost + w["ptp"] * np.ptp(e, axis=1)
-            if w.get("cart"):
-                x = np.nan_to_num(result.state_of("cart_position_m"))
-                cost = cost + w["cart"] * row_sums(x**2) * dt
-            if w.get("reach"):
-                phi = result.boundary_layer[:, None]
-                with np.errstate(invalid="ignore"):
-                    inside = np.abs(result.sliding) <= phi
-                first = np.where(inside.any(axis=1), inside.argmax(axis=1), nt)
-                cost = cost + w["reach"] * first * dt
+            cost = result.ise.copy()
+            for term in ("tv", "effort", "chatter", "ptp", "cart", "reach"):
+                if w.get(term):
+                    # (a run stopped before the window has no peak to peak: 0 so far)
+                    cost = cost + w[term] * np.nan_to_num(getattr(result, term))
         return np.where(done, cost, DIVERGED * (2.0 - valid / nt))
 
 

@@ -164,6 +164,7 @@ def tune(
     backend: Backend | None = None,
     connection: Connection | None = None,
     judge_defaults: bool = True,
+    summary: bool = True,
 ) -> tuple[dict[str, Any], OptimizeResult, TuningProblem]:
     """Tune ``params`` of ``controller`` on ``config``; the report (JSON-ready), the
     optimiser's result and the problem. See :mod:`smcsim.tuning` for the options.
@@ -176,7 +177,10 @@ def tune(
     are scored (the same costs on every backend); ``connection``: that backend's workers
     already started (:class:`~smcsim.tuning.parallel.Connection`), left running after the
     run, for a caller that tunes many times. ``judge_defaults=False`` leaves the paper's
-    (the scenario's) gains out of the held-out draw, for a caller that judges them itself.
+    (the scenario's) gains out of the held-out draw, for a caller that judges them itself;
+    ``summary=False`` skips the runs after the search that only the report's summary reads
+    (``paper_cost``, ``nominal_cost``: ``None``; ``validation`` must be empty), for a
+    caller that reads the best gains and cost alone.
     """
     sc.check_config(config)
     check_whole(seed, "seed", 0)
@@ -185,6 +189,9 @@ def tune(
     if on_iteration is not None:
         check_callable(on_iteration, "on_iteration")
     check_kind(judge_defaults, "judge_defaults", bool, "True or False")
+    check_kind(summary, "summary", bool, "True or False")
+    if not summary and (validation is None or list(validation)):
+        raise ValueError("summary=False skips the validation runs: give validation=[]")
     exact = method in SWARMS and cost == "ise"
     if cap and not exact:
         raise ValueError(
@@ -312,12 +319,14 @@ def tune(
         "best_cost": float(res.fun),
         "penalty": PENALTY,  # a cost at or above this is a run that failed, not a measure
         "paper_gains": paper,
-        "paper_cost": float(problem.score(paper_row)[0]),
+        "paper_cost": float(problem.score(paper_row)[0]) if summary else None,
         # the price of robustness: each gain set on the nominal plant alone
         "nominal_cost": {
             "tuned": float(problem.score(best_row, [{}])[0]),
             "paper": float(problem.score(paper_row, [{}])[0]),
-        },
+        }
+        if summary
+        else None,
         "paper_in_box": _in_box(problem, space, paper, paper_row),
         "history": [
             {**h, "spread": float(r["spread"]), "evaluations": int(r["evaluations"])}

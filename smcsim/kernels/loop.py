@@ -32,6 +32,7 @@ from smcsim.kernels.layout import (
     VDP,
 )
 from smcsim.kernels.step import advance
+from smcsim.kernels.sums import add_sample
 from smcsim.kernels.swingup import swingup_row
 from smcsim.kernels.tank import tank_affine, tank_step
 from smcsim.kernels.vdp import vdp_affine, vdp_step
@@ -82,6 +83,15 @@ ChunkArgs = namedtuple(
         # transit (n, max delay + 2; one column without a delay)
         "delay",
         "ring",
+        # a run without a trace (trace false: state_out, signals and mode_out are not
+        # written) adds its samples to its row of sums (smcsim.kernels.sums), with the late
+        # part's first sample, the window [w0, w1) and each run's boundary layer phi
+        "trace",
+        "sums",
+        "late_from",
+        "w0",
+        "w1",
+        "phi",
     ),
 )
 
@@ -158,6 +168,12 @@ def _closed_loop(kind):
         left = args.left
         delay = args.delay
         ring = args.ring
+        trace = args.trace
+        sums = args.sums
+        late_from = args.late_from
+        w0 = args.w0
+        w1 = args.w1
+        phi = args.phi
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -216,7 +232,8 @@ def _closed_loop(kind):
                         input_sign,
                         period,
                     )
-                    mode_out[i, k] = np.int8(mode)
+                    if trace:
+                        mode_out[i, k] = np.int8(mode)
                     direction = 0.0
                 elif kind == CARTPOLE:
                     u, u_eq, u_sw, s, direction = law_row(
@@ -266,21 +283,25 @@ def _closed_loop(kind):
                 ring[i, k % size] = applied
                 late = k - delay[i]
                 actuated = ring[i, late % size] if late >= 0 else 0.0
-                dmean = 0.0
-                for j in range(nsub):
-                    dmean += block_dist[j, b]
-                for c in range(nx):
-                    state_out[i, k, c] = xs[c, b]
-                signals[OUTPUT, i, k] = y
-                signals[REFERENCE, i, k] = r
-                signals[ERROR, i, k] = e
-                signals[SLIDING, i, k] = s
-                signals[CONTROL, i, k] = u
-                signals[CONTROL_EQ, i, k] = u_eq
-                signals[CONTROL_SW, i, k] = u_sw
-                signals[APPLIED, i, k] = actuated
-                signals[DISTURBANCE, i, k] = dmean / nsub
-                signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
+                if trace:
+                    dmean = 0.0
+                    for j in range(nsub):
+                        dmean += block_dist[j, b]
+                    for c in range(nx):
+                        state_out[i, k, c] = xs[c, b]
+                    signals[OUTPUT, i, k] = y
+                    signals[REFERENCE, i, k] = r
+                    signals[ERROR, i, k] = e
+                    signals[SLIDING, i, k] = s
+                    signals[CONTROL, i, k] = u
+                    signals[CONTROL_EQ, i, k] = u_eq
+                    signals[CONTROL_SW, i, k] = u_sw
+                    signals[APPLIED, i, k] = actuated
+                    signals[DISTURBANCE, i, k] = dmean / nsub
+                    signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
+                else:
+                    cart = xs[0, b] if kind == CARTPOLE else 0.0
+                    add_sample(sums, i, k, e, actuated, s, cart, late_from, w0, w1, phi[i])
                 if np.abs(applied) < RUNAWAY:
                     command[b] = actuated
                 else:

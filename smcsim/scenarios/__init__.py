@@ -27,7 +27,13 @@ from smcsim.scenarios.core import (
     resolve_controller,
     run,
 )
-from smcsim.scenarios.outcome import check_judged, in_final_window, scenario_metrics, success_note
+from smcsim.scenarios.outcome import (
+    check_judged,
+    final_window,
+    in_final_window,
+    scenario_metrics,
+    success_note,
+)
 from smcsim.scenarios.params import Param
 
 __all__ = [
@@ -43,6 +49,7 @@ __all__ = [
     "check_config",
     "check_judged",
     "disturbance_of",
+    "final_window",
     "in_final_window",
     "load",
     "overrides_of",

@@ -19,13 +19,22 @@ from typing import Any, Protocol
 import numpy as np
 
 from smcsim import kernels
-from smcsim._validate import check_callable, check_kind, substeps
+from smcsim._validate import check_callable, check_kind, check_range, substeps
 from smcsim.control.controllers import ControllerState, ControlOutput
+from smcsim.kernels.sums import start_sums
 from smcsim.plants import mjlog
 from smcsim.result import SIGNALS, SimResult, Status
 from smcsim.sim import fused
-from smcsim.sim.loops import Loop, SizedStopRule, StopRule, run_compiled, run_python
+from smcsim.sim.loops import (
+    Loop,
+    SizedStopRule,
+    StopRule,
+    SumStopRule,
+    run_compiled,
+    run_python,
+)
 from smcsim.sim.spec import SimSpec
+from smcsim.sim.sums import RunSums, SumWindows, finish, from_trace
 
 __all__ = [
     "MAX_TRACE_BYTES",
@@ -33,7 +42,9 @@ __all__ = [
     "Controller",
     "StopRule",
     "check_trace_size",
+    "compiles_whole_loop",
     "simulate",
+    "simulate_sums",
     "substeps",
 ]
 
@@ -114,6 +125,86 @@ def simulate(
     keeps every step in Python/numpy. ``stop`` (:class:`StopRule`) ends runs early: they
     keep their samples up to there, with status ``stopped``.
     """
+    loop, whole_loop, controller = _prepare(spec, controller, progress, compiled, stop, None)
+    with mjlog.capture() as messages:
+        (run_compiled if whole_loop else run_python)(loop)
+    return _traced(spec, controller, loop, whole_loop, mjlog.summarize(messages))
+
+
+def simulate_sums(
+    spec: SimSpec,
+    controller: Controller,
+    *,
+    late: float = 0.0,
+    window: tuple[float, float] | None = None,
+    progress: Callable[[float], None] | None = None,
+    compiled: bool | None = None,
+    stop: StopRule | SumStopRule | None = None,
+) -> RunSums:
+    """:func:`simulate`, keeping of each run only the sums a cost reads
+    (:class:`smcsim.sim.sums.RunSums`): the steady TV from ``late`` s, the error's peak to
+    peak over ``window`` ``(start, end)`` s. Where the whole closed loop runs compiled, the
+    loop adds them up as it goes and no trace is kept (no trace limit; ``stop`` must be a
+    :class:`SumStopRule`, and is told the sums so far); elsewhere they come from the trace
+    (:func:`smcsim.sim.sums.from_trace`), and ``stop`` is a :class:`StopRule`."""
+    check_range(late, "late", low=0.0)
+    if window is not None:
+        if not (isinstance(window, tuple) and len(window) == 2):
+            raise ValueError(f"window must be (start, end) in s or None, got {window!r}")
+        check_range(window[0], "window start", low=0.0)
+        check_range(window[1], "window end", low=window[0])
+    windows = SumWindows.of(np.arange(spec.nt) * spec.control_period, late, window)
+    loop, whole_loop, controller = _prepare(spec, controller, progress, compiled, stop, windows)
+    with mjlog.capture() as messages:
+        (run_compiled if whole_loop else run_python)(loop)
+    warnings = mjlog.summarize(messages)
+    boundary = loop.boundary_layer
+    if whole_loop:
+        raw = loop.sums
+    else:
+        result = _traced(spec, controller, loop, whole_loop, warnings)
+        cart = result.state_of("cart_position_m") if plant_has_cart(spec.plant) else None
+        raw = from_trace(
+            result.error, result.applied, result.sliding, cart, loop.valid, boundary, windows
+        )
+    return RunSums(
+        status=tuple(loop.status),
+        valid_samples=loop.valid,
+        nt=spec.nt,
+        control_period=spec.control_period,
+        boundary_layer=boundary,
+        output_units=spec.output_units,
+        control_units=spec.control_units,
+        warnings=warnings,
+        **finish(raw, spec.control_period, spec.nt),
+    )
+
+
+def plant_has_cart(plant: Any) -> bool:
+    """Whether ``plant``'s state starts with a cart's position."""
+    return tuple(plant.state_names[:1]) == ("cart_position_m",)
+
+
+def compiles_whole_loop(
+    spec: SimSpec, controller: Controller, compiled: bool | None = None
+) -> bool:
+    """Whether :func:`simulate` runs this closed loop as one compiled call (then
+    :func:`simulate_sums` keeps no trace)."""
+    return _prepare(spec, controller, None, compiled, None, None, allocate=False)[1]
+
+
+def _prepare(
+    spec: SimSpec,
+    controller: Controller,
+    progress: Callable[[float], None] | None,
+    compiled: bool | None,
+    stop: StopRule | SumStopRule | None,
+    windows: SumWindows | None,
+    allocate: bool = True,
+) -> tuple[Loop, bool, Controller]:
+    """The checked inputs of one call: its :class:`Loop` (the trace allocated unless the
+    whole loop runs compiled with ``windows``: sums then), whether the whole loop runs
+    compiled, and the controller as built (the swing-up wrapped for its compiled step)."""
     if not isinstance(spec, SimSpec):
         raise TypeError(f"spec must be a SimSpec, got {type(spec).__name__}")
     _check_controller(spec, controller)
@@ -127,12 +218,6 @@ def simulate(
     n, nx = x0.shape
     if isinstance(stop, SizedStopRule) and stop.runs != n:
         raise ValueError(f"the stop rule covers {stop.runs} runs; the simulation has {n}")
-    check_trace_size(n, nt, nx)
-    disturbance = spec.disturbance
-    disturbance.reset(n)
-    time = np.arange(nt) * control_period
-    status = [Status.OK] * n
-    valid = np.full(n, nt, dtype=np.int64)
     law_compiled = compiled is not False and fused.compilable(controller)
     swinging = compiled is not False and fused.swingup_compilable(controller)
     if swinging:
@@ -146,24 +231,41 @@ def simulate(
         and spec.sensor_noise is None
         and fused.supported(plant, controller)
     )
+    if not allocate:
+        return None, whole_loop, controller  # type: ignore[return-value]
+    summed = whole_loop and windows is not None
+    if stop is not None:
+        needs = SumStopRule if summed else StopRule
+        if not isinstance(stop, needs):
+            what = "runs without a trace (on_sums)" if summed else "traced runs (a callable)"
+            raise TypeError(f"stop must be a stop rule of {what}, got {type(stop).__name__}")
+    if not summed:
+        check_trace_size(n, nt, nx)
+    spec.disturbance.reset(n)
     # the compiled loop writes each run's samples contiguously (run-major), the Python
-    # loop all runs of a period at once (time-major), transposed after
-    if whole_loop:
+    # loop all runs of a period at once (time-major), transposed after; a summed run
+    # writes no trace
+    if summed:
+        state_t, signals_t = np.empty((1, 1, nx)), np.empty((len(SIGNALS), 1, 1))
+        mode_t = np.zeros((1, 1), dtype=np.int8)
+    elif whole_loop:
         state_t = np.empty((n, nt, nx))
         signals_t = np.empty((len(SIGNALS), n, nt))
+        mode_t = np.zeros((n, nt), dtype=np.int8)
     else:
         state_t = np.empty((nt, n, nx))
         signals_t = np.empty((len(SIGNALS), nt, n))
-    mode_t = np.zeros((n, nt) if whole_loop else (nt, n), dtype=np.int8)
+        mode_t = np.zeros((nt, n), dtype=np.int8)
+    boundary = np.broadcast_to(np.asarray(controller.boundary_layer, dtype=np.float64), (n,)).copy()
     loop = Loop(
         plant=plant,
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
         x0=x0,
-        time=time,
+        time=np.arange(nt) * control_period,
         nsub=nsub,
         physics_step=physics_step,
         reference=spec.reference,
-        disturbance=disturbance,
+        disturbance=spec.disturbance,
         control_limits=spec.control_limits,
         track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
         progress=progress,
@@ -172,14 +274,23 @@ def simulate(
         state_t=state_t,
         signals_t=signals_t,
         mode_t=mode_t,
-        status=status,
-        valid=valid,
+        status=[Status.OK] * n,
+        valid=np.full(n, nt, dtype=np.int64),
         delay=spec.delay,
         noise=None if spec.sensor_noise is None else spec.sensor_noise.draw(nt, n),
+        sums=start_sums(n) if summed else None,
+        windows=windows,
+        boundary_layer=boundary,
     )
-    with mjlog.capture() as messages:
-        (run_compiled if whole_loop else run_python)(loop)
+    return loop, whole_loop, controller
 
+
+def _traced(
+    spec: SimSpec, controller: Controller, loop: Loop, whole_loop: bool, warnings: tuple[str, ...]
+) -> SimResult:
+    """The :class:`SimResult` of a traced call that has run."""
+    nt, valid = spec.nt, loop.valid
+    state_t, signals_t, mode_t = loop.state_t, loop.signals_t, loop.mode_t
     # runs that ended early keep their samples up to the end, NaN after (starting the
     # buffers as NaN instead cost a 1200 s tank batch 10 - 15 % more: its runs go on)
     for i in np.flatnonzero(valid < nt):
@@ -197,24 +308,23 @@ def simulate(
         state = np.ascontiguousarray(state_t.transpose(1, 0, 2))
         rec = {name: np.ascontiguousarray(signals_t[j].T) for j, name in enumerate(SIGNALS)}
     mode = mode_t if whole_loop else np.ascontiguousarray(mode_t.T)
-    boundary = controller.boundary_layer
     return SimResult(
-        time=time,
+        time=loop.time,
         state=state,
         mode=mode,
-        status=tuple(status),
+        status=tuple(loop.status),
         valid_samples=valid,
-        control_period=control_period,
-        physics_step=physics_step,
-        state_names=tuple(plant.state_names),
-        boundary_layer=np.broadcast_to(np.asarray(boundary, dtype=np.float64), (n,)).copy(),
+        control_period=spec.control_period,
+        physics_step=spec.physics_step,
+        state_names=tuple(spec.plant.state_names),
+        boundary_layer=loop.boundary_layer,
         control_limits=spec.control_limits,
         track_limit=spec.track_limit,
         output_units=spec.output_units,
         control_units=spec.control_units,
         mode_names=tuple(controller.mode_names),
         meta=_result_meta(spec),
-        warnings=mjlog.summarize(messages),
+        warnings=warnings,
         **rec,
     )
 

@@ -21,8 +21,9 @@ from smcsim.result import SIGNALS, Status
 from smcsim.sim import disturbances, fused, references
 from smcsim.sim.disturbances import Disturbance
 from smcsim.sim.references import Reference
+from smcsim.sim.sums import SumWindows, finish
 
-__all__ = ["Loop", "SizedStopRule", "StopRule", "run_compiled", "run_python"]
+__all__ = ["Loop", "SizedStopRule", "StopRule", "SumStopRule", "run_compiled", "run_python"]
 
 RUNAWAY = kernels.RUNAWAY
 MAX_DIST_VALUES = 2_000_000  # the most disturbance sub-step means drawn at once
@@ -39,6 +40,18 @@ class StopRule(Protocol):
 
     def __call__(
         self, k0: int, k1: int, signals: Mapping[str, np.ndarray], alive: np.ndarray, /
+    ) -> np.ndarray: ...
+
+
+@runtime_checkable
+class SumStopRule(Protocol):
+    """A stop rule of runs that keep no trace (:func:`smcsim.sim.engine.simulate_sums`):
+    ``rule.on_sums(k1, sums, alive)`` sees each run's terms of
+    :class:`smcsim.sim.sums.RunSums` over its samples before ``k1``, ``{name: (n,)}``, and
+    returns the runs to stop after sample ``k1 - 1``, as :class:`StopRule`."""
+
+    def on_sums(
+        self, k1: int, sums: Mapping[str, np.ndarray], alive: np.ndarray, /
     ) -> np.ndarray: ...
 
 
@@ -74,6 +87,11 @@ class Loop:
     delay: np.ndarray | None = None  # (n,) physics steps
     noise: np.ndarray | None = None  # (nt, n, nx) measurement noise
     track_margin: float = 0.0  # m: a run is off its track this close to the end
+    # a run without a trace (run_compiled only): its raw sums (n, len(SUM_COLUMNS)), which
+    # samples their windowed terms read, and each run's boundary layer (n,)
+    sums: np.ndarray | None = None
+    windows: SumWindows | None = None
+    boundary_layer: np.ndarray | None = None
 
 
 def run_compiled(loop: Loop) -> None:
@@ -83,6 +101,10 @@ def run_compiled(loop: Loop) -> None:
     plant, law = loop.plant, loop.controller
     time, nsub, h = loop.time, loop.nsub, loop.physics_step
     nt, n = time.size, loop.x0.shape[0]
+    trace = loop.sums is None
+    sums = np.zeros((1, 1)) if trace else loop.sums
+    windows = loop.windows or SumWindows()
+    phi = np.zeros(1) if trace else np.asarray(loop.boundary_layer, dtype=np.float64)
     lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
     ref = references.table(loop.reference, time)
     truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
@@ -167,6 +189,12 @@ def run_compiled(loop: Loop) -> None:
             left=left,
             delay=delay,
             ring=ring,
+            trace=trace,
+            sums=sums,
+            late_from=windows.late_from,
+            w0=windows.w0,
+            w1=windows.w1,
+            phi=phi,
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 
@@ -200,7 +228,9 @@ def run_compiled(loop: Loop) -> None:
         w1 = min(nt, w0 + window)
         for k0 in range(w0, w1, chunk):
             run_chunk(k0, min(w1, k0 + chunk))
-        if rule is not None:
+        if rule is not None and not trace:
+            apply_stop(loop, w0, w1, finish(sums, law.period, nt), alive)
+        elif rule is not None:
             # a stopped run leaves its slot when its block's next chunk starts
             signals = {name: loop.signals_t[j][:, w0:w1] for j, name in enumerate(SIGNALS)}
             apply_stop(loop, w0, w1, signals, alive)
@@ -254,10 +284,14 @@ def _pool(workers: int) -> ThreadPoolExecutor:
 def apply_stop(
     loop: Loop, k0: int, k1: int, signals: Mapping[str, np.ndarray], alive: np.ndarray
 ) -> np.ndarray:
-    """Ask the stop rule about samples ``k0:k1``; mark the live runs it stops."""
+    """Ask the stop rule about samples ``k0:k1`` (``signals``: the runs' sums over their
+    samples before ``k1`` where they keep no trace); mark the live runs it stops."""
     rule = loop.stop
     assert rule is not None
-    mask = np.asarray(rule(k0, k1, signals, alive))
+    if loop.sums is not None:
+        mask = np.asarray(rule.on_sums(k1, signals, alive))
+    else:
+        mask = np.asarray(rule(k0, k1, signals, alive))
     if mask.shape != alive.shape or mask.dtype != np.bool_:
         raise ValueError(
             f"a stop rule returns one bool per run, shape {alive.shape}; got {mask.dtype} "

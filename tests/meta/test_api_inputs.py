@@ -278,6 +278,16 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
     ],
     "smcsim.tuning.tune": [
         ("config a name", lambda c: tuning.tune("vdp-track", "pid-smc", params=["kp"]), "config"),
+        (
+            "summary a string",
+            lambda c: tuning.tune(c["config"], "pid-smc", params=["kp"], summary="no"),
+            "summary",
+        ),
+        (
+            "no summary with validation runs",
+            lambda c: tuning.tune(c["config"], "pid-smc", params=["kp"], summary=False),
+            "summary",
+        ),
         ("params a string", lambda c: tuning.tune(c["config"], "pid-smc", params="kp"), "params"),
         ("params unknown", lambda c: tuning.tune(c["config"], "pid-smc", params=["zz"]), "tune zz"),
         (

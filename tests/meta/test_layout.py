@@ -49,7 +49,7 @@ LAYERS = [
     ["scenarios"],
     ["sim.engine"],
     ["sim.spec", "sim.fused", "sim.loops"],
-    ["sim.metrics", "sim.disturbances", "sim.references"],
+    ["sim.metrics", "sim.disturbances", "sim.references", "sim.sums"],
     ["control.swingup", "control.prediction", "control.lqr", "control.controllers", "control.laws"],
     ["plants.mujoco_cartpole", "plants.twin", "plants.mjcf", "plants.mujoco_fields", "models"],
     ["plants.tank", "plants.vdp"],

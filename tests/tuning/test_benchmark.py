@@ -178,8 +178,6 @@ def test_a_killed_benchmark_resumes_to_the_same_result(tmp_path, small_report):
         (["--weights", "effort=-1"], "--weights effort must lie in [0, inf), got -1"),
         (["--weights", "effort=nan"], "--weights effort must be a number, got nan"),
         (["--weights", "chatter=inf"], "--weights chatter must lie in [0, inf)"),
-        (["--particles", "100000"], "--particles 100000 x 1 cases: 100000 runs"),
-        (["--particles", "5000", "--robust-samples", "8"], "--particles 5000 x 8 cases"),
         (["--seeds", "0"], "--seeds must be a whole number in [1, 1000]"),
         (["--robust-samples", "-1"], "--robust-samples must be a whole number"),
         (["--resume"], "--resume needs --checkpoint"),

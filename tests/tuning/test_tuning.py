@@ -392,3 +392,28 @@ def test_swingup_tuning_scores_the_swingup_time():
         validation=[],
     )
     assert report["best_cost"] < 2.5 and report["evaluations"] == 8
+
+
+def test_no_summary_skips_the_runs_after_the_search_and_finds_the_same_gains(monkeypatch):
+    from smcsim.tuning import problem as tuning_problem
+
+    calls = []
+    summed = tuning_problem.simulate_sums
+
+    def counted(spec, *args, **kwargs):
+        calls.append(spec.n)
+        return summed(spec, *args, **kwargs)
+
+    monkeypatch.setattr(tuning_problem, "simulate_sums", counted)
+    config = smcsim.load("vdp-track", {"duration": 2.0})
+    kwargs = dict(params=["k", "ksc"], particles=4, iters=2, validation=[], seed=3)
+    full, _, _ = tune(config, "pid-smc", **kwargs)
+    full_calls, calls[:] = list(calls), []
+    lean, _, _ = tune(config, "pid-smc", summary=False, **kwargs)
+    assert lean["best_gains"] == full["best_gains"] and lean["best_cost"] == full["best_cost"]
+    assert lean["paper_cost"] is None and lean["nominal_cost"] is None
+    assert full["paper_cost"] is not None
+    # the search's calls alike; after it, the paper's gains on the case, then each gain
+    # set on the nominal plant: three runs of one
+    assert full_calls[: len(calls)] == calls
+    assert full_calls[len(calls) :] == [1, 1, 1]
