@@ -386,7 +386,9 @@ def run_unit(
 
         def judged(on: TuningProblem) -> dict[str, Any]:
             runner = lambda study: run_study(study, threads=backend.threads)  # noqa: E731
-            return holdout_report(on, controller, env, seed, {"tuned": gains}, runner)[0]["tuned"]
+            # success alone: the draw's cost is not read (one simulation of it, not two)
+            report = holdout_report(on, controller, env, seed, {"tuned": gains}, runner, cost=False)
+            return report[0]["tuned"]
 
         # tuned on this plant: its own held-out verdict (the robust run made it already)
         own = report["holdout"]["gains"]["tuned"] if mode == "robust" else None

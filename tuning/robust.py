@@ -106,11 +106,13 @@ def holdout_report(
     seed: int,
     gains: Mapping[str, Mapping[str, float]],
     run: Callable[[Study], Outcome] = run_study,
+    cost: bool = True,
 ) -> tuple[dict[str, Any], dict[str, Outcome]]:
     """Each named gain set on the held-out draw: success rate and its 95 % Wilson interval,
     status counts, the median / p95 / worst of every metric (a :func:`smcsim.study.summarize`
     entry) and the risk of the tuning cost over the draw (``None`` where any run failed:
-    a penalty is counted, never averaged); with the outcomes, for traces."""
+    a penalty is counted, never averaged; ``cost=False`` leaves it out, and the draw is
+    simulated once instead of twice); with the outcomes, for traces."""
     report: dict[str, Any] = {}
     outcomes: dict[str, Outcome] = {}
     config = problem.config
@@ -122,13 +124,11 @@ def holdout_report(
         cases = [
             {**design.sample(i), "run_index": i, "seed": study.seed} for i in range(design.size)
         ]
-        row = np.array([[values[n] for n in problem.space.names]])
-        risk = float(problem.score(row, cases)[0])
-        report[label] = {
-            **entry[controller],
-            "gains": dict(values),
-            "risk_cost": risk if risk < PENALTY else None,
-        }
+        report[label] = {**entry[controller], "gains": dict(values)}
+        if cost:
+            row = np.array([[values[n] for n in problem.space.names]])
+            risk = float(problem.score(row, cases)[0])
+            report[label]["risk_cost"] = risk if risk < PENALTY else None
         outcomes[label] = outcome
     return report, outcomes
 

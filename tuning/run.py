@@ -179,8 +179,9 @@ def tune(
     run, for a caller that tunes many times. ``judge_defaults=False`` leaves the paper's
     (the scenario's) gains out of the held-out draw, for a caller that judges them itself;
     ``summary=False`` skips the runs after the search that only the report's summary reads
-    (``paper_cost``, ``nominal_cost``: ``None``; ``validation`` must be empty), for a
-    caller that reads the best gains and cost alone.
+    (``paper_cost``, ``nominal_cost``: ``None``; ``validation`` must be empty; the held-out
+    draw without its ``risk_cost``), for a caller that reads the best gains and cost and
+    the held-out success alone.
     """
     sc.check_config(config)
     check_whole(seed, "seed", 0)
@@ -254,7 +255,7 @@ def tune(
             return run_study(study, threads=backend.threads)
 
         assert envelope is not None
-        return holdout_report(problem, controller, envelope, seed, values, run)[0]
+        return holdout_report(problem, controller, envelope, seed, values, run, cost=summary)[0]
 
     with Evaluator(problem, backend, connection) as evaluator:
         score = make_cost(evaluator)

@@ -98,7 +98,8 @@ def _friction(p, b, f_slider, f_hinge, x_dot, theta_dot, m12):
     and ``solimp (0.9, 0.95, ...)``: reference acceleration ``-b v``, ``b = 2 / (0.95 *
     0.02 s)``, regulariser ``R = (1 - 0.9) / 0.9`` times the joint's inverse inertia at
     ``qpos0`` (upright), forces in ``[-mu, mu]`` by projected Gauss-Seidel on the inverse
-    inertia ``M(q)^-1`` (damping explicit here, as in MuJoCo's constraint solve)."""
+    inertia ``M(q)^-1`` (damping explicit here, as in MuJoCo's constraint solve), up to
+    :data:`FRICTION_SWEEPS` sweeps or a sweep that changes nothing."""
     cart, pole, inertia, com = p[CP_CART, b], p[CP_POLE, b], p[CP_INERTIA, b], p[CP_COM, b]
     m11, m22 = cart + pole, inertia + pole * com * com
     det = m11 * m22 - m12 * m12
@@ -113,12 +114,15 @@ def _friction(p, b, f_slider, f_hinge, x_dot, theta_dot, m12):
     mu_x, mu_t = p[CPP_SLIDER_FRICTION, b], p[CPP_HINGE_FRICTION, b]
     lx, lt = 0.0, 0.0
     for _ in range(FRICTION_SWEEPS):
+        lx0, lt0 = lx, lt
         if mu_x > 0.0:
             res = e_x + (i11 + r_x) * lx + i12 * lt
             lx = min(max(lx - res / (i11 + r_x), -mu_x), mu_x)
         if mu_t > 0.0:
             res = e_t + i12 * lx + (i22 + r_t) * lt
             lt = min(max(lt - res / (i22 + r_t), -mu_t), mu_t)
+        if lx == lx0 and lt == lt0:
+            break  # a fixed point: every further sweep would leave it (one joint: the 2nd)
     return lx, lt
 
 

@@ -137,6 +137,45 @@ def test_the_kernels_friction_constants_are_the_stated_soft_constraint():
     assert cartpole.FRICTION_B == pytest.approx(2 / (dmax * FRICTION_SOLREF[0]))
 
 
+def _sweeps(p, f_slider, f_hinge, x_dot, theta_dot, m12, sweeps):
+    """The friction forces after exactly ``sweeps`` projected Gauss-Seidel sweeps: the
+    kernel's arithmetic with no early exit."""
+    from smcsim.kernels import cartpole as k
+
+    cart, pole, inertia, com = p[k.CP_CART], p[k.CP_POLE], p[k.CP_INERTIA], p[k.CP_COM]
+    m11, m22 = cart + pole, inertia + pole * com * com
+    det = m11 * m22 - m12 * m12
+    i11, i22, i12 = m22 / det, m11 / det, -m12 / det
+    det0 = m11 * m22 - (pole * com) ** 2
+    r_x, r_t = k.FRICTION_SOFT * m22 / det0, k.FRICTION_SOFT * m11 / det0
+    e_x = i11 * f_slider + i12 * f_hinge + k.FRICTION_B * x_dot
+    e_t = i12 * f_slider + i22 * f_hinge + k.FRICTION_B * theta_dot
+    mu_x, mu_t = p[k.CPP_SLIDER_FRICTION], p[k.CPP_HINGE_FRICTION]
+    lx = lt = 0.0
+    for _ in range(sweeps):
+        if mu_x > 0.0:
+            lx = min(max(lx - (e_x + (i11 + r_x) * lx + i12 * lt) / (i11 + r_x), -mu_x), mu_x)
+        if mu_t > 0.0:
+            lt = min(max(lt - (e_t + i12 * lx + (i22 + r_t) * lt) / (i22 + r_t), -mu_t), mu_t)
+    return lx, lt
+
+
+@pytest.mark.parametrize("joints", [(0.3, 0.0), (0.0, 0.02), (0.3, 0.02)])
+def test_the_friction_solve_stops_at_its_fixed_point_with_the_full_solves_forces(joints):
+    from smcsim import kernels
+    from smcsim.kernels import cartpole as k
+
+    rng = np.random.default_rng(7)
+    p = np.zeros((len(kernels.PLANT_COLUMNS[kernels.CARTPOLE]), 1))
+    p[[k.CP_CART, k.CP_POLE, k.CP_INERTIA, k.CP_COM], 0] = (1.0, 0.1, 0.006, 0.3)
+    p[k.CPP_SLIDER_FRICTION, 0], p[k.CPP_HINGE_FRICTION, 0] = joints
+    for _ in range(200):
+        fs, fh, xd, td, theta = rng.normal(size=5) * (2.0, 0.2, 0.05, 0.5, 1.0)
+        m12 = 0.1 * 0.3 * np.cos(theta)
+        got = k._friction(p, 0, fs, fh, xd, td, m12)
+        assert got == _sweeps(p[:, 0], fs, fh, xd, td, m12, k.FRICTION_SWEEPS)
+
+
 def test_a_model_with_other_friction_constraints_is_refused():
     from smcsim.plants.mjcf import build_spec
 

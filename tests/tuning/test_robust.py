@@ -349,3 +349,18 @@ def test_robust_tuning_cli_prints_the_held_out_table_and_writes_the_trace(tmp_pa
     assert main(again) == 0
     report2 = json.loads((tmp_path / "u.json").read_text())
     assert report2["holdout"]["gains"][str(out)]["gains"] == report["best_gains"]
+
+
+def test_the_held_out_draw_without_its_cost_is_simulated_once(monkeypatch):
+    from smcsim.tuning import problem as tuning_problem
+    from smcsim.tuning.robust import holdout_report
+
+    config = smcsim.load("vdp-track", {"duration": 3.0, "transient": 1.0})
+    problem = TuningProblem(config, "pid-smc", Space.make(["k"]))
+    env = Envelope(("true_stiffness=*0.8:1.2",), None, holdout=6)
+    gains = {"tuned": {"k": 3.0}}
+    with_cost = holdout_report(problem, "pid-smc", env, 0, gains)[0]["tuned"]
+    monkeypatch.setattr(tuning_problem, "simulate_sums", None)  # a cost run would fail
+    alone = holdout_report(problem, "pid-smc", env, 0, gains, cost=False)[0]["tuned"]
+    assert "risk_cost" in with_cost and "risk_cost" not in alone
+    assert alone["successes"] == with_cost["successes"] and alone["samples"] == 6
