@@ -92,6 +92,10 @@ ChunkArgs = namedtuple(
         "w0",
         "w1",
         "phi",
+        # sensor noise: whether there is any, and each period's (nt, n, nx) added to the
+        # state the controller reads (one (1, 1, nx) placeholder without)
+        "noisy",
+        "noise",
     ),
 )
 
@@ -174,6 +178,8 @@ def _closed_loop(kind):
         w0 = args.w0
         w1 = args.w1
         phi = args.phi
+        noisy = args.noisy
+        noise = args.noise
         nx = xs.shape[0]
         shared = dist.shape[1] == 1
         block_dist = np.empty((nsub, xs.shape[1]))  # this period's disturbance of the block
@@ -192,19 +198,26 @@ def _closed_loop(kind):
             ended = False
             for b in range(live):
                 i = rows[b]
+                # the true output (recorded), and what the controller reads: the state
+                # plus this period's sensor noise where there is some
                 y = xs[oi, b]
+                ym = y + noise[k, i, oi] if noisy else y
                 if wrap:
                     y = np.pi - np.mod(np.pi - y, 2.0 * np.pi)
+                    ym = np.pi - np.mod(np.pi - ym, 2.0 * np.pi) if noisy else y
                 y_dot = xs[vi, b] if vi >= 0 else 0.0
-                e = r - y
+                if noisy and vi >= 0:
+                    y_dot += noise[k, i, vi]
+                e = r - ym  # the law's error
                 e_dot = r_dot - y_dot
+                e_true = r - y
                 # one call per plant, not affine(kind, ...): numba then types only this
                 # plant's model (the dispatch costs 0.1 s of every cold compile)
                 if kind == TANK:
                     u, u_eq, u_sw, s, direction = law_row(
                         tank_affine,
                         kind,
-                        y,
+                        ym,
                         y_dot,
                         e,
                         e_dot,
@@ -219,12 +232,16 @@ def _closed_loop(kind):
                         input_sign,
                     )
                 elif kind == CARTPOLE and swinging:
+                    cart_x, cart_v = xs[0, b], xs[2, b]
+                    if noisy:
+                        cart_x += noise[k, i, 0]
+                        cart_v += noise[k, i, 2]
                     u, u_eq, u_sw, s, mode = swingup_row(
                         i,
-                        y,
+                        ym,
                         y_dot,
-                        xs[0, b],
-                        xs[2, b],
+                        cart_x,
+                        cart_v,
                         sw,
                         swing_state,
                         laws,
@@ -239,7 +256,7 @@ def _closed_loop(kind):
                     u, u_eq, u_sw, s, direction = law_row(
                         cartpole_affine,
                         kind,
-                        y,
+                        ym,
                         y_dot,
                         e,
                         e_dot,
@@ -257,7 +274,7 @@ def _closed_loop(kind):
                     u, u_eq, u_sw, s, direction = law_row(
                         vdp_affine,
                         kind,
-                        y,
+                        ym,
                         y_dot,
                         e,
                         e_dot,
@@ -291,7 +308,7 @@ def _closed_loop(kind):
                         state_out[i, k, c] = xs[c, b]
                     signals[OUTPUT, i, k] = y
                     signals[REFERENCE, i, k] = r
-                    signals[ERROR, i, k] = e
+                    signals[ERROR, i, k] = e_true
                     signals[SLIDING, i, k] = s
                     signals[CONTROL, i, k] = u
                     signals[CONTROL_EQ, i, k] = u_eq
@@ -301,7 +318,7 @@ def _closed_loop(kind):
                     signals[ERROR_RATE, i, k] = e_dot if vi >= 0 else np.nan
                 else:
                     cart = xs[0, b] if kind == CARTPOLE else 0.0
-                    add_sample(sums, i, k, e, actuated, s, cart, late_from, w0, w1, phi[i])
+                    add_sample(sums, i, k, e_true, actuated, s, cart, late_from, w0, w1, phi[i])
                 if np.abs(applied) < RUNAWAY:
                     command[b] = actuated
                 else:

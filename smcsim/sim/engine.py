@@ -228,7 +228,6 @@ def _prepare(
         (law_compiled or swinging)
         and (spec.track_limit is None or plant.kernel == kernels.CARTPOLE)
         and (spec.delay is None or not (np.asarray(spec.delay) % nsub).any())
-        and spec.sensor_noise is None
         and fused.supported(plant, controller)
     )
     if not allocate:

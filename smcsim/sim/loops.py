@@ -105,6 +105,9 @@ def run_compiled(loop: Loop) -> None:
     sums = np.zeros((1, 1)) if trace else loop.sums
     windows = loop.windows or SumWindows()
     phi = np.zeros(1) if trace else np.asarray(loop.boundary_layer, dtype=np.float64)
+    noisy = loop.noise is not None
+    nx = loop.x0.shape[1]
+    noise = np.zeros((1, 1, nx)) if not noisy else np.ascontiguousarray(loop.noise, dtype=float)
     lo, hi = loop.control_limits if loop.control_limits is not None else (-np.inf, np.inf)
     ref = references.table(loop.reference, time)
     truth = np.asarray(plant.row_params(n, h), dtype=np.float64)  # (n, k)
@@ -195,6 +198,8 @@ def run_compiled(loop: Loop) -> None:
             w0=windows.w0,
             w1=windows.w1,
             phi=phi,
+            noisy=noisy,
+            noise=noise,
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 

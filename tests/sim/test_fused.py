@@ -331,3 +331,37 @@ def test_a_delay_of_whole_periods_runs_in_the_compiled_loop_as_in_the_period_loo
     np.testing.assert_allclose(whole.applied, period.applied, rtol=0, atol=1e-12)
     assert whole.applied[0, 0] == 0.0 and whole.applied[1, 0] != 0.0  # in transit, or not
     assert whole.status == period.status
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides", "controller"),
+    [
+        ("vdp-track", {"duration": 4.0, "noise_x1": 0.01, "noise_x2": 0.1}, "pid-smc"),
+        ("tank-leak", {"duration": 120.0, "noise_level": 0.2}, "pid-smc"),
+        (
+            "cartpole-balance-rig",
+            {"plant": "twin", "duration": 3.0, "noise_theta": 1e-3, "noise_x_dot": 1e-2},
+            "swingup",
+        ),
+    ],
+)
+def test_sensor_noise_runs_in_the_whole_compiled_loop_as_in_python(
+    name, overrides, controller, monkeypatch
+):
+    from smcsim.sim import engine
+
+    calls = []
+    compiled = engine.run_compiled
+    monkeypatch.setattr(engine, "run_compiled", lambda loop: calls.append(1) or compiled(loop))
+    setup = sc.build(sc.load(name, overrides), controller, n=3)
+    assert setup.spec.sensor_noise is not None
+    whole = simulate(setup.spec, setup.controller)
+    assert calls  # the whole loop ran compiled
+    period = simulate(setup.spec, setup.controller, compiled=False)
+    assert_same_trajectories(whole, period)
+    # the noise reached the law, not the recorded output
+    quiet_config = sc.load(name, {k: v for k, v in overrides.items() if not k.startswith("noise")})
+    quiet = simulate(sc.build(quiet_config, controller, n=3).spec, setup.controller)
+    assert not np.allclose(whole.control, quiet.control)
+    if name != "cartpole-balance-rig":  # (the cart-pole's output is theta, wrapped)
+        np.testing.assert_array_equal(whole.output, whole.state[:, :, 0])

@@ -151,7 +151,11 @@ def test_a_tuning_population_is_capped_only_where_its_loop_keeps_a_trace():
     from smcsim.tuning import TuningProblem
     from smcsim.tuning.problem import Space
 
-    for overrides, capped in (({}, False), ({"noise_x1": 0.001}, True)):
+    for overrides, capped in (
+        ({}, False),
+        ({"noise_x1": 0.001}, False),
+        ({"delay_steps": 1}, True),
+    ):
         problem = TuningProblem(sc.load("vdp-track", overrides), "pid-smc", Space.make(["k"]))
         if capped:
             with pytest.raises(ValueError, match="GiB of trace"):

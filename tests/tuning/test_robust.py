@@ -206,9 +206,10 @@ def test_every_backend_scores_a_population_bit_for_bit_alike():
 
 
 def _long_problem() -> tuple[TuningProblem, np.ndarray, np.ndarray]:
-    """60 s runs on 40 plants: about 3.5 s for eight points here, long enough for a kill to
-    land in the middle of a block. The problem, the points and their costs here."""
-    config = smcsim.load("vdp-track", {**VDP, "duration": 60.0})
+    """60 s runs on 40 plants in the Python loop (a delay that splits a period): about 3.5 s
+    for eight points here, long enough for a kill to land in the middle of a block. The
+    problem, the points and their costs here."""
+    config = smcsim.load("vdp-track", {**VDP, "duration": 60.0, "delay_steps": 1})
     config, cases = plant_cases(config, "pid-smc", Envelope(VARY, 20), 4)
     problem = TuningProblem(config, "pid-smc", Space.make(PARAMS), cases)
     values = _points(8)

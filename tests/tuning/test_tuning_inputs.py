@@ -96,10 +96,10 @@ def test_the_whole_checkpoint_still_resumes(tmp_path, checkpoint, capsys):
         (["--iters", "0"], r"--iters must be a whole number in \[1, 10000\]"),
         (["--subpops", "0"], r"--subpops must be a whole number in \[1, 100000\]"),
         (["--subpops", "60"], r"--subpops must be at most --particles \(50\)"),
-        # a traced loop (sensor noise: the Python loop) has a memory cap; a compiled one
-        # keeps no trace while tuning
+        # a traced loop (a delay that splits a period: the Python loop) has a memory cap;
+        # a compiled one keeps no trace while tuning
         (
-            ["--particles", "100000", "--set", "noise_x1=0.001"],
+            ["--particles", "100000", "--set", "delay_steps=1"],
             r"100000 runs of 2000 control periods need 19\.4 GiB",
         ),
     ],
