@@ -26,7 +26,8 @@ from smcsim.io import atomic_write_json
 from smcsim.result import SIGNALS
 from smcsim.sim import engine
 from smcsim.sim.engine import simulate, simulate_sums
-from smcsim.tuning.cap import quadratic_cost, row_sums
+from smcsim.sim.sums import row_sums
+from smcsim.tuning.cap import quadratic_cost
 
 COMMAND = "python benchmarks/bench_sums.py --json docs/results/bench_sums.json"
 WEIGHTS = {"effort": 7.93e-07, "chatter": 3.07e-4}  # the tank task's (docs/benchmark.md)

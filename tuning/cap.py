@@ -12,19 +12,9 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from smcsim._validate import check_range
+from smcsim.sim.sums import row_sums
 
 __all__ = ["CostCap", "quadratic_cost"]
-
-
-def row_sums(a: np.ndarray) -> np.ndarray:
-    """The sum of each row of ``a`` ``(n, k)``, added in order. numpy's ``sum`` adds in
-    SIMD blocks whose split depends on where a row starts in memory, so a run's cost
-    would change in its last bit with the size of its batch; this does not (a point costs
-    the same on every backend, bit for bit)."""
-    a = np.atleast_2d(a)
-    if a.shape[1] == 0:
-        return np.zeros(a.shape[0])
-    return np.cumsum(a, axis=1)[:, -1]
 
 
 def quadratic_cost(

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smcsim.tuning.cap import row_sums
+from smcsim.sim.sums import row_sums
 
 __all__ = ["RISKS", "Risk"]
 

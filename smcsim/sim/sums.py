@@ -15,7 +15,7 @@ import numpy as np
 from smcsim.kernels import sums as ks
 from smcsim.result import Status
 
-__all__ = ["RunSums", "SumWindows", "from_trace"]
+__all__ = ["RunSums", "SumWindows", "from_trace", "row_sums"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,17 @@ def finish(raw: np.ndarray, dt: float, nt: int) -> dict[str, np.ndarray]:
     }
 
 
+def row_sums(a: np.ndarray) -> np.ndarray:
+    """The sum of each row of ``a`` ``(n, k)``, added in order. numpy's ``sum`` adds in
+    SIMD blocks whose split depends on where a row starts in memory, so a run's cost
+    would change in its last bit with the size of its batch; this does not (a point costs
+    the same on every backend, bit for bit, and the compiled loop's sums are these)."""
+    a = np.atleast_2d(a)
+    if a.shape[1] == 0:
+        return np.zeros(a.shape[0])
+    return np.cumsum(a, axis=1)[:, -1]
+
+
 def from_trace(
     error: np.ndarray,
     applied: np.ndarray,
@@ -106,31 +117,29 @@ def from_trace(
     """The raw sums (rows of :data:`smcsim.kernels.sums.SUM_COLUMNS`) of traced runs:
     ``error``, ``applied``, ``sliding`` and ``cart`` (``None``: no cart) ``(n, nt)``, each run
     up to its ``valid`` samples. The reference of :func:`smcsim.kernels.sums.add_sample`,
-    column by column in the same order."""
-    n = error.shape[0]
+    column by column in the same order (a sample past a run's end adds 0)."""
+    n, nt = error.shape
+    valid = np.asarray(valid)
+    kept = np.arange(nt)[None, :] < valid[:, None]  # (n, nt): the run's own samples
+    e = np.where(kept, error, 0.0)
+    u = np.where(kept, applied, 0.0)
+    jumps = np.where(kept[:, 1:], np.abs(np.diff(u, axis=1)), 0.0)  # at samples 1 ..
     raw = ks.start_sums(n)
-    for i in range(n):
-        m = int(valid[i])
-        e, u = error[i, :m], applied[i, :m]
-        raw[i, ks.S_E2] = _ordered_sum(e * e)
-        raw[i, ks.S_U2] = _ordered_sum(u * u)
-        jumps = np.abs(np.diff(u))
-        raw[i, ks.S_TV] = _ordered_sum(jumps)
-        raw[i, ks.S_LATE] = _ordered_sum(jumps[windows.late_from :])
-        if m:
-            raw[i, ks.S_LAST] = u[-1]
-        if cart is not None:
-            raw[i, ks.S_X2] = _ordered_sum(cart[i, :m] ** 2)
-        w = e[windows.w0 : min(windows.w1, m)]
-        if w.size:
-            raw[i, ks.S_MIN], raw[i, ks.S_MAX] = w.min(), w.max()
-        with np.errstate(invalid="ignore"):
-            inside = np.flatnonzero(np.abs(sliding[i, :m]) <= boundary_layer[i])
-        if inside.size:
-            raw[i, ks.S_REACH] = inside[0]
+    raw[:, ks.S_E2] = row_sums(e * e)
+    raw[:, ks.S_U2] = row_sums(u * u)
+    raw[:, ks.S_TV] = row_sums(jumps)
+    raw[:, ks.S_LATE] = row_sums(jumps[:, windows.late_from :])
+    ended = valid > 0
+    raw[ended, ks.S_LAST] = u[ended, valid[ended] - 1]
+    if cart is not None:
+        raw[:, ks.S_X2] = row_sums(np.where(kept, cart, 0.0) ** 2)
+    if windows.w1 > windows.w0:
+        window = kept[:, windows.w0 : windows.w1]
+        ew = error[:, windows.w0 : windows.w1]
+        raw[:, ks.S_MIN] = np.where(window, ew, np.inf).min(axis=1)
+        raw[:, ks.S_MAX] = np.where(window, ew, -np.inf).max(axis=1)
+    with np.errstate(invalid="ignore"):
+        inside = kept & (np.abs(sliding) <= boundary_layer[:, None])
+    reached = inside.any(axis=1)
+    raw[reached, ks.S_REACH] = inside[reached].argmax(axis=1)
     return raw
-
-
-def _ordered_sum(a: np.ndarray) -> float:
-    """``a``'s sum added in order (numpy's ``sum`` adds in blocks)."""
-    return float(np.cumsum(a)[-1]) if a.size else 0.0
