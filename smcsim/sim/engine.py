@@ -163,7 +163,8 @@ def simulate_sums(
         raw = loop.sums
     else:
         result = _traced(spec, controller, loop, whole_loop, warnings)
-        cart = result.state_of("cart_position_m") if plant_has_cart(spec.plant) else None
+        names = result.state_names
+        cart = result.state_of("cart_position_m") if "cart_position_m" in names else None
         raw = from_trace(
             result.error, result.applied, result.sliding, cart, loop.valid, boundary, windows
         )
@@ -180,17 +181,37 @@ def simulate_sums(
     )
 
 
-def plant_has_cart(plant: Any) -> bool:
-    """Whether ``plant``'s state starts with a cart's position."""
-    return tuple(plant.state_names[:1]) == ("cart_position_m",)
-
-
 def compiles_whole_loop(
     spec: SimSpec, controller: Controller, compiled: bool | None = None
 ) -> bool:
     """Whether :func:`simulate` runs this closed loop as one compiled call (then
     :func:`simulate_sums` keeps no trace)."""
-    return _prepare(spec, controller, None, compiled, None, None, allocate=False)[1]
+    if not isinstance(spec, SimSpec):
+        raise TypeError(f"spec must be a SimSpec, got {type(spec).__name__}")
+    _check_controller(spec, controller)
+    return _loop_form(spec, controller, compiled)[1]
+
+
+def _loop_form(
+    spec: SimSpec, controller: Controller, compiled: bool | None
+) -> tuple[bool, bool, Controller]:
+    """Whether the law runs compiled, whether the whole loop does, and the controller as
+    it runs (the swing-up wrapped for its compiled step)."""
+    if compiled is not None:
+        check_kind(compiled, "compiled", bool, "True, False or None")
+    law_compiled = compiled is not False and fused.compilable(controller)
+    swinging = compiled is not False and fused.swingup_compilable(controller)
+    if swinging:
+        controller = fused.CompiledSwingUp(controller, spec.n)  # one compiled call a period
+    elif compiled and not law_compiled:
+        raise ValueError("this controller has no compiled form")
+    whole_loop = (
+        (law_compiled or swinging)
+        and (spec.track_limit is None or spec.plant.kernel == kernels.CARTPOLE)
+        and (spec.delay is None or not (np.asarray(spec.delay) % spec.nsub).any())
+        and fused.supported(spec.plant, controller)
+    )
+    return law_compiled, whole_loop, controller
 
 
 def _prepare(
@@ -200,7 +221,6 @@ def _prepare(
     compiled: bool | None,
     stop: StopRule | SumStopRule | None,
     windows: SumWindows | None,
-    allocate: bool = True,
 ) -> tuple[Loop, bool, Controller]:
     """The checked inputs of one call: its :class:`Loop` (the trace allocated unless the
     whole loop runs compiled with ``windows``: sums then), whether the whole loop runs
@@ -208,30 +228,14 @@ def _prepare(
     if not isinstance(spec, SimSpec):
         raise TypeError(f"spec must be a SimSpec, got {type(spec).__name__}")
     _check_controller(spec, controller)
-    if compiled is not None:
-        check_kind(compiled, "compiled", bool, "True, False or None")
     if progress is not None:
         check_callable(progress, "progress")
     plant, x0 = spec.plant, spec.x0
-    nsub, nt = spec.nsub, spec.nt
-    control_period, physics_step = spec.control_period, spec.physics_step
+    nt, control_period, physics_step = spec.nt, spec.control_period, spec.physics_step
     n, nx = x0.shape
     if isinstance(stop, SizedStopRule) and stop.runs != n:
         raise ValueError(f"the stop rule covers {stop.runs} runs; the simulation has {n}")
-    law_compiled = compiled is not False and fused.compilable(controller)
-    swinging = compiled is not False and fused.swingup_compilable(controller)
-    if swinging:
-        controller = fused.CompiledSwingUp(controller, n)  # one compiled call a period
-    elif compiled and not law_compiled:
-        raise ValueError("this controller has no compiled form")
-    whole_loop = (
-        (law_compiled or swinging)
-        and (spec.track_limit is None or plant.kernel == kernels.CARTPOLE)
-        and (spec.delay is None or not (np.asarray(spec.delay) % nsub).any())
-        and fused.supported(plant, controller)
-    )
-    if not allocate:
-        return None, whole_loop, controller  # type: ignore[return-value]
+    law_compiled, whole_loop, controller = _loop_form(spec, controller, compiled)
     summed = whole_loop and windows is not None
     if stop is not None:
         needs = SumStopRule if summed else StopRule
@@ -261,7 +265,7 @@ def _prepare(
         controller=fused.CompiledController(controller, n) if law_compiled else controller,
         x0=x0,
         time=np.arange(nt) * control_period,
-        nsub=nsub,
+        nsub=spec.nsub,
         physics_step=physics_step,
         reference=spec.reference,
         disturbance=spec.disturbance,

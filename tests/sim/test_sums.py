@@ -26,11 +26,9 @@ CASES = [
 
 def _setup(name, overrides, controller, batch):
     config = sc.load(name, overrides)
-    n = 3 if batch is None else len(next(iter(batch.values())))
-    arrays = None if batch is None else {k: np.asarray(v, dtype=float) for k, v in batch.items()}
-    if batch is None:
-        arrays = {"true_pole_mass": np.array([0.1, 0.13, 0.07])}
-    return config, sc.build(config, controller, n=n, batch=arrays)
+    batch = batch or {"true_pole_mass": [0.1, 0.13, 0.07]}
+    arrays = {k: np.asarray(v, dtype=float) for k, v in batch.items()}
+    return config, sc.build(config, controller, n=len(next(iter(arrays.values()))), batch=arrays)
 
 
 def _windows(config):
