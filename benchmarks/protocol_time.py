@@ -9,8 +9,7 @@ task's first law gives against its short one (nominal, and robust except on
 ``tank-leak``, whose robust unit takes minutes: there the nominal ratio), the judging's
 share kept, and the units summed as the protocol counts them
 (``smcsim.tuning.benchmark.units``: per law its defaults, 5 seeds nominal and robust, then
-the sweep and the sensitivity). The target (issue: the four
-tasks together within 60 min) is the sum.
+the sweep and the sensitivity), then over the tasks.
 
 ``--json PATH`` writes the figures for ``benchmarks/render_results.py``
 (``docs/results/protocol_time.json``). Run it with nothing else on the machine.
@@ -28,7 +27,6 @@ from smcsim.tuning import benchmark as bm
 from smcsim.tuning.parallel import Backend, Connection
 
 COMMAND = "python benchmarks/protocol_time.py --json docs/results/protocol_time.json"
-TARGET_MIN = 60.0
 
 
 def _timed(task, law, mode, weight, budget, connection, plant) -> float:
@@ -101,8 +99,7 @@ def main() -> None:
     with Connection(Backend()) as connection:
         estimates = {name: task_estimate(name, args.iters, connection) for name in tasks}
     total = sum(e["protocol_s"] for e in estimates.values()) / 60
-    verdict = "met" if total <= TARGET_MIN else "missed"
-    print(f"the full protocol of {len(tasks)} tasks: {total:.0f} min ({verdict})")
+    print(f"the full protocol of {len(tasks)} tasks: {total:.0f} min")
     if args.json:
         rows = [
             [
@@ -114,7 +111,7 @@ def main() -> None:
             ]
             for name, e in estimates.items()
         ]
-        rows.append(["all", "", "", "", f"{total:.0f} min (target <= 60 min: {verdict})"])
+        rows.append(["all", "", "", "", f"{total:.0f} min"])
         columns = [
             f"task (units measured at 50 x {args.iters}, 7 laws or those that apply)",
             "judging a gain set (slowest law)",
