@@ -297,9 +297,12 @@ def _closed_loop(kind):
                 # the command the plant gets: the one of delay[i] periods before (0 until
                 # the first arrives), through the run's ring of commands in transit
                 size = ring.shape[1]
-                ring[i, k % size] = applied
-                late = k - delay[i]
-                actuated = ring[i, late % size] if late >= 0 else 0.0
+                if size == 1:  # no delay: the command acts in its own period
+                    actuated = applied
+                else:
+                    ring[i, k % size] = applied
+                    late = k - delay[i]
+                    actuated = ring[i, late % size] if late >= 0 else 0.0
                 if trace:
                     dmean = 0.0
                     for j in range(nsub):
