@@ -63,6 +63,7 @@ __all__ = [
     "DEFAULT_LAWS",
     "LAWS",
     "MODES",
+    "TANK_PROTOCOL",
     "TASKS",
     "TERM_SHARE",
     "Budget",
@@ -164,6 +165,22 @@ class Task:
         return task_weights(self.config(), self.control_scale, self.terms)
 
 
+# The tank task's protocol (ours): the scenario's set point step, leak and end 5 times
+# closer (80, 160 and 240 s, each set point judged over its last 40 s; the inflow limit
+# lets a law settle within about 40 s) and every law sampled at 0.025 s instead of the
+# paper's 0.01 s (the paper's PID-SMC gains keep their ISE and steady TV). 12.5 times fewer
+# control periods a run, so that the full protocol fits the hour; benchmarks/
+# tank_protocol.py compares the verdict with the scenario's own 1200 s at 0.01 s.
+TANK_PROTOCOL: Mapping[str, Any] = {
+    "duration": 240.0,
+    "ref_times": "0,80",
+    "leak_time": 160.0,
+    "success_window": 40.0,
+    "transient": 40.0,
+    "control_period": 0.025,
+    "physics_step": 0.025,
+}
+
 TASKS: dict[str, Task] = {
     "cartpole-balance-rig": Task(
         "cartpole-balance-rig",
@@ -191,11 +208,12 @@ TASKS: dict[str, Task] = {
     ),
     "tank-leak": Task(
         "tank-leak",
-        {},
+        TANK_PROTOCOL,
         355.0,
         ("true_discharge=*0.8:1.2", "true_radius=*0.95:1.05"),
         "the paper's inflow limit [0, 400] L/h; holding 35 cm against the outflow and the "
-        "leak takes (55 + 5) sqrt(35) = 355 L/h",
+        "leak takes (55 + 5) sqrt(35) = 355 L/h; the scenario's events 5 times closer and "
+        "sampled at 0.025 s (ours, every law alike: TANK_PROTOCOL)",
     ),
 }
 
