@@ -12,8 +12,10 @@ The strong model-based baseline of every plant (``lqr``):
 
 ``K`` minimises ``sum z' Q z + u' R u`` over the sampled loop: the continuous model is
 held over the control period (the matrix exponential of ``[[A, B], [0, 0]] T``) and the
-discrete algebraic Riccati equation solved (:func:`discrete_lqr`). A test checks the
-gain against a DARE solved independently, by iterating the Riccati difference equation.
+discrete algebraic Riccati equation solved (:func:`discrete_lqr`, by the compiled
+doubling of :mod:`smcsim.kernels.riccati`, scipy's solver where that does not converge;
+the hold of one model and period is computed once). A test checks the gain against a
+DARE solved independently, by iterating the Riccati difference equation.
 """
 
 from __future__ import annotations
@@ -28,18 +30,50 @@ from smcsim.control.controllers import ControllerState, ControlOutput, integrate
 from smcsim.plants.base import NominalModel
 from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
 
-__all__ = ["CartPoleLQR", "LinearisingLQR", "discrete_lqr", "zero_order_hold"]
+__all__ = ["CartPoleLQR", "LinearisingLQR", "discrete_lqr", "solve_dare", "zero_order_hold"]
 
 
 def zero_order_hold(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(Ad, Bd)`` of ``z' = A z + B u`` with ``u`` held over ``period`` s."""
-    import scipy.linalg  # loaded with the first LQR, not with smcsim
+    """``(Ad, Bd)`` of ``z' = A z + B u`` with ``u`` held over ``period`` s (each model and
+    period computed once in a process: a tuning run's designs share their model)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    key = (a.shape, b.shape, a.tobytes(), b.tobytes(), float(period))
+    held = _HELD.get(key)
+    if held is None:
+        import scipy.linalg  # loaded with the first LQR, not with smcsim
 
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    hold = scipy.linalg.expm(block * period)
-    return hold[:n, :n], hold[:n, n:]
+        n, m = b.shape
+        block = np.zeros((n + m, n + m))
+        block[:n, :n], block[:n, n:] = a, b
+        hold = scipy.linalg.expm(block * period)
+        if len(_HELD) >= _DESIGNS_KEPT:
+            _HELD.clear()
+        held = _HELD[key] = (hold[:n, :n], hold[:n, n:])
+    return held[0].copy(), held[1].copy()
+
+
+def solve_dare(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The stabilising solution ``X`` of the discrete algebraic Riccati equation of ``(A, B)``
+    with weights ``Q, R``: the compiled doubling (:func:`smcsim.kernels.riccati.dare`), or
+    ``scipy.linalg.solve_discrete_are`` where the doubling does not converge."""
+    from smcsim.kernels.riccati import dare
+
+    a, b, q, r = (np.ascontiguousarray(m, dtype=float) for m in (a, b, q, r))
+    try:
+        x, converged = dare(a, b, q, r, DARE_TOL, DARE_MAX_ITER)
+    except np.linalg.LinAlgError:
+        converged = False
+    if converged:
+        return x
+    import scipy.linalg
+
+    return scipy.linalg.solve_discrete_are(a, b, q, r)
+
+
+# the doubling's stop (relative change of an iterate) and its most iterations: it converges
+# quadratically: 26 iterations cover a closed loop whose slowest pole is at 1 - 1e-6
+DARE_TOL = 1e-12
+DARE_MAX_ITER = 100
 
 
 def discrete_lqr(
@@ -47,10 +81,8 @@ def discrete_lqr(
 ) -> np.ndarray:
     """The gain ``K`` (``u = -K z``) of the discrete LQR of ``z' = A z + B u`` sampled
     with a zero-order hold over ``period``, weights ``Q`` on the state and ``R`` on ``u``."""
-    import scipy.linalg
-
     ad, bd = zero_order_hold(a, b, period)
-    riccati = scipy.linalg.solve_discrete_are(ad, bd, q, r)
+    riccati = solve_dare(ad, bd, q, r)
     return np.linalg.solve(r + bd.T @ riccati @ bd, bd.T @ riccati @ ad)
 
 
@@ -83,8 +115,10 @@ def _designs(rows: list[tuple[float, ...]], design) -> list[np.ndarray]:
     return out
 
 
-# the designs made in this process, by the designing method and its row (with the period)
+# the designs made in this process, by the designing method and its row (with the period),
+# and the holds, by the model and the period
 _DESIGNED: dict[tuple, np.ndarray] = {}
+_HELD: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 _DESIGNS_KEPT = 100_000
 
 
@@ -94,15 +128,13 @@ def _cart_integral_design(
     """The gain ``(K, k_i)`` of the sampled cart-pole ``(Ad, Bd)`` augmented with the
     cart's integral ``xi[k+1] = xi[k] + T x[k]`` (the rectangle rule the controller
     integrates with), weight ``q_int`` on ``xi``."""
-    import scipy.linalg
-
     a5 = np.zeros((5, 5))
     a5[:4, :4] = ad
     a5[4, 0], a5[4, 4] = period, 1.0
     b5 = np.vstack([bd, [[0.0]]])
     q5 = np.zeros((5, 5))
     q5[:4, :4], q5[4, 4] = q, q_int
-    riccati = scipy.linalg.solve_discrete_are(a5, b5, q5, r)
+    riccati = solve_dare(a5, b5, q5, r)
     return np.linalg.solve(r + b5.T @ riccati @ b5, b5.T @ riccati @ a5)[0]
 
 

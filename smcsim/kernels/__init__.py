@@ -12,6 +12,8 @@ reference it mirrors (named in brackets, below ``smcsim``):
 - ``laws``: the law table's laws, the integral and the super-twisting state
   (``control.controllers``, ``control.lqr``);
 - ``swingup``: the swing-up controller (``control.swingup``);
+- ``riccati``: the discrete Riccati equation of the LQR designs (``control.lqr``, scipy's
+  solver);
 - ``sums``: the running sums of a run that keeps no trace (``sim.sums.from_trace``);
 - ``loop``: the whole closed loop, one function per plant kind (``sim.loops.run_python``).
 

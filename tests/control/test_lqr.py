@@ -234,3 +234,55 @@ def test_each_distinct_design_is_solved_once(monkeypatch):
     params = CartPoleParams(pole_mass=np.array([0.1, 0.1, 0.12]))
     CartPoleLQR(params, 0.01, (3.0, 300.0, 10.0, 3.0), 0.1)
     assert len(solved) == 4  # two distinct models
+
+
+def _dare_residual(a, b, q, r, x) -> float:
+    k = np.linalg.solve(r + b.T @ x @ b, b.T @ x @ a)
+    return float(np.abs(a.T @ x @ a - a.T @ x @ b @ k + q - x).max() / np.abs(x).max())
+
+
+def test_the_compiled_riccati_solver_is_scipys_on_random_systems():
+    """The doubling (smcsim.kernels.riccati.dare) against its reference,
+    scipy.linalg.solve_discrete_are, on 200 random pairs of 2 to 5 states: the same
+    solution to 1e-8 and a residual as small as scipy's or smaller."""
+    import scipy.linalg
+
+    from smcsim.control.lqr import DARE_MAX_ITER, DARE_TOL
+    from smcsim.kernels.riccati import dare
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(200):
+        n = int(rng.integers(2, 6))
+        a = rng.normal(size=(n, n)) * 0.6
+        b = rng.normal(size=(n, 1))
+        q = np.diag(rng.uniform(1e-4, 10.0, n))
+        r = np.array([[10.0 ** rng.uniform(-4, 2)]])
+        reference = scipy.linalg.solve_discrete_are(a, b, q, r)
+        x, converged = dare(a, b, q, r, DARE_TOL, DARE_MAX_ITER)
+        assert converged
+        np.testing.assert_allclose(x, reference, rtol=0, atol=1e-8 * np.abs(reference).max())
+        ours, theirs = (_dare_residual(a, b, q, r, m) for m in (x, reference))
+        assert ours <= max(theirs, 1e-12)
+        checked += 1
+    assert checked == 200
+
+
+def test_the_riccati_solver_falls_back_to_scipy_where_doubling_cannot_converge():
+    """An unstable mode the input cannot reach has no stabilising solution: the doubling
+    says it did not converge, and solve_dare gives scipy's answer (its error)."""
+    import scipy.linalg
+
+    from smcsim.control.lqr import solve_dare
+    from smcsim.kernels.riccati import dare
+
+    a = np.diag([1.5, 0.5])
+    b = np.array([[0.0], [1.0]])
+    q, r = np.eye(2), np.eye(1)
+    _, converged = dare(a, b, q, r, 1e-12, 100)
+    assert not converged
+    with pytest.raises((ValueError, np.linalg.LinAlgError)) as ours:
+        solve_dare(a, b, q, r)
+    with pytest.raises((ValueError, np.linalg.LinAlgError)) as theirs:
+        scipy.linalg.solve_discrete_are(a, b, q, r)
+    assert type(ours.value) is type(theirs.value)
