@@ -1,6 +1,6 @@
 """A tuner's cost from the compiled loop's running sums against the cost from a trace,
-measured in one run on the benchmark's longest episode (``tank-leak``: 1200 s at 0.01 s,
-120 000 control periods a run).
+measured in one run on the longest episode of the scenarios (``tank-leak`` as it stands:
+1200 s at 0.01 s, 120 000 control periods a run).
 
 - 50 gain sets on the nominal tank (a nominal tuning call at the paper's population): the
   trace, then the cost in numpy (what the tuner did before), against the loop's sums
@@ -30,7 +30,7 @@ from smcsim.sim.sums import row_sums
 from smcsim.tuning.cap import quadratic_cost
 
 COMMAND = "python benchmarks/bench_sums.py --json docs/results/bench_sums.json"
-WEIGHTS = {"effort": 7.93e-07, "chatter": 3.07e-4}  # the tank task's (docs/benchmark.md)
+WEIGHTS = {"effort": 7.93e-07, "chatter": 3.07e-4}  # task_weights of the 1200 s scenario
 
 
 def _gains(n: int, seed: int) -> dict[str, np.ndarray]:

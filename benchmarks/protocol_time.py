@@ -5,9 +5,8 @@ and ``--iters`` iterations, as ``smcsim benchmark`` runs it (the cart-pole tasks
 the twin and judged on MuJoCo): a nominal tuning without its held-out judging (a sweep or
 sensitivity unit), one with it, and a robust tuning with it. The tuning's share of each
 is scaled to the protocol's 90 iterations, by the ratio that one real 50 x 90 unit of the
-task's first law gives against its short one (nominal, and robust except on
-``tank-leak``, whose robust unit takes minutes: there the nominal ratio), the judging's
-share kept, and the units summed as the protocol counts them
+task's first law gives against its short one (nominal and robust), the judging's share
+kept, and the units summed as the protocol counts them
 (``smcsim.tuning.benchmark.units``: per law its defaults, 5 seeds nominal and robust, then
 the sweep and the sensitivity), then over the tasks.
 
@@ -47,9 +46,6 @@ def task_estimate(name: str, iters: int, connection: Connection) -> dict:
     _timed(task, first, "defaults", "", budget, connection, plant)  # compiles
     ratio = {}
     for mode in ("nominal", "robust"):
-        if mode == "robust" and name == "tank-leak":
-            ratio[mode] = ratio["nominal"]
-            continue
         short = _timed(task, first, mode, "effort", budget, connection, plant)
         ratio[mode] = _timed(task, first, mode, "effort", long, connection, plant) / short
     print(f"{name}: a 50 x 90 unit / a 50 x {iters} one: {ratio}", flush=True)
