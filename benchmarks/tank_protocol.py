@@ -1,15 +1,16 @@
 """The tank task's protocol against the scenario's own: the benchmark's verdict on
-``tank-leak`` as the benchmark runs it (``smcsim.tuning.benchmark.TANK_PROTOCOL``: the
-events 5 times closer, 240 s at 0.025 s) and on the scenario as it stands (1200 s at the
-paper's 0.01 s, 12.5 times the control periods a run), on the same reduced budget,
-measured in one run.
+``tank-leak`` as the benchmark runs it (``smcsim.tuning.benchmark.TANK_PROTOCOL``) and on
+the scenario as it stands (1200 s at the paper's 0.01 s), on a subset of the protocol
+measured in one run: each law's untuned gains and its first seed's nominal tuning at the
+protocol's MPSO 50 x 90, each judged on the nominal tank and on the seed's 200 held-out
+tanks.
 
 The benchmark shortens the tank so that its full protocol fits the hour
 (``docs/benchmark.md``, "Cost"); this script is the check that the shorter task gives the
 verdict the longer one gives: per law and gain set, the nominal ISE, the steady TV (over
-windows of 1100 s and 200 s: a law that moves only at the set point step has the same
-TV in both, a chattering law's grows with the window) and the held-out success of each,
-the laws' order by tuned cost, and the wall time of each benchmark.
+the two tasks' steady windows: a law that moves only at the set point step has the same
+TV in both, a chattering law's grows with the window), the nominal and the held-out
+success, the laws' order by tuned cost, and the wall time of each.
 
 ``--json PATH`` writes the figures for ``benchmarks/render_results.py``
 (``docs/results/tank_protocol.json``). Run it with nothing else on the machine.
@@ -27,8 +28,8 @@ from smcsim.io import atomic_write_json
 from smcsim.tuning import benchmark as bm
 
 COMMAND = "python benchmarks/tank_protocol.py --json docs/results/tank_protocol.json"
-# the docs' reduced budget (docs/benchmark.md)
-BUDGET = bm.Budget(particles=10, iters=10, seeds=2, samples=2, holdout=50, sweep=(0.0, 10.0))
+# the protocol's tuning and held-out draw, on its first seed and nominal tuning alone
+BUDGET = bm.Budget(seeds=1, samples=0, sweep=(), sensitivity=())
 LONG = "tank-leak-1200s"
 
 
@@ -36,6 +37,15 @@ def _run(name: str) -> tuple[dict, float]:
     t0 = time.perf_counter()
     report = bm.run_benchmark(name, budget=BUDGET)
     return report, time.perf_counter() - t0
+
+
+def _nominal_success(report: dict) -> dict[str, bool]:
+    """Each unit's nominal success, by ``LAW.MODE`` (a law's ``/`` written ``-``)."""
+    return {
+        f"{r['law'].replace('/', '-')}.{r['mode']}": bool(r["nominal"]["success"])
+        for r in report["results"]
+        if r["scale"] is None
+    }
 
 
 def main() -> None:
@@ -47,42 +57,41 @@ def main() -> None:
     for label, name in (("long", LONG), ("task", "tank-leak")):
         reports[label], walls[label] = _run(name)
         print(f"{name}: {walls[label]:.0f} s", flush=True)
-    long, task = reports["long"]["values"], reports["task"]["values"]
-    laws = reports["task"]["laws"]
+    values = {label: r["values"] for label, r in reports.items()}
+    success = {label: _nominal_success(r) for label, r in reports.items()}
     rows, figures = [], {}
-    same_success = True  # the tuned gain sets' held-out success, both ways
-    ise_gap = 0.0
-    for law in laws:
-        key = law.replace("/", "-")
-        for mode in ("defaults", "nominal", "robust"):
-            k = f"{key}.{mode}"
-            a, b = float(long[f"{k}.ise"]), float(task[f"{k}.ise"])
-            if mode != "defaults":
-                same_success &= long[f"{k}.held_out"] == task[f"{k}.held_out"]
-                ise_gap = max(ise_gap, abs(b - a) / a)
-            for name in ("ise", "tv", "held_out"):
-                figures[f"{k}.{name}.long"] = long[f"{k}.{name}"]
-                figures[f"{k}.{name}.task"] = task[f"{k}.{name}"]
+    for law in reports["task"]["laws"]:
+        for mode in ("defaults", "nominal"):
+            k = f"{law.replace('/', '-')}.{mode}"
+            for label in reports:
+                for name in ("ise", "tv", "held_out"):
+                    figures[f"{k}.{name}.{label}"] = values[label][f"{k}.{name}"]
+                figures[f"{k}.success.{label}"] = "yes" if success[label][k] else "no"
             rows.append(
                 [
                     f"`{law}`",
                     mode,
-                    f"{long[f'{k}.ise']} / {task[f'{k}.ise']}",
-                    f"{long[f'{k}.tv']} / {task[f'{k}.tv']}",
-                    f"{long[f'{k}.held_out']} / {task[f'{k}.held_out']}",
+                    *(
+                        " / ".join(figures[f"{k}.{name}.{label}"] for label in reports)
+                        for name in ("ise", "tv", "success", "held_out")
+                    ),
                 ]
             )
-    order = {label: r["values"]["sensitivity.base.order"] for label, r in reports.items()}
+    order = {label: v["sensitivity.base.order"] for label, v in values.items()}
     for label in reports:
         print(f"order by tuned cost, {label}: {order[label]}")
-    print(f"tuned held-out success the same: {same_success}; tuned ISE within {ise_gap:.1%}")
+    same = [k for k in success["task"] if success["task"][k] == success["long"][k]]
+    print(f"nominal success the same for {len(same)} of {len(success['task'])} gain sets")
     if args.json:
+        short = f"{bm.TANK_PROTOCOL['duration']:g} s"
+        both = f"(1200 s / {short})"
         columns = [
             "law",
             "gains",
-            "nominal ISE, cm² s (1200 s / 240 s)",
-            "steady TV, L/h (1200 s / 240 s)",
-            "held-out success (1200 s / 240 s)",
+            f"nominal ISE, cm² s {both}",
+            f"steady TV, L/h {both}",
+            f"nominal success {both}",
+            f"held-out success {both}",
         ]
         atomic_write_json(
             args.json,
@@ -90,10 +99,10 @@ def main() -> None:
                 "command": COMMAND,
                 "tables": {"protocol": {"columns": columns, "rows": rows}},
                 "values": {
-                    "same_held_out_tuned": "yes" if same_success else "no",
-                    "tuned_ise_gap": f"{100 * ise_gap:.1f} %",
                     "order.long": order["long"],
                     "order.task": order["task"],
+                    "same_order": "yes" if order["long"] == order["task"] else "no",
+                    "same_success": f"{len(same)} of {len(success['task'])}",
                     "wall.long": f"{walls['long']:.0f} s",
                     "wall.task": f"{walls['task']:.0f} s",
                     "wall.ratio": f"{walls['long'] / walls['task']:.1f}",

@@ -165,16 +165,19 @@ class Task:
         return task_weights(self.config(), self.control_scale, self.terms)
 
 
-# The tank task's protocol (ours): the scenario's set point step, leak and end 5 times
-# closer (80, 160 and 240 s, each set point judged over its last 40 s; the inflow limit
-# lets a law settle within about 40 s) and every law sampled at 0.025 s instead of the
-# paper's 0.01 s (the paper's PID-SMC gains keep their ISE and steady TV). 12.5 times fewer
-# control periods a run, so that the full protocol fits the hour; benchmarks/
-# tank_protocol.py compares the verdict with the scenario's own 1200 s at 0.01 s.
+# The tank task's protocol (ours): the scenario's events closer, the set point step at
+# 200 s, the leak at 280 s, 360 s in all, each set point judged over its last 40 s and the
+# steady TV from 40 s (at the inflow limit a set point is reached in about 40 s), and
+# every law sampled at 0.025 s instead of the paper's 0.01 s (the paper's PID-SMC gains
+# keep their ISE and steady TV there). The first set point is held 160 s once reached:
+# with a shorter hold the cheapest tuning overshoots it, to meet the higher second set
+# point sooner, and fails the first set point's band. 8.3 times fewer control periods a
+# run than the scenario's 1200 s, so that the full protocol fits the hour;
+# benchmarks/tank_protocol.py compares the verdicts of the two.
 TANK_PROTOCOL: Mapping[str, Any] = {
-    "duration": 240.0,
-    "ref_times": "0,80",
-    "leak_time": 160.0,
+    "duration": 360.0,
+    "ref_times": "0,200",
+    "leak_time": 280.0,
     "success_window": 40.0,
     "transient": 40.0,
     "control_period": 0.025,
@@ -212,7 +215,7 @@ TASKS: dict[str, Task] = {
         355.0,
         ("true_discharge=*0.8:1.2", "true_radius=*0.95:1.05"),
         "the paper's inflow limit [0, 400] L/h; holding 35 cm against the outflow and the "
-        "leak takes (55 + 5) sqrt(35) = 355 L/h; the scenario's events 5 times closer and "
+        "leak takes (55 + 5) sqrt(35) = 355 L/h; the scenario's events closer (360 s) and "
         "sampled at 0.025 s (ours, every law alike: TANK_PROTOCOL)",
     ),
 }

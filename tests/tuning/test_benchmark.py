@@ -274,28 +274,33 @@ def test_each_tasks_control_scale_is_the_control_that_holds_its_reference():
 
 
 def test_the_tank_task_is_the_scenario_shortened_alike_for_every_law():
-    """TANK_PROTOCOL: 12.5 times fewer control periods a run than the scenario; the paper's
-    PID-SMC gains still reach both set points within their windows, with the scenario's
-    ISE and steady TV (the step at the second set point, no chatter at 0.025 s), and the
-    PID's untuned gains, which need 240 s to settle, fail it."""
+    """TANK_PROTOCOL: 8.3 times fewer control periods a run than the scenario, the first set
+    point held 160 s once reached; the paper's PID-SMC gains still reach both set points
+    within their windows, with the scenario's ISE and steady TV (the step at the second
+    set point, no chatter at 0.025 s), and the PID's slow untuned gains get the scenario's
+    verdict."""
     task, scenario = TASKS["tank-leak"].config(), sc.load("tank-leak")
     assert TASKS["tank-leak"].overrides is TANK_PROTOCOL
     configs = {"task": task, "scenario": scenario}
     periods = {k: c["duration"] / c["control_period"] for k, c in configs.items()}
-    assert periods["scenario"] / periods["task"] == pytest.approx(12.5)
+    assert periods["scenario"] / periods["task"] == pytest.approx(120_000 / 14_400)
     ref_times = [float(t) for t in task["ref_times"].split(",")]
-    # the set point step and the leak 5 times closer, each set point's window at its end
-    assert [*ref_times[1:], task["leak_time"], task["duration"]] == [80.0, 160.0, 240.0]
-    assert task["success_window"] == 40.0 == ref_times[1] / 2
-    metrics = {}
+    assert [*ref_times[1:], task["leak_time"], task["duration"]] == [200.0, 280.0, 360.0]
+    assert task["success_window"] == 40.0
+    metrics, results = {}, {}
     for key, config in configs.items():
         for law in ("pid-smc", "pid"):
-            metrics[key, law] = sc.scenario_metrics(config, sc.run(config, law))
+            results[key, law] = sc.run(config, law)
+            metrics[key, law] = sc.scenario_metrics(config, results[key, law])
     short, long = metrics["task", "pid-smc"], metrics["scenario", "pid-smc"]
     assert short["success"] and long["success"]
     assert short["ise"] == pytest.approx(long["ise"], rel=2e-3)
     assert short["control_tv_steady"] == pytest.approx(long["control_tv_steady"], rel=0.01)
-    assert metrics["scenario", "pid"]["success"] and not metrics["task", "pid"]["success"]
+    assert metrics["scenario", "pid"]["success"] == metrics["task", "pid"]["success"]
+    # the first set point is reached within 40 s, so it is held 160 s before the step
+    run = results["task", "pid-smc"]
+    reached = run.time[np.argmax(np.abs(run.error[0]) <= task["success_tol"])]
+    assert reached <= 40.0
 
 
 def test_the_weights_come_from_the_task_alone():
