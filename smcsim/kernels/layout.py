@@ -81,10 +81,18 @@ LAW_COLUMNS = (
     "aw_hi",
     "k2",
     "hold",
+    # the cart-pole's full-state LQR (lqr on the cart-pole, control.lqr.CartPoleLQR): its
+    # gain on (x, theta, x', theta'), its integral's gain in ki (on the cart's integral)
+    "is_state_lqr",
+    "lqr_k0",
+    "lqr_k1",
+    "lqr_k2",
+    "lqr_k3",
 )
-KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI, K2, HOLD = (
-    LAW_COLUMNS.index(c) for c in LAW_COLUMNS
+(KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI, K2, HOLD) = (
+    LAW_COLUMNS.index(c) for c in LAW_COLUMNS[:14]
 )
+IS_STATE_LQR, LQR_K = LAW_COLUMNS.index("is_state_lqr"), LAW_COLUMNS.index("lqr_k0")
 
 (
     OUTPUT,

@@ -24,6 +24,9 @@ from smcsim.kernels.layout import (
     DISTURBANCE,
     ERROR,
     ERROR_RATE,
+    IS_STATE_LQR,
+    KI,
+    LQR_K,
     OUTPUT,
     REFERENCE,
     RUNAWAY,
@@ -211,6 +214,7 @@ def _closed_loop(kind):
                 e = r - ym  # the law's error
                 e_dot = r_dot - y_dot
                 e_true = r - y
+                integrand = e  # what the law's integral sums (the LQR's: the cart)
                 # one call per plant, not affine(kind, ...): numba then types only this
                 # plant's model (the dispatch costs 0.1 s of every cold compile)
                 if kind == TANK:
@@ -252,6 +256,26 @@ def _closed_loop(kind):
                     if trace:
                         mode_out[i, k] = np.int8(mode)
                     direction = 0.0
+                elif kind == CARTPOLE and laws[i, IS_STATE_LQR] > 0.5:
+                    # the full-state LQR (CartPoleLQR): F = -K (x, theta - theta_r, x',
+                    # theta' - theta_r') - k_i xi, xi the cart's integral
+                    cart_x, cart_v = xs[0, b], xs[2, b]
+                    if noisy:
+                        cart_x += noise[k, i, 0]
+                        cart_v += noise[k, i, 2]
+                    lean = np.pi - np.mod(np.pi - (ym - r), 2.0 * np.pi)
+                    u = (
+                        -(
+                            laws[i, LQR_K] * cart_x
+                            + laws[i, LQR_K + 1] * lean
+                            + laws[i, LQR_K + 2] * cart_v
+                            + laws[i, LQR_K + 3] * (y_dot - r_dot)
+                        )
+                        - laws[i, KI] * z[b]
+                    )
+                    u_eq, u_sw, s = u, 0.0, np.nan
+                    direction = -np.sign(laws[i, KI])
+                    integrand = cart_x
                 elif kind == CARTPOLE:
                     u, u_eq, u_sw, s, direction = law_row(
                         cartpole_affine,
@@ -290,8 +314,10 @@ def _closed_loop(kind):
                     )
                 if not swinging:  # the swing-up keeps its own state
                     z[b] = next_integral(
-                        z[b], e, period, u, direction, laws[i, AW_LO], laws[i, AW_HI]
+                        z[b], integrand, period, u, direction, laws[i, AW_LO], laws[i, AW_HI]
                     )
+                    if laws[i, IS_STATE_LQR] > 0.5 and laws[i, KI] == 0.0:
+                        z[b] = 0.0  # no integral on the cart
                     w[b] = next_twist(w[b], s, period, u, direction, laws, i)
                 applied = min(max(u, lo), hi)
                 # the command the plant gets: the one of delay[i] periods before (0 until

@@ -201,17 +201,19 @@ def _loop_form(
         check_kind(compiled, "compiled", bool, "True, False or None")
     law_compiled = compiled is not False and fused.compilable(controller)
     swinging = compiled is not False and fused.swingup_compilable(controller)
+    in_loop = compiled is not False and fused.loop_compilable(controller)
     if swinging:
         controller = fused.CompiledSwingUp(controller, spec.n)  # one compiled call a period
-    elif compiled and not law_compiled:
-        raise ValueError("this controller has no compiled form")
     whole_loop = (
-        (law_compiled or swinging)
+        (law_compiled or swinging or in_loop)
         and (spec.track_limit is None or spec.plant.kernel == kernels.CARTPOLE)
         and (spec.delay is None or not (np.asarray(spec.delay) % spec.nsub).any())
         and fused.supported(spec.plant, controller)
     )
-    return law_compiled, whole_loop, controller
+    if compiled and not (law_compiled or swinging or (in_loop and whole_loop)):
+        raise ValueError("this controller has no compiled form")
+    # the full-state LQR runs compiled inside the whole loop alone
+    return law_compiled or (in_loop and whole_loop), whole_loop, controller
 
 
 def _prepare(

@@ -22,7 +22,7 @@ from smcsim.control.controllers import (
     SlidingModeController,
 )
 from smcsim.control.laws import Saturation
-from smcsim.control.lqr import LinearisingLQR
+from smcsim.control.lqr import CartPoleLQR, LinearisingLQR
 from smcsim.plants.base import CompiledNominal, Plant
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "CompiledSwingUp",
     "compilable",
     "law_table",
+    "loop_compilable",
     "supported",
     "swingup_compilable",
 ]
@@ -38,7 +39,7 @@ _COL = {name: j for j, name in enumerate(kernels.LAW_COLUMNS)}
 
 
 def law_table(
-    controller: PIDController | SlidingModeController | LinearisingLQR, n: int
+    controller: PIDController | SlidingModeController | LinearisingLQR | CartPoleLQR, n: int
 ) -> tuple[np.ndarray, int]:
     """Per-run law parameters ``(n, len(LAW_COLUMNS))`` and the relative degree.
 
@@ -61,6 +62,13 @@ def law_table(
         put("ki", controller.ki)
         put("kd", controller.kd)
         put("is_pid", 1.0)
+        return table, 2
+    if isinstance(controller, CartPoleLQR):  # the whole loop's alone: it reads the cart
+        gain = np.broadcast_to(controller.gain, (n, 4))
+        for j in range(4):
+            put(f"lqr_k{j}", gain[:, j])
+        put("ki", controller.integral_gain)
+        put("is_state_lqr", 1.0)
         return table, 2
     if isinstance(controller, LinearisingLQR):
         k_z, k_e, k_d = controller.gains
@@ -85,6 +93,13 @@ def law_table(
     return table, surface.relative_degree
 
 
+def loop_compilable(controller) -> bool:
+    """Whether a controller runs inside the whole compiled loop of the cart-pole's twin
+    though its law has no per-period compiled form: the full-state LQR, which reads the
+    cart's state (:func:`supported` says where the loop runs)."""
+    return type(controller) is CartPoleLQR
+
+
 def compilable(controller) -> bool:
     """Whether a controller's law has a compiled form (any plant)."""
     if isinstance(controller, PIDController):
@@ -102,7 +117,7 @@ def supported(plant: Plant, controller) -> bool:
     """Whether this whole closed loop can run compiled: an analytic plant, and a law
     that is the PID or model-based on that plant's own kind of model, or the compiled
     swing-up on the cart-pole's twin."""
-    if isinstance(controller, CompiledSwingUp):
+    if isinstance(controller, CompiledSwingUp) or loop_compilable(controller):
         return plant.kernel == kernels.CARTPOLE
     if plant.kernel not in kernels.RUN_CHUNK or not compilable(controller):
         return False
@@ -120,7 +135,7 @@ class CompiledController:
     def __init__(self, controller, n: int) -> None:
         self.inner = controller
         self.laws, self.relative_degree = law_table(controller, n)
-        if isinstance(controller, PIDController):
+        if isinstance(controller, PIDController | CartPoleLQR):  # no (f, g) read
             self.nominal, self.model_kind = np.zeros((n, 1)), kernels.NO_MODEL
         else:
             self.nominal = controller.model.row_params(n)

@@ -316,7 +316,10 @@ def test_a_delay_of_whole_periods_runs_in_the_compiled_loop_as_in_the_period_loo
     monkeypatch, name, controller, overrides
 ):
     """Per-run delays (one run undelayed): the compiled loop's ring of commands in transit
-    gives the period loop's runs, what the plant received included."""
+    gives the period loop's runs, what the plant received included. The period loop runs
+    the same compiled law a period at a time, so the two differ only in the ring (the
+    compiled law against the Python one is the other tests' subject: a swing-up's 10 s
+    amplify a last-bit difference of numpy's and the kernel's transcendentals)."""
     from smcsim.sim import engine
 
     calls = []
@@ -326,7 +329,10 @@ def test_a_delay_of_whole_periods_runs_in_the_compiled_loop_as_in_the_period_loo
     setup = sc.build(sc.load(name, overrides), controller, n=2, batch=batch)
     whole = simulate(setup.spec, setup.controller)
     assert calls  # the whole loop ran compiled
-    period = simulate(setup.spec, setup.controller, compiled=False)
+    calls.clear()
+    monkeypatch.setattr(fused, "supported", lambda plant, law: False)
+    period = simulate(setup.spec, setup.controller)
+    assert not calls  # the period loop
     np.testing.assert_allclose(whole.state, period.state, rtol=0, atol=1e-12)
     np.testing.assert_allclose(whole.applied, period.applied, rtol=0, atol=1e-12)
     assert whole.applied[0, 0] == 0.0 and whole.applied[1, 0] != 0.0  # in transit, or not
@@ -365,3 +371,30 @@ def test_sensor_noise_runs_in_the_whole_compiled_loop_as_in_python(
     assert not np.allclose(whole.control, quiet.control)
     if name != "cartpole-balance-rig":  # (the cart-pole's output is theta, wrapped)
         np.testing.assert_array_equal(whole.output, whole.state[:, :, 0])
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},  # the 4-state design
+        # the cart's integral under the force limit, sensor noise, a delay of a period
+        {"lqr_q_x_int": 1.0, "noise_theta": 1e-3, "noise_x": 1e-3, "noise_x_dot": 1e-2},
+        {"lqr_q_x_int": 1.0, "delay_periods": 1},
+    ],
+)
+def test_the_cartpole_lqr_runs_in_the_twins_compiled_loop_as_in_python(overrides):
+    """The full-state LQR (CartPoleLQR), which reads the cart, has no per-period compiled
+    form, yet runs inside the twin's whole compiled loop: the same trajectories as the
+    Python loop, its integral on the cart included, on per-run gains."""
+    config = sc.load("cartpole-balance-rig", {"plant": "twin", "duration": 4.0, **overrides})
+    batch = {"lqr_q_theta": np.array([100.0, 300.0, 1000.0])}
+    setup = sc.build(config, "lqr", n=3, batch=batch)
+    assert fused.loop_compilable(setup.controller) and not fused.compilable(setup.controller)
+    from smcsim.sim import engine
+
+    assert engine.compiles_whole_loop(setup.spec, setup.controller)
+    fast = simulate(setup.spec, setup.controller, compiled=True)
+    slow = simulate(setup.spec, setup.controller, compiled=False)
+    assert_same_trajectories(fast, slow)
+    assert all(s == Status.OK for s in fast.status)
+    assert np.ptp(fast.applied[:, -1]) > 0  # the runs' gains differ
