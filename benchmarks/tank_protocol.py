@@ -78,6 +78,17 @@ def main() -> None:
                 ]
             )
     order = {label: v["sensitivity.base.order"] for label, v in values.items()}
+    # each run's tuned costs (the first seed's nominal tuning), the best law's lead over
+    # the next, and how far apart the others lie
+    for label, v in values.items():
+        costs = sorted(
+            (float(v[f"sensitivity.base.cost.{law.replace('/', '-')}"]), law)
+            for law in reports[label]["laws"]
+        )
+        for cost, law in costs:
+            figures[f"{law.replace('/', '-')}.cost.{label}"] = f"{cost:.6g}"
+        figures[f"lead.{label}"] = f"{100 * (1 - costs[0][0] / costs[1][0]):.1f} %"
+        figures[f"rest_spread.{label}"] = f"{100 * (costs[-1][0] / costs[1][0] - 1):.1f} %"
     for label in reports:
         print(f"order by tuned cost, {label}: {order[label]}")
     same = [k for k in success["task"] if success["task"][k] == success["long"][k]]
