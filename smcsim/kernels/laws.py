@@ -95,6 +95,31 @@ def next_integral(z, e, period, u, direction, lo, hi):
 
 
 @jit(inline="always")
+def state_lqr(gains, i, k0, k_i, x, theta, x_dot, theta_dot, xi):
+    """The cart-pole's full-state LQR (:class:`smcsim.control.lqr.CartPoleLQR`) of run
+    ``i``: ``F = -K (x, theta, x', theta') - k_i xi``, ``K`` in ``gains[i, k0:k0 + 4]``
+    (``theta``, ``theta'`` taken about the reference), ``xi`` the cart's integral."""
+    return (
+        -(
+            gains[i, k0] * x
+            + gains[i, k0 + 1] * theta
+            + gains[i, k0 + 2] * x_dot
+            + gains[i, k0 + 3] * theta_dot
+        )
+        - k_i * xi
+    )
+
+
+@jit(inline="always")
+def next_cart_integral(xi, x, period, u, k_i, lo, hi):
+    """The full-state LQR's cart integral after a period: :func:`next_integral` of the
+    cart's position (``du/dxi = -k_i``), 0 without an integral (``k_i = 0``)."""
+    if k_i == 0.0:
+        return 0.0
+    return next_integral(xi, x, period, u, -np.sign(k_i), lo, hi)
+
+
+@jit(inline="always")
 def next_twist(w, s, period, u, direction, laws, i):
     """The super-twisting state after a period, ``w - k2 T sign(s)``, held as
     :func:`next_integral` holds ``z`` (``du/dw = -direction``); unchanged where ``k2 = 0``."""

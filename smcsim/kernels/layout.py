@@ -90,9 +90,10 @@ LAW_COLUMNS = (
     "lqr_k3",
 )
 (KP, KI, KD, K, KSC, ALPHA, PHI, USE_SAT, IS_PID, IS_FL, AW_LO, AW_HI, K2, HOLD) = (
-    LAW_COLUMNS.index(c) for c in LAW_COLUMNS[:14]
+    LAW_COLUMNS.index(c) for c in LAW_COLUMNS[: LAW_COLUMNS.index("is_state_lqr")]
 )
-IS_STATE_LQR, LQR_K = LAW_COLUMNS.index("is_state_lqr"), LAW_COLUMNS.index("lqr_k0")
+IS_STATE_LQR = LAW_COLUMNS.index("is_state_lqr")
+LQR_K = LAW_COLUMNS.index("lqr_k0")  # the gain's first column; the others follow it
 
 (
     OUTPUT,

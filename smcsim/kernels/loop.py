@@ -12,7 +12,7 @@ import numpy as np
 
 from smcsim.kernels._cache import jit
 from smcsim.kernels.cartpole import cartpole_affine, cartpole_channel, cartpole_step
-from smcsim.kernels.laws import law_row, next_integral, next_twist
+from smcsim.kernels.laws import law_row, next_cart_integral, next_integral, next_twist, state_lqr
 from smcsim.kernels.layout import (
     APPLIED,
     AW_HI,
@@ -214,7 +214,7 @@ def _closed_loop(kind):
                 e = r - ym  # the law's error
                 e_dot = r_dot - y_dot
                 e_true = r - y
-                integrand = e  # what the law's integral sums (the LQR's: the cart)
+                integrand = 0.0  # the full-state LQR's integral sums the cart
                 # one call per plant, not affine(kind, ...): numba then types only this
                 # plant's model (the dispatch costs 0.1 s of every cold compile)
                 if kind == TANK:
@@ -263,18 +263,11 @@ def _closed_loop(kind):
                     if noisy:
                         cart_x += noise[k, i, 0]
                         cart_v += noise[k, i, 2]
-                    lean = np.pi - np.mod(np.pi - (ym - r), 2.0 * np.pi)
-                    u = (
-                        -(
-                            laws[i, LQR_K] * cart_x
-                            + laws[i, LQR_K + 1] * lean
-                            + laws[i, LQR_K + 2] * cart_v
-                            + laws[i, LQR_K + 3] * (y_dot - r_dot)
-                        )
-                        - laws[i, KI] * z[b]
-                    )
+                    theta = np.pi - np.mod(np.pi - (ym - r), 2.0 * np.pi)
+                    k_i = laws[i, KI]
+                    u = state_lqr(laws, i, LQR_K, k_i, cart_x, theta, cart_v, y_dot - r_dot, z[b])
                     u_eq, u_sw, s = u, 0.0, np.nan
-                    direction = -np.sign(laws[i, KI])
+                    direction = -np.sign(k_i)
                     integrand = cart_x
                 elif kind == CARTPOLE:
                     u, u_eq, u_sw, s, direction = law_row(
@@ -313,11 +306,13 @@ def _closed_loop(kind):
                         input_sign,
                     )
                 if not swinging:  # the swing-up keeps its own state
-                    z[b] = next_integral(
-                        z[b], integrand, period, u, direction, laws[i, AW_LO], laws[i, AW_HI]
-                    )
-                    if laws[i, IS_STATE_LQR] > 0.5 and laws[i, KI] == 0.0:
-                        z[b] = 0.0  # no integral on the cart
+                    lo_z, hi_z = laws[i, AW_LO], laws[i, AW_HI]
+                    if laws[i, IS_STATE_LQR] > 0.5:
+                        z[b] = next_cart_integral(
+                            z[b], integrand, period, u, laws[i, KI], lo_z, hi_z
+                        )
+                    else:
+                        z[b] = next_integral(z[b], e, period, u, direction, lo_z, hi_z)
                     w[b] = next_twist(w[b], s, period, u, direction, laws, i)
                 applied = min(max(u, lo), hi)
                 # the command the plant gets: the one of delay[i] periods before (0 until

@@ -10,7 +10,7 @@ import numpy as np
 
 from smcsim.kernels._cache import jit
 from smcsim.kernels.cartpole import cartpole_affine
-from smcsim.kernels.laws import law_row, next_integral, next_twist
+from smcsim.kernels.laws import law_row, next_cart_integral, next_integral, next_twist, state_lqr
 from smcsim.kernels.layout import (
     AW_HI,
     AW_LO,
@@ -176,19 +176,9 @@ def swingup_row(i, y, y_dot, x, x_dot, sw, st, laws, nominal, input_sign, period
     w_in = 0.0 if fresh else st[i, ST_W]
     if sw[i, SW_BLQR] > 0.5:  # the full-state LQR centres the cart itself
         k_i = sw[i, SW_BKI]
-        u = (
-            -(
-                sw[i, SW_BK] * x
-                + sw[i, SW_BK + 1] * theta
-                + sw[i, SW_BK + 2] * x_dot
-                + sw[i, SW_BK + 3] * theta_dot
-            )
-            - k_i * z_in
-        )
+        u = state_lqr(sw, i, SW_BK, k_i, x, theta, x_dot, theta_dot, z_in)
         u_eq, u_sw, s = u, 0.0, np.nan
-        z_new = next_integral(z_in, x, period, u, -np.sign(k_i), sw[i, SW_BLO], sw[i, SW_BHI])
-        if k_i == 0.0:
-            z_new = 0.0
+        z_new = next_cart_integral(z_in, x, period, u, k_i, sw[i, SW_BLO], sw[i, SW_BHI])
         w_new = w_in
     else:
         e, e_dot = theta_ref - theta, -theta_dot
