@@ -145,6 +145,7 @@ def _closed_loop(kind):
         rows = args.rows
         live = args.live
         xs = args.xs
+        clock = np.empty(xs.shape[1], dtype=np.int64)  # the block's runs share one clock
         z = args.z
         w = args.w
         command = args.command
@@ -370,14 +371,15 @@ def _closed_loop(kind):
                 else:
                     _drop(b, i, k, xs, command, valid, alive)
                     ended = True
+            clock[:live] = k * nsub
             if kind == TANK:
-                advance(tank_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+                advance(tank_step, xs, command, block_dist, nsub, clock, h, p, live)
             elif kind == CARTPOLE:
                 for b in range(live):
                     cartpole_channel(xs, b, p)
-                advance(cartpole_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+                advance(cartpole_step, xs, command, block_dist, nsub, clock, h, p, live)
             else:
-                advance(vdp_step, xs, command, block_dist, nsub, k * nsub, h, p, live)
+                advance(vdp_step, xs, command, block_dist, nsub, clock, h, p, live)
             for b in range(live):
                 if alive[rows[b]]:
                     for c in range(nx):

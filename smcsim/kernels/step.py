@@ -2,7 +2,9 @@
 :class:`smcsim.plants.base.AnalyticPlant`'s stepper). A plant's step
 (``cartpole_step``, ``tank_step``, ``vdp_step``) advances one run by one sub-step: state
 column ``b`` of ``xs (nx, b)`` and of its parameters ``p (k, b)``, command ``u`` and
-disturbance ``dj`` held over the step, physics step index ``step``.
+disturbance ``dj`` held over the step, physics step index ``step``. Each run keeps its
+own clock: ``k0 (b,)`` is the physics step each run starts the call at (the runs of an
+environment restart their episodes at different times).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from smcsim.kernels.vdp import vdp_step
 @jit(inline="always")
 def advance(step_fn, xs, u, d, m, k0, h, p, size):
     """Advance the first ``size`` runs of a block in place with ``step_fn`` over ``m``
-    sub-steps of ``h`` from physics step ``k0`` with the commands ``u`` held: state
+    sub-steps of ``h`` from physics steps ``k0 (b,)`` with the commands ``u`` held: state
     columns ``xs (nx, b)``, parameter columns ``p (k, b)`` and the disturbance
     ``d (m, b)``, a row per sub-step.
 
@@ -27,7 +29,7 @@ def advance(step_fn, xs, u, d, m, k0, h, p, size):
     is that of a run stepped alone."""
     for j in range(m):
         for b in range(size):
-            step_fn(xs, b, u[b], d[j, b], k0 + j, h, p)
+            step_fn(xs, b, u[b], d[j, b], k0[b] + j, h, p)
 
 
 @jit(inline="always")
@@ -36,7 +38,7 @@ def advance_split(step_fn, xs, u, d, m, k0, h, p, size):
     physics steps that splits the period between two commands."""
     for j in range(m):
         for b in range(size):
-            step_fn(xs, b, u[j, b], d[j, b], k0 + j, h, p)
+            step_fn(xs, b, u[j, b], d[j, b], k0[b] + j, h, p)
 
 
 @jit()
@@ -64,7 +66,8 @@ def advance_batch_split(kind, x, u, d, k0, h, p):
 @jit()
 def advance_batch(kind, x, u, d, k0, h, p):
     """States ``x (n, nx)`` of plant ``kind`` advanced over ``d.shape[1]`` sub-steps
-    (``d (n, m)``, parameter rows ``p (n, k)``): a new ``(n, nx)`` array."""
+    (``d (n, m)``, parameter rows ``p (n, k)``) from physics steps ``k0 (n,)``: a new
+    ``(n, nx)`` array."""
     xs = np.ascontiguousarray(x.T)
     dt = np.ascontiguousarray(d.T)
     pt = np.ascontiguousarray(p.T)

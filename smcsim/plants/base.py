@@ -35,8 +35,19 @@ class Stepper(Protocol):
         self, ids: np.ndarray | None, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int
     ) -> tuple[np.ndarray, np.ndarray]:
         """Runs ``ids`` (``None``: all) over ``d.shape[1]`` physics steps with ``u`` held
-        (``(m,)``; or ``(m, nsub)``, one command per step), from physics step ``k0``: their
-        new states ``(m, nx)`` and a ``(m,)`` flag of runs the simulator gave up on."""
+        (``(m,)``; or ``(m, nsub)``, one command per step), from physics step ``k0`` (one
+        for all, or ``(m,)``: each run's own clock): their new states ``(m, nx)`` and a
+        ``(m,)`` flag of runs the simulator gave up on."""
+        ...
+
+    def reconfigure(self, ids: np.ndarray, plant: Plant) -> None:
+        """Runs ``ids`` step with the parameters of ``plant`` (the same kind of plant, of
+        ``len(ids)`` runs) from now on, the others as before: the runs an environment
+        restarts with a new draw."""
+        ...
+
+    def place(self, ids: np.ndarray, x: np.ndarray) -> None:
+        """Start runs ``ids`` afresh at states ``x (m, nx)``, their clocks at 0."""
         ...
 
 
@@ -119,14 +130,17 @@ class AnalyticPlant:
     def output(self, x: np.ndarray) -> np.ndarray:
         return x[:, self.output_index]
 
-    def advance(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int, h: float) -> np.ndarray:
-        """States ``(n, nx)`` advanced over ``d.shape[1]`` sub-steps of ``h`` s from ``k0``."""
+    def advance(
+        self, x: np.ndarray, u: np.ndarray, d: np.ndarray, k0: int | np.ndarray, h: float
+    ) -> np.ndarray:
+        """States ``(n, nx)`` advanced over ``d.shape[1]`` sub-steps of ``h`` s from physics
+        step ``k0`` (one for all runs, or ``(n,)``, each run's own)."""
         return kernels.advance_batch(
             self.kernel,
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
             np.ascontiguousarray(d, dtype=np.float64),
-            int(k0),
+            clocks(k0, x.shape[0]),
             float(h),
             self.row_params(x.shape[0], h),
         )
@@ -135,13 +149,28 @@ class AnalyticPlant:
         return _AnalyticStepper(self, physics_step, x0.shape[0])
 
 
+def clocks(k0: int | np.ndarray, n: int) -> np.ndarray:
+    """``k0`` as the ``(n,)`` int64 physics-step clocks of ``n`` runs (a scalar: all alike)."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(k0, dtype=np.int64), (n,)))
+
+
 class _AnalyticStepper:
     """The runs of one batch in flight: the plant's parameter rows made once, those of the
-    live runs ``ids`` taken from them each period."""
+    live runs ``ids`` taken from them each period. The states are the caller's, passed in
+    and returned by each call."""
 
     def __init__(self, plant: AnalyticPlant, h: float, n: int) -> None:
         self.plant, self.h = plant, h
         self.rows = np.ascontiguousarray(plant.row_params(n, h), dtype=np.float64)
+
+    def reconfigure(self, ids: np.ndarray, plant: AnalyticPlant) -> None:
+        ids = np.asarray(ids, dtype=np.int64)
+        if plant.kernel != self.plant.kernel:
+            raise ValueError("reconfigure needs a plant of the same kind")
+        self.rows[ids] = plant.row_params(ids.size, self.h)
+
+    def place(self, ids: np.ndarray, x: np.ndarray) -> None:
+        """Nothing to do: an analytic run's state and clock are the caller's."""
 
     def advance(self, ids, x, u, d, k0):
         rows = self.rows if ids is None else self.rows[ids]  # the live runs' parameters
@@ -152,7 +181,7 @@ class _AnalyticStepper:
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(u, dtype=np.float64),
             np.ascontiguousarray(d, dtype=np.float64),
-            int(k0),
+            clocks(k0, x.shape[0]),
             float(self.h),
             rows,
         )

@@ -141,20 +141,60 @@ class _Stepper:
         self._qfrc_dirty = True
         self._picked: tuple[np.ndarray, CartPoleParams] | None = None
 
-    def _apply_params(self, p: CartPoleParams) -> None:
-        model, b, n = self.plant.model, self.batch, self.n
+    def _apply_params(self, p: CartPoleParams, ids: np.ndarray | None = None) -> None:
+        """Write ``p`` into simulations ``ids`` (``None``: all)."""
+        model, b = self.plant.model, self.batch
+        rows = slice(None) if ids is None else ids
+        n = self.n if ids is None else len(ids)
         cart, pole = model.body("cart").id, model.body("pole").id
         mass = b.expand("body_mass")
-        mass[:, cart] = p.cart_mass
-        mass[:, pole] = p.pole_mass
+        mass[rows, cart] = p.cart_mass
+        mass[rows, pole] = p.pole_mass
         inertia = b.expand("body_inertia")
-        inertia[:, pole, :] = np.broadcast_to(p.pole_inertia, (n,))[:, None]
+        inertia[rows, pole, :] = np.broadcast_to(p.pole_inertia, (n,))[:, None]
         ipos = b.expand("body_ipos")
         direction = model.body_ipos[pole] / max(np.linalg.norm(model.body_ipos[pole]), 1e-12)
-        ipos[:, pole, :] = np.broadcast_to(p.pole_com, (n,))[:, None] * direction[None, :]
+        ipos[rows, pole, :] = np.broadcast_to(p.pole_com, (n,))[:, None] * direction[None, :]
         gravity = b.expand("opt.gravity")
-        gravity[:, 2] = -np.broadcast_to(p.gravity, (n,))
-        b.set_const()
+        gravity[rows, 2] = -np.broadcast_to(p.gravity, (n,))
+        b.set_const(ids)
+
+    def reconfigure(self, ids: np.ndarray, plant: MujocoCartPole) -> None:
+        """Simulations ``ids`` step with the masses, joints and motor of ``plant`` (a plant
+        of ``len(ids)`` runs, the others' values untouched) from now on."""
+        if (plant.params is None) != (self.plant.params is None) or (plant.joints is None) != (
+            self.plant.joints is None
+        ):
+            raise ValueError("reconfigure needs a plant that varies the same model fields")
+        model = self.plant.model
+        if plant.model.nq != model.nq or plant.model.nv != model.nv:
+            raise ValueError("reconfigure needs a model of the same layout")
+        ids = np.asarray(ids, dtype=np.int64)
+        new = plant.effective_params()
+        if plant.params is not None:
+            self._apply_params(new, ids)
+        if plant.joints is not None:
+            plant.joints.apply(self.batch, model, ids.size, rows=ids)
+        merged = {}
+        for name in CartPoleParams.__dataclass_fields__:
+            column = np.broadcast_to(np.asarray(getattr(self.params, name), float), (self.n,))
+            column = column.copy()
+            column[ids] = np.broadcast_to(np.asarray(getattr(new, name), float), (ids.size,))
+            merged[name] = column
+        self.params = CartPoleParams(**merged)
+        self.tip_length = tip_length(model, self.params)
+        self._picked = None
+
+    def place(self, ids: np.ndarray, x: np.ndarray) -> None:
+        """Start simulations ``ids`` afresh (MuJoCo's reset: clock 0, no command, no force)
+        at states ``x (m, 4)``."""
+        ids = np.asarray(ids, dtype=np.int64)
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._qpos[ids, self.qpos_slider] = x[:, 0]
+        self._qpos[ids, self.qpos_hinge] = x[:, 1]
+        self._qvel[ids, self.dof_slider] = x[:, 2]
+        self._qvel[ids, self.dof_hinge] = x[:, 3]
+        self.batch.forward(ids)
 
     def state(self, ids: np.ndarray | None = None) -> np.ndarray:
         q, v = self._qpos, self._qvel
@@ -170,6 +210,7 @@ class _Stepper:
         """Run ``d.shape[1]`` physics steps for runs ``ids`` (``None``: all) with ``ctrl = u``
         (``(m,)`` held, or ``(m, nsub)`` per step).
 
+        ``k0``: the physics step the runs start at (one for all, or ``(m,)`` clocks).
         Returns the new states ``(m, 4)`` and a ``(m,)`` flag of runs MuJoCo gave up on
         (a warning such as a bad ``qacc`` or an error).
         """

@@ -43,8 +43,12 @@ class JointMotor:
     force_limit: np.ndarray | None = None
     track_limit: np.ndarray | None = None
 
-    def apply(self, batch: Batch, model: mujoco.MjModel, n: int) -> None:
-        """Write the values into ``batch``'s per-simulation model fields."""
+    def apply(
+        self, batch: Batch, model: mujoco.MjModel, n: int, rows: np.ndarray | None = None
+    ) -> None:
+        """Write the values into ``batch``'s per-simulation model fields: of all its ``n``
+        simulations, or of the ``n`` simulations ``rows``."""
+        at = slice(None) if rows is None else rows
         dofs = {
             "slider": int(model.joint("slider").dofadr[0]),
             "hinge": int(model.joint("hinge").dofadr[0]),
@@ -53,21 +57,21 @@ class JointMotor:
             for attr, name in (("damping", "dof_damping"), ("friction", "dof_frictionloss")):
                 value = getattr(self, f"{joint}_{attr}")
                 if value is not None:
-                    batch.expand(name)[:, dof] = np.broadcast_to(value, (n,))
+                    batch.expand(name)[at, dof] = np.broadcast_to(value, (n,))
         if self.motor_gain is not None:
             gain = batch.expand("actuator_gainprm")
-            gain[:, 0, 0] = model.actuator_gainprm[0, 0] * np.broadcast_to(self.motor_gain, (n,))
+            gain[at, 0, 0] = model.actuator_gainprm[0, 0] * np.broadcast_to(self.motor_gain, (n,))
         if self.force_limit is not None:
             if not model.actuator_ctrllimited[0]:
                 raise ValueError("a per-run force limit needs a model whose motor is limited")
             limit = np.broadcast_to(self.force_limit, (n,))
-            batch.expand("actuator_ctrlrange")[:, 0, :] = np.stack([-limit, limit], axis=1)
+            batch.expand("actuator_ctrlrange")[at, 0, :] = np.stack([-limit, limit], axis=1)
         if self.track_limit is not None:
             slider = model.joint("slider").id
             if not model.jnt_limited[slider]:
                 raise ValueError("a per-run track limit needs a model whose slider is limited")
             limit = np.broadcast_to(self.track_limit, (n,))
-            batch.expand("jnt_range")[:, slider, :] = np.stack([-limit, limit], axis=1)
+            batch.expand("jnt_range")[at, slider, :] = np.stack([-limit, limit], axis=1)
 
 
 JOINT_MOTOR_FIELDS = tuple(f for f in JointMotor.__dataclass_fields__)

@@ -7,7 +7,9 @@ inertia and centre of mass; the controller keeps the nominal model of ``cart_mas
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Any
 
@@ -300,9 +302,15 @@ def _limit(value: float) -> float | None:
     return None if math.isinf(value) else float(value)
 
 
+@functools.cache
+def _table() -> Mapping[str, Param]:
+    """The family's parameter table, made once (each build reads it)."""
+    return MappingProxyType(params())
+
+
 def _joints(v: Values, batch: Batch, n: int) -> JointMotor | None:
     """The true joints and motor where given (``nan`` rows: the model's own value)."""
-    schema = params()
+    schema = _table()
     given = {
         name: true_value(v, batch, key, schema[key].model_value(v), n)
         for key, name in JOINT_KEYS.items()

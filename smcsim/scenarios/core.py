@@ -343,7 +343,7 @@ class Setup:
         return self.spec.plant
 
 
-def _check_batch(config: ScenarioConfig, batch: Batch, n: int) -> None:
+def _check_batch(config: ScenarioConfig, batch: Batch, n: int, simulator: bool = True) -> None:
     schema = config.scenario.schema()
     for key, arr in batch.items():
         if key not in schema or not schema[key].batchable:
@@ -353,7 +353,8 @@ def _check_batch(config: ScenarioConfig, batch: Batch, n: int) -> None:
         if arr.shape not in ((), (n,)):
             raise ValueError(f"batch[{key!r}] must have shape ({n},), got {arr.shape}")
         schema[key].check(key, arr)
-    config.scenario.family.check_values(config.values, batch)
+    if simulator:
+        config.scenario.family.check_values(config.values, batch)
 
 
 def _unknown_controller(config: ScenarioConfig, name: str) -> str:
@@ -389,11 +390,15 @@ def build(
     *,
     n: int = 1,
     batch: Batch | None = None,
+    drawn: bool = False,
 ) -> Setup:
     """The spec of ``n`` runs of ``config`` and the named controller built for it.
 
     ``batch`` gives per-run values of batchable parameters (gains, initial states,
-    ``true_*`` plant parameters), each ``(n,)``.
+    ``true_*`` plant parameters), each ``(n,)``. ``drawn``: the batch's values lie inside
+    ranges whose ends the simulator's checks (``Family.check_values``) have already passed
+    (an environment's draws from a parsed envelope), so they are not run again; every
+    other check is.
     """
     check_config(config)
     check_kind(controller, "controller", str, "a controller name (a string)")
@@ -402,7 +407,7 @@ def build(
     if batch is not None:
         check_mapping(batch, "batch", "parameter names to per-run values")
     batch = dict(batch or {})
-    _check_batch(config, batch, n)
+    _check_batch(config, batch, n, simulator=not drawn)
     scenario = config.scenario
     if controller not in scenario.controllers:
         raise ValueError(_unknown_controller(config, controller))

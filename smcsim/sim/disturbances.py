@@ -33,6 +33,7 @@ __all__ = [
     "StepDisturbance",
     "Sum",
     "columns",
+    "means_at",
 ]
 
 
@@ -84,6 +85,23 @@ def columns(disturbance: Disturbance, k0: int, h: float, nsub: int, n: int) -> n
             return table
         return np.broadcast_to(mean, (n, nsub)).T.copy()
     return np.asarray(disturbance.means(k0, h, nsub, n), dtype=np.float64).T.copy()
+
+
+def means_at(disturbance: Disturbance, k0: np.ndarray, h: float, nsub: int) -> np.ndarray:
+    """The sub-step means of ``n`` runs each on its own clock: run ``i``'s over physics
+    steps ``k0[i] ... k0[i] + nsub - 1``, ``(n, nsub)`` (an environment's runs restart
+    their episodes at different times). A disturbance that is no function of time (white
+    noise) draws as :meth:`Disturbance.means` does."""
+    k0 = np.asarray(k0, dtype=np.int64)
+    n = k0.size
+    if isinstance(disturbance, _Stateless):
+        return np.broadcast_to(disturbance._mean(k0[:, None], h, nsub), (n, nsub)).copy()
+    if isinstance(disturbance, Sum):
+        out = np.zeros((n, nsub))
+        for part in disturbance.parts:
+            out += means_at(part, k0, h, nsub)
+        return out
+    return np.asarray(disturbance.means(0, h, nsub, n), dtype=np.float64)
 
 
 # the last shared table and its key: a tuning run's calls all draw the same one

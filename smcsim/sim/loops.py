@@ -23,7 +23,15 @@ from smcsim.sim.disturbances import Disturbance
 from smcsim.sim.references import Reference
 from smcsim.sim.sums import SumWindows, finish
 
-__all__ = ["Loop", "SizedStopRule", "StopRule", "SumStopRule", "run_compiled", "run_python"]
+__all__ = [
+    "Delay",
+    "Loop",
+    "SizedStopRule",
+    "StopRule",
+    "SumStopRule",
+    "run_compiled",
+    "run_python",
+]
 
 RUNAWAY = kernels.RUNAWAY
 MAX_DIST_VALUES = 2_000_000  # the most disturbance sub-step means drawn at once
@@ -318,21 +326,41 @@ def _end(loop: Loop, alive: np.ndarray, runs: np.ndarray, k: int, why: Status) -
 
 
 class Delay:
-    """Commands in transit: per run, ``delay`` physics steps between command and actuator."""
+    """Commands in transit: per run, ``delay`` physics steps between command and actuator.
 
-    def __init__(self, delay: np.ndarray, nsub: int) -> None:
-        self.periods, self.steps = np.divmod(delay, nsub)
+    ``capacity``: the most whole periods of delay a run may be given by :meth:`restart`
+    (default: the largest of ``delay``). The clock ``k`` of :meth:`push` is one period
+    index for all runs, or ``(n,)``, each run's own."""
+
+    def __init__(self, delay: np.ndarray, nsub: int, capacity: int | None = None) -> None:
+        self.periods, self.steps = np.divmod(np.asarray(delay, dtype=np.int64), nsub)
         self.nsub = nsub
-        self.ring = np.zeros((int(self.periods.max()) + 2, delay.size))
+        most = int(self.periods.max()) if capacity is None else max(capacity, self.periods.max())
+        self.ring = np.zeros((most + 2, delay.size))
         self.rows = np.arange(delay.size)
-        self.split = bool(self.steps.any())
-        self.sub = np.arange(nsub)[None, :] >= self.steps[:, None]  # (n, nsub): new command
+        self._split()
 
-    def push(self, k: int, command: np.ndarray) -> np.ndarray:
+    def _split(self) -> None:
+        self.split = bool(self.steps.any())
+        self.sub = np.arange(self.nsub)[None, :] >= self.steps[:, None]  # (n, nsub): new command
+
+    def restart(self, rows: np.ndarray, delay: np.ndarray) -> None:
+        """Runs ``rows`` start afresh with ``delay`` physics steps: nothing in transit."""
+        periods, steps = np.divmod(np.asarray(delay, dtype=np.int64), self.nsub)
+        if periods.size and periods.max() > self.ring.shape[0] - 2:
+            raise ValueError(
+                f"a delay of {int(periods.max())} periods exceeds the line's capacity "
+                f"({self.ring.shape[0] - 2})"
+            )
+        self.periods[rows], self.steps[rows] = periods, steps
+        self.ring[:, rows] = 0.0
+        self._split()
+
+    def push(self, k: int | np.ndarray, command: np.ndarray) -> np.ndarray:
         """Store period ``k``'s command; the actuator's input over period ``k``: ``(n,)``,
         or ``(n, nsub)`` where a delay splits the period."""
         size = self.ring.shape[0]
-        self.ring[k % size] = command
+        self.ring[k % size, self.rows] = command
         now = self.ring[(k - self.periods) % size, self.rows]
         now = np.where(k - self.periods >= 0, now, 0.0)
         if not self.split:

@@ -279,7 +279,13 @@ def test_an_unknown_plant_kind_raises_in_every_kernel_entry():
         kernels.affine_batch(99, one, one, np.zeros((1, 3)))
     with pytest.raises(ValueError, match="unknown plant kind"):
         kernels.advance_batch(
-            99, np.zeros((1, 2)), one, np.zeros((1, 1)), 0, 1e-3, np.zeros((1, 3))
+            99,
+            np.zeros((1, 2)),
+            one,
+            np.zeros((1, 1)),
+            np.zeros(1, np.int64),
+            1e-3,
+            np.zeros((1, 3)),
         )
     with pytest.raises(ValueError, match="no compiled closed loop"):
         kernels.loop._closed_loop(kernels.NO_MODEL)
