@@ -70,8 +70,7 @@ from smcsim._validate import (
     select_rows,
     substeps,
 )
-from smcsim.control.controllers import CHOICE_KEYS, GAIN_KEYS
-from smcsim.control.swingup import PLANNER_SETTINGS
+from smcsim.adapters.interface import agent_config, controller_keys
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
 from smcsim.plants.mjcf import tip_length
 from smcsim.result import SimResult, Status
@@ -81,21 +80,7 @@ __all__ = ["ENVIRONMENTS", "CartPoleTask", "LoopPhysics", "controller_keys", "lo
 ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
 DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
 _PARAM_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping")
-_CONTROLLER_OPTIONS = (
-    "anti_windup",
-    "balance_law",
-    "delay_comp",
-    "swingup_mode",
-    *PLANNER_SETTINGS,
-)
 SENSOR_NOISE_KEYS = ("noise_x", "noise_theta", "noise_x_dot", "noise_theta_dot")
-
-
-def controller_keys(config: sc.ScenarioConfig) -> list[str]:
-    """The scenario parameters only a controller reads (refused by :func:`load`)."""
-    sc.check_config(config)
-    names = {*GAIN_KEYS, *CHOICE_KEYS, *_CONTROLLER_OPTIONS}
-    return sorted(k for k in config.scenario.schema() if k in names or k.startswith("swing_"))
 
 
 class LoopPhysics(dm_mujoco.Physics):
@@ -258,14 +243,7 @@ def load(
         check_mapping(overrides, "overrides", "scenario parameter names to values")
     if seed is not None:
         check_whole(seed, "seed", 0, 2**32 - 1)
-    overrides = dict(overrides or {})
-    config = sc.load(name, overrides)
-    refused = [k for k in controller_keys(config) if k in overrides]
-    if refused:
-        raise ValueError(
-            f"{', '.join(refused)}: a controller's parameters, and an environment has no "
-            "controller (the agent is one; smcsim.make_policy builds ours for it)"
-        )
+    config = agent_config(name, overrides)
     if config["plant"] != "mujoco":
         raise ValueError(
             f"plant={config['plant']}: an environment steps the MuJoCo model (dm_control); "

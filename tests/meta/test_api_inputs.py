@@ -19,6 +19,7 @@ import smcsim
 from smcsim import scenarios as sc
 from smcsim import tuning
 from smcsim.adapters import envs, policy
+from smcsim.adapters import gym as sgym
 from smcsim.plants.mjcf import build_model
 
 NAN = math.nan
@@ -55,6 +56,18 @@ def _ctrl(c, **kw):
         "input_sign": 1.0,
     }
     return smcsim.build_controller("pid-smc", **{**args, **kw})
+
+
+def _gym_env():
+    env = sgym.SmcsimEnv("vdp-track", overrides={"duration": 1.0})
+    env.reset(seed=0)
+    return env
+
+
+def _gym_vec():
+    env = sgym.SmcsimVectorEnv(2, "vdp-track", overrides={"duration": 1.0})
+    env.reset(seed=0)
+    return env
 
 
 def _quadratic(z):
@@ -238,6 +251,46 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
     "smcsim.adapters.envs.CartPoleTask": [
         ("config a name", lambda c: envs.CartPoleTask("x", plant=None, init_noise=0.0), "config"),
     ],
+    "smcsim.adapters.gym.SmcsimEnv": [
+        ("scenario unknown", lambda c: sgym.SmcsimEnv("nope"), "scenario"),
+        ("overrides a list", lambda c: sgym.SmcsimEnv("vdp-track", overrides=[1]), "overrides"),
+        ("vary a number", lambda c: sgym.SmcsimEnv("vdp-track", vary=3), "vary"),
+        ("vary unknown", lambda c: sgym.SmcsimEnv("vdp-track", vary="zz=0:1"), "zz"),
+        ("vary not per run", lambda c: sgym.SmcsimEnv("vdp-track", vary="duration=1:2"), "vary"),
+        ("a gain", lambda c: sgym.SmcsimEnv("vdp-track", overrides={"kp": 1}), "kp"),
+        ("render_mode", lambda c: sgym.SmcsimEnv("vdp-track", render_mode="human"), "render_mode"),
+        ("rerun without rrd", lambda c: sgym.SmcsimEnv("vdp-track", render_mode="rerun"), "rrd"),
+        ("width without frames", lambda c: sgym.SmcsimEnv("vdp-track", width=100), "width"),
+        (
+            "height 0",
+            lambda c: sgym.SmcsimEnv("cartpole-swingup", render_mode="rgb_array", height=0),
+            "height",
+        ),
+    ],
+    "gymnasium reset (SmcsimEnv.reset)": [
+        ("options", lambda c: _gym_env().reset(options={"x0": 1}), "options"),
+    ],
+    "gymnasium step (SmcsimEnv.step)": [
+        ("a 2-vector", lambda c: _gym_env().step(np.zeros(2)), "action"),
+        ("NaN", lambda c: _gym_env().step(np.array([NAN])), "action"),
+        ("a string", lambda c: _gym_env().step("a"), "action"),
+    ],
+    "smcsim.adapters.gym.make": [
+        ("id unknown", lambda c: sgym.make("smcsim/Nope-v0"), "smcsim/Nope-v0"),
+        ("id a number", lambda c: sgym.make(3), "3"),
+    ],
+    "smcsim.adapters.gym.make_vec": [
+        ("id unknown", lambda c: sgym.make_vec("CartPole-v1", 2), "CartPole-v1"),
+        ("num_envs 0", lambda c: sgym.make_vec("smcsim/VanDerPol-v0", 0), "num_envs"),
+    ],
+    "smcsim.adapters.gym.SmcsimVectorEnv": [
+        ("num_envs 0", lambda c: sgym.SmcsimVectorEnv(0, "vdp-track"), "num_envs"),
+        ("num_envs a string", lambda c: sgym.SmcsimVectorEnv("2", "vdp-track"), "num_envs"),
+        ("vary unknown", lambda c: sgym.SmcsimVectorEnv(2, "vdp-track", vary="zz=0:1"), "zz"),
+        ("actions misshapen", lambda c: _gym_vec().step(np.zeros((3, 1))), "actions"),
+        ("seeds too few", lambda c: _gym_vec().reset(seed=[1]), "seed"),
+        ("options unknown", lambda c: _gym_vec().reset(options={"x": 1}), "options"),
+    ],
     "smcsim.tuning.c1_schedule": [
         ("a string", lambda c: tuning.c1_schedule("x"), "t"),
         ("NaN", lambda c: tuning.c1_schedule(NAN), "t"),
@@ -387,6 +440,7 @@ NOT_INPUTS = {
     "smcsim.tuning.Space": "built by Space.make (in the table)",
     "smcsim.adapters.envs.LoopPhysics": "built by envs.load from a compiled model",
     "smcsim.adapters.policy.Policy": "built by make_policy; its __call__ is in the table",
+    "smcsim.adapters.gym.register": "takes no input (registers ENV_IDS)",
 }
 
 
@@ -396,6 +450,7 @@ def _public_callables() -> list[str]:
         (smcsim, "smcsim"),
         (envs, "smcsim.adapters.envs"),
         (policy, "smcsim.adapters.policy"),
+        (sgym, "smcsim.adapters.gym"),
         (tuning, "smcsim.tuning"),
     ):
         for name in module.__all__:

@@ -44,7 +44,7 @@ def test_benchmarks_import_no_test_module():
 LAYERS = [
     ["_entry", "__main__"],
     ["cli"],
-    ["tuning", "study", "viz"],
+    ["tuning", "study", "viz", "adapters.gym"],
     ["adapters"],
     ["scenarios"],
     ["sim.engine"],
