@@ -48,6 +48,15 @@ def add_robust_parser(sub) -> None:
         help="controllers (repeatable; swingup+LAW for the swing-up with balance law LAW); "
         "default: the scenario's",
     )
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="MODULE:FACTORY",
+        help="a user's policy (repeatable): FACTORY(config) returns a callable from a batch "
+        "of observations to actions in [-1, 1], the spaces of the Gymnasium environments; "
+        "judged beside --controller on the same samples",
+    )
     p.add_argument("--gains", metavar="PATH", help="best_gains of a 'smcsim tune --json' file")
     add_vary_options(p, "Monte Carlo draws per grid cell (needed with name=lo:hi)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
@@ -123,11 +132,18 @@ def _print_cells(outcome, summary: dict[str, Any]) -> None:
 
 
 def cmd_robust(args: argparse.Namespace) -> int:
-    from smcsim.study import Study, controller_config, run_study, summarize
+    from smcsim.adapters.external import POLICY
+    from smcsim.study import Study, build_setup, controller_config, run_study, summarize
 
     nominal = sc.load(args.scenario)
-    controllers = tuple(flat(args.controller)) or (nominal.scenario.default_controller,)
-    gains = read_gains(args.gains, args.scenario, controllers)
+    laws = tuple(flat(args.controller))
+    policies = tuple(POLICY + p for p in args.policy)
+    if not laws and not policies:
+        laws = (nominal.scenario.default_controller,)
+    controllers = laws + policies
+    gains = read_gains(args.gains, args.scenario, laws) if laws else {}
+    if args.gains and not laws:
+        raise ValueError("--gains applies to a --controller; give one (policies take none)")
     sets = parse_sets(args.set)
     overrides = {**gains, **sets, **plant_override(args.plant, args.scenario, sets)}
     config = sc.load(args.scenario, overrides)
@@ -175,7 +191,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
             progress.update(total - progress.n)
         primary = config.scenario.primary_metric
         summary = summarize(outcome.rows, outcome.design, controllers, primary)
-        spec = sc.build(*controller_config(config, controllers[0])).spec
+        spec = build_setup(*controller_config(config, controllers[0])).spec
         _print_summary(outcome, summary, primary, unit_of(primary, spec) or "-")
         if args.csv:
             print(f"wrote {args.csv}")

@@ -6,7 +6,7 @@ not know, run through the batched engine here, on local workers or on a Dask clu
 with 95 % Wilson intervals, metric quantiles, the worst samples and the per-cell table.
 """
 
-from smcsim.study.core import Study, Task, controller_config, run_task
+from smcsim.study.core import Study, Task, build_setup, controller_config, run_task
 from smcsim.study.runner import Outcome, run_study
 from smcsim.study.summary import rank_worst, summarize, wilson
 from smcsim.study.vary import Design, Variation, design, parse_variation
@@ -17,6 +17,7 @@ __all__ = [
     "Study",
     "Task",
     "Variation",
+    "build_setup",
     "controller_config",
     "design",
     "parse_variation",

@@ -23,10 +23,19 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim._validate import check_size
+from smcsim.adapters.external import POLICY, check_policy, policy_setup
 from smcsim.sim.engine import simulate
 from smcsim.study.vary import Design, design, parse_variation, plain
 
-__all__ = ["MAX_STUDY_ROWS", "Study", "Task", "controller_config", "run_task", "sample_run"]
+__all__ = [
+    "MAX_STUDY_ROWS",
+    "Study",
+    "Task",
+    "build_setup",
+    "controller_config",
+    "run_task",
+    "sample_run",
+]
 
 MAX_STUDY_ROWS = 1_000_000  # result rows (samples x controllers) a study holds in memory
 
@@ -94,8 +103,23 @@ class Study:
         return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
 
 
-# a controller name as the study takes it (swingup+LAW included): one resolver for all
-controller_config = sc.resolve_controller
+def controller_config(config: sc.ScenarioConfig, name: str) -> tuple[sc.ScenarioConfig, str]:
+    """A controller name as a study takes it: the library's (``swingup+LAW`` included,
+    :func:`smcsim.scenarios.resolve_controller`), or ``policy:module:factory``, a user's
+    policy (:mod:`smcsim.adapters.external`), checked here before any run."""
+    if isinstance(name, str) and name.startswith(POLICY):
+        check_policy(config, name.removeprefix(POLICY))
+        return config, name
+    return sc.resolve_controller(config, name)
+
+
+def build_setup(
+    config: sc.ScenarioConfig, name: str, *, n: int = 1, batch: Mapping | None = None
+) -> sc.Setup:
+    """:func:`smcsim.scenarios.build` for a resolved controller name, a policy's included."""
+    if name.startswith(POLICY):
+        return policy_setup(config, name.removeprefix(POLICY), n=n, batch=dict(batch or {}))
+    return sc.build(config, name, n=n, batch=batch)
 
 
 def _groups(config: sc.ScenarioConfig, design: Design, ids: np.ndarray):
@@ -133,7 +157,7 @@ def run_task(
     rows: dict[int, dict[str, Any]] = {}
     for fixed, sel, batch in _groups(config, design, ids):
         group = config.with_overrides(fixed)
-        setup = sc.build(group, controller, n=sel.size, batch=batch)
+        setup = build_setup(group, controller, n=sel.size, batch=batch)
         spec = setup.spec
         if threads and hasattr(spec.plant, "nthread"):
             spec = dataclasses.replace(spec, plant=dataclasses.replace(spec.plant, nthread=threads))
@@ -158,10 +182,10 @@ def sample_run(study: Study, design: Design, controller: str, i: int | None):
     """Sample ``i`` alone (``None``: the nominal run, nothing varied): ``(setup, result)``."""
     config, name = controller_config(study.config(), controller)
     if i is None:
-        setup = sc.build(config, name)
+        setup = build_setup(config, name)
     else:
         fixed, _, batch = next(_groups(config, design, np.array([i])))
-        setup = sc.build(config.with_overrides(fixed), name, n=1, batch=batch)
+        setup = build_setup(config.with_overrides(fixed), name, n=1, batch=batch)
     return setup, simulate(setup.spec, setup.controller)
 
 
