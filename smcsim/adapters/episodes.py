@@ -30,11 +30,11 @@ from smcsim.sim.engine import RUNAWAY, check_trace_size
 from smcsim.sim.loops import Delay
 from smcsim.sim.references import table
 
-__all__ = ["ENDED", "RUNNING", "Episodes"]
+__all__ = ["DIVERGED", "ENDED", "LEFT_TRACK", "PLANT_ONLY", "RUNNING", "TIME_UP", "Episodes"]
 
-RUNNING = 0  # a run's episode goes on
-ENDED = {1: Status.LEFT_TRACK, 2: Status.DIVERGED}  # terminated, and why
-TIME_UP = 3  # the episode reached the scenario's duration (truncated)
+# a run's state (Episodes.state): going on, terminated (and why), or truncated
+RUNNING, LEFT_TRACK, DIVERGED, TIME_UP = 0, 1, 2, 3
+ENDED = {LEFT_TRACK: Status.LEFT_TRACK, DIVERGED: Status.DIVERGED}
 PLANT_ONLY = "pid"  # the controller sc.build makes beside the spec (never stepped)
 
 
@@ -190,7 +190,7 @@ class Episodes:
         actuated = self.delay.push(k, applied)
         d = means_at(self.disturbance, k * self.nsub, spec.physics_step, self.nsub)
         self._record(np.flatnonzero(live), k, command, actuated, d)
-        self._end(live & ~(np.abs(applied) < RUNAWAY), 2)
+        self._end(live & ~(np.abs(applied) < RUNAWAY), DIVERGED)
         ids = np.flatnonzero(live & (self.state == RUNNING))
         if ids.size:
             sel = None if ids.size == self.n else ids
@@ -202,8 +202,8 @@ class Episodes:
             runaway[ids] = failed | ~(np.abs(x_new) < RUNAWAY).all(axis=1)
             off = np.zeros(self.n, dtype=bool)
             off[ids] = np.abs(x_new[:, 0]) >= self.track[ids] - spec.track_margin
-            self._end(off & ~runaway, 1)
-            self._end(runaway, 2)
+            self._end(off & ~runaway, LEFT_TRACK)
+            self._end(runaway, DIVERGED)
         self.clock[live] += 1
         self.state[live & (self.state == RUNNING) & (self.clock >= self.nt)] = TIME_UP
         return self.state.copy()
@@ -211,7 +211,8 @@ class Episodes:
     def _record(
         self, rows: np.ndarray, k: np.ndarray, command: np.ndarray, actuated: np.ndarray, d
     ) -> None:
-        """Sample ``k`` of runs ``rows``: the true state and signals (not the measured)."""
+        """Sample ``k`` of runs ``rows``, as the engine records one: the true state, output
+        and error; the error's rate from the measured rate, as the controller read it."""
         plant, trace = self.spec.plant, self.trace
         kk = k[rows]
         x = self.x[rows]
@@ -222,7 +223,9 @@ class Episodes:
         trace["reference"][rows, kk] = ref[:, 0]
         trace["error"][rows, kk] = ref[:, 0] - y
         vi = plant.velocity_index
-        trace["error_rate"][rows, kk] = ref[:, 1] - x[:, vi] if vi is not None else np.nan
+        if vi is not None:
+            rate = x[:, vi] if self.noise is None else x[:, vi] + self.noise[rows, kk, vi]
+            trace["error_rate"][rows, kk] = ref[:, 1] - rate
         trace["control"][rows, kk] = command[rows]
         received = actuated if actuated.ndim == 1 else actuated.mean(axis=1)
         trace["applied"][rows, kk] = received[rows]

@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim.adapters.episodes import PLANT_ONLY
 from smcsim.adapters.interface import Interface
 from smcsim.control.controllers import ControlOutput
 
 __all__ = ["POLICY", "PolicyController", "check_policy", "load_factory", "policy_setup"]
 
 POLICY = "policy:"  # a study's controller name for a user policy: policy:module:factory
-PLANT_ONLY = "pid"  # the controller sc.build makes beside the spec (never stepped)
 
 
 def load_factory(name: str) -> Callable[[sc.ScenarioConfig], Callable]:

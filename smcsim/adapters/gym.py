@@ -171,7 +171,6 @@ class _Runs:
         self.episodes = Episodes(config, n, bounds, capacity=_capacity(self.variations, config))
         self.interface = Interface.of(config, self.episodes.spec)
         self.rngs: list[np.random.Generator | None] = [None] * n
-        self.returns = np.zeros(n)
 
     def spaces(self) -> tuple[spaces.Box, spaces.Box]:
         ui = self.interface
@@ -190,7 +189,6 @@ class _Runs:
                 draws[key][j] = value
             rngs.append(rng)
         self.episodes.restart(ids, draws, rngs)
-        self.returns[ids] = 0.0
         return [{"time_s": 0.0, "draw": self.episodes.drawn(int(i))} for i in ids]
 
     def observe(self) -> np.ndarray:
@@ -220,7 +218,6 @@ class _Runs:
         truncated = running & (state == TIME_UP)
         left = np.where(terminated, ep.nt - ep.clock, 0)
         reward += reward * left  # as if the run stayed where it ended
-        self.returns += reward
         status = np.array([str(Status.OK)] * n, dtype=object)
         for code, why in ENDED.items():
             status[state == code] = str(why)
