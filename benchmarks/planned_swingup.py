@@ -4,7 +4,8 @@ model through ``smcsim run cartpole-swingup`` (MuJoCo) and on each foreign model
 hanging starts (``hanging_state``, seeds 0 ..).
 
 Per model and mode (the balance after capture the shipped PID-SMC, or the LQR kept,
-``balance_law=lqr``, designed on the same model): successes; the swing-up time's median
+``balance_law=lqr``, designed on the same model, with its default weights or a cart
+weight of 30, ``lqr_q_x=30``): successes; the swing-up time's median
 and worst; for ``plan`` the planner's own optimum from the same start (the time its plan
 on the controller's model keeps ``|theta| < 0.1 rad`` from) and the worst ratio of the
 tracked time to it; how quiet the balance is over the last 3 s of a 10 s run (mean
@@ -45,9 +46,24 @@ from smcsim.study.envelopes import (
 )
 
 COMMAND = "python benchmarks/planned_swingup.py --json docs/results/planned_swingup.json"
-# (swingup_mode, balance_law): the shipped defaults, the plan, the plan and the replanning
-# with the LQR kept
-MODES = (("energy", "pid-smc"), ("plan", "pid-smc"), ("plan", "lqr"), ("mpc", "lqr"))
+# the balance laws after capture, by label: (balance_law, its gains). "lqr q_x=30" is the
+# LQR kept with a stiffer cart weight (30 instead of 3), a candidate for a balance that is
+# quiet on every model and loses no plants (ours, not the paper's)
+BALANCES = {
+    "pid-smc": ("pid-smc", {}),
+    "lqr": ("lqr", {}),
+    "lqr q_x=30": ("lqr", {"lqr_q_x": 30.0}),
+}
+# (swingup_mode, balance): the shipped defaults, the pump with the stiffer LQR, the plan,
+# the plan and the replanning with the LQR kept
+MODES = (
+    ("energy", "pid-smc"),
+    ("energy", "lqr q_x=30"),
+    ("plan", "pid-smc"),
+    ("plan", "lqr"),
+    ("plan", "lqr q_x=30"),
+    ("mpc", "lqr"),
+)
 # the envelopes' draws: docs/robustness.md's wide held-out draw, the standard envelope's
 # seeds 10 and 11 (never used to choose the energy pump's gains)
 DRAWS = {
@@ -59,8 +75,10 @@ DRAWS = {
     "standard envelope, seed 10": (CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE, 10),
     "standard envelope, seed 11": (CARTPOLE_ENVELOPE, CARTPOLE_SENSOR_NOISE, 11),
 }
-ENVELOPE_MODES = tuple(
-    (mode, law) for mode in ("energy", "plan", "mpc") for law in ("pid-smc", "lqr")
+ENVELOPE_MODES = (
+    *((mode, law) for mode in ("energy", "plan", "mpc") for law in ("pid-smc", "lqr")),
+    ("energy", "lqr q_x=30"),
+    ("plan", "lqr q_x=30"),
 )
 ENVELOPE_COLUMNS = [
     "draw",
@@ -111,10 +129,16 @@ def _row(model: str, mode: tuple[str, str], outcomes: list[dict]) -> list[str]:
     return row
 
 
+def _overrides(mode: tuple[str, str]) -> dict:
+    """The scenario parameters of a (swingup_mode, balance) pair."""
+    law, gains = BALANCES[mode[1]]
+    return {"swingup_mode": mode[0], "balance_law": law, **gains}
+
+
 def ours(mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> list[dict]:
     """Our model on MuJoCo (``smcsim run cartpole-swingup``): from rest, then ``seeds``
     perturbed hanging starts."""
-    config = sc.load("cartpole-swingup", {"swingup_mode": mode[0], "balance_law": mode[1]})
+    config = sc.load("cartpole-swingup", _overrides(mode))
     rng = np.random.default_rng(0)
     starts = [{}] + [
         {
@@ -158,7 +182,8 @@ def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> l
             "swingup",
             control_period=0.01,
             swingup_mode=mode[0],
-            balance_law=mode[1],
+            balance_law=BALANCES[mode[1]][0],
+            gains=BALANCES[mode[1]][1] or None,
             **NAMES,
         )
         qpos, qvel = hanging_state(model, geo, np.random.default_rng(max(seed, 0)), noise=seed >= 0)
@@ -201,7 +226,7 @@ def envelopes(samples: int) -> tuple[list[list[str]], dict[str, str]]:
     for label, (envelope, noise, seed) in DRAWS.items():
         base = None
         for mode, law in ENVELOPE_MODES:
-            overrides = {**noise, "swingup_mode": mode, "balance_law": law}
+            overrides = {**noise, **_overrides((mode, law))}
             study = Study("cartpole-swingup", overrides, ("swingup",), envelope, samples, seed)
             t0 = time.perf_counter()
             out = run_study(study)
