@@ -70,7 +70,7 @@ from smcsim._validate import (
     select_rows,
     substeps,
 )
-from smcsim.adapters.interface import agent_config, controller_keys
+from smcsim.adapters.interface import ENV_LIMITS, agent_config, controller_keys
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, channel_gains
 from smcsim.plants.mjcf import tip_length
 from smcsim.result import SimResult, Status
@@ -78,7 +78,7 @@ from smcsim.result import SimResult, Status
 __all__ = ["ENVIRONMENTS", "CartPoleTask", "LoopPhysics", "controller_keys", "load", "rollout"]
 
 ENVIRONMENTS = ("cartpole-swingup", "cartpole-balance")
-DEFAULT_FORCE_LIMIT = 50.0  # N, where the scenario has none
+DEFAULT_FORCE_LIMIT = ENV_LIMITS["cartpole"][1]  # N, where the scenario has none
 _PARAM_FIELDS = ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity", "hinge_damping")
 SENSOR_NOISE_KEYS = ("noise_x", "noise_theta", "noise_x_dot", "noise_theta_dot")
 

@@ -81,12 +81,12 @@ class Episodes:
         self.delay = Delay(np.zeros(self.n, dtype=np.int64), self.nsub, max(capacity, periods))
         noisy = spec.sensor_noise is not None or any(k.startswith("noise_") for k in varied)
         self.noise = np.zeros((self.n, self.nt, nx)) if noisy else None
-        self.track = np.full(self.n, np.inf)
+        self.disturbance = spec.disturbance
+        self.track = _end_of_track(spec, self.n)
         self.trace = {
             "state": np.full((self.n, self.nt, nx), np.nan),
             **{k: np.full((self.n, self.nt), np.nan) for k in _SIGNALS},
         }
-        self._configure(spec)
 
     # ------------------------------------------------------------------ building
     def _build(self, ids: np.ndarray | None = None):
@@ -96,12 +96,6 @@ class Episodes:
         batch = {k: v[rows].copy() for k, v in self.values.items()}
         # the draws lie in a parsed envelope, whose ends the simulator's checks passed
         return sc.build(self.config, PLANT_ONLY, n=n, batch=batch, drawn=True).spec
-
-    def _configure(self, spec) -> None:
-        """The facts of every run that the built spec gives: all runs alike at first."""
-        self.disturbance = spec.disturbance
-        track = spec.track_limit if spec.true_track_limit is None else spec.true_track_limit
-        self.track = np.broadcast_to(np.inf if track is None else track, (self.n,)).astype(float)
 
     def restart(
         self,
@@ -132,8 +126,7 @@ class Episodes:
         self.stepper.place(ids, spec.x0)
         self.x[ids] = spec.x0
         self.delay.restart(ids, np.zeros(ids.size, np.int64) if spec.delay is None else spec.delay)
-        track = spec.track_limit if spec.true_track_limit is None else spec.true_track_limit
-        self.track[ids] = np.inf if track is None else track
+        self.track[ids] = _end_of_track(spec, ids.size)
         if any(k in self.varied for k in _PER_RUN_DISTURBANCE):
             batch = {k: self.values[k] for k in _PER_RUN_DISTURBANCE if k in self.values}
             self.disturbance = sc.disturbance_of(self.config.values, batch, self.n)
@@ -291,6 +284,12 @@ _SIGNALS = (
     "applied",
     "disturbance",
 )
+
+
+def _end_of_track(spec, n: int) -> np.ndarray:
+    """Where each of the spec's ``n`` runs leaves its track (m; inf: no track)."""
+    end = spec.end_of_track
+    return np.broadcast_to(np.inf if end is None else end, (n,)).astype(float)
 
 
 def _plain(value: float) -> float | int:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -102,7 +102,7 @@ class PolicyController:
 
 
 def policy_setup(
-    config: sc.ScenarioConfig, name: str, *, n: int = 1, batch: dict | None = None
+    config: sc.ScenarioConfig, name: str, *, n: int = 1, batch: Mapping | None = None
 ) -> sc.Setup:
     """The spec of ``n`` runs of ``config`` (as :func:`smcsim.scenarios.build`) with policy
     ``name`` (``module:factory``) as their controller."""

@@ -47,6 +47,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from smcsim import scenarios as sc
+from smcsim._validate import substeps
 from smcsim.adapters.episodes import ENDED, RUNNING, TIME_UP, Episodes
 from smcsim.adapters.interface import Interface, env_config
 from smcsim.result import Status
@@ -153,7 +154,7 @@ def _capacity(variations: tuple[Variation, ...], config: sc.ScenarioConfig) -> i
             periods.append(top)
         elif v.name == "delay_steps":
             steps.append(top)
-    nsub = round(config["control_period"] / config["physics_step"])
+    nsub = substeps(config["control_period"], config["physics_step"])
     return int(max(periods) + math.ceil(max(steps) / nsub) + 1)
 
 

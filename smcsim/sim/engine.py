@@ -181,7 +181,7 @@ def simulate_sums(
             windows,
             angle,
         )
-    track = spec.track_limit if spec.true_track_limit is None else spec.true_track_limit
+    track = spec.end_of_track
     return RunSums(
         status=tuple(loop.status),
         valid_samples=loop.valid,
@@ -288,7 +288,7 @@ def _prepare(
         reference=spec.reference,
         disturbance=spec.disturbance,
         control_limits=spec.control_limits,
-        track_limit=spec.track_limit if spec.true_track_limit is None else spec.true_track_limit,
+        track_limit=spec.end_of_track,
         progress=progress,
         stop=stop,
         track_margin=spec.track_margin,

@@ -113,6 +113,12 @@ class SimSpec:
         return self.x0.shape[0]
 
     @property
+    def end_of_track(self) -> float | np.ndarray | None:
+        """Where a run's cart leaves its track (m): the physical ``true_track_limit``
+        ``(n,)`` where it differs from the controller's, else ``track_limit``."""
+        return self.track_limit if self.true_track_limit is None else self.true_track_limit
+
+    @property
     def nsub(self) -> int:
         """Physics steps per control period."""
         return substeps(self.control_period, self.physics_step)

@@ -76,7 +76,10 @@ class Study:
             raise ValueError("a study needs at least one --controller")
         sc.check_judged(config, "a study measures success")
         for name in self.controllers:
-            controller_config(config, name)  # checks the name
+            if name.startswith(POLICY):  # loaded, built and asked for an action
+                check_policy(config, name.removeprefix(POLICY))
+            else:
+                controller_config(config, name)  # checks the name
         variations = tuple(parse_variation(text, config) for text in self.vary)
         plan = design(variations, self.samples, self.seed)
         rows = plan.size * len(self.controllers)
@@ -106,9 +109,8 @@ class Study:
 def controller_config(config: sc.ScenarioConfig, name: str) -> tuple[sc.ScenarioConfig, str]:
     """A controller name as a study takes it: the library's (``swingup+LAW`` included,
     :func:`smcsim.scenarios.resolve_controller`), or ``policy:module:factory``, a user's
-    policy (:mod:`smcsim.adapters.external`), checked here before any run."""
+    policy (:mod:`smcsim.adapters.external`; :meth:`Study.design` checks it)."""
     if isinstance(name, str) and name.startswith(POLICY):
-        check_policy(config, name.removeprefix(POLICY))
         return config, name
     return sc.resolve_controller(config, name)
 
@@ -118,7 +120,7 @@ def build_setup(
 ) -> sc.Setup:
     """:func:`smcsim.scenarios.build` for a resolved controller name, a policy's included."""
     if name.startswith(POLICY):
-        return policy_setup(config, name.removeprefix(POLICY), n=n, batch=dict(batch or {}))
+        return policy_setup(config, name.removeprefix(POLICY), n=n, batch=batch)
     return sc.build(config, name, n=n, batch=batch)
 
 
