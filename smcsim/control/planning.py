@@ -76,13 +76,15 @@ class Plan(NamedTuple):
     """Plans of ``n`` runs over ``N`` periods: ``forces (n, N)`` (N), ``states (n, N + 1,
     4)`` (``theta`` unwrapped from the start), the tracking ``gains (n, N, 4)`` (``F =
     forces[k] + gains[k] (z - states[k])``), ``cost (n,)``, and ``up_time (n,)`` the time
-    after which the plan keeps ``|theta| < 0.1 rad`` (s; NaN: not up at its end)."""
+    after which the plan keeps ``|theta| < 0.1 rad`` (s; NaN: not up at its end); for a
+    replan, ``step (n,)`` the line search's step it accepted (``None`` for a plan)."""
 
     forces: np.ndarray
     states: np.ndarray
     gains: np.ndarray
     cost: np.ndarray
     up_time: np.ndarray
+    step: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -227,11 +229,18 @@ class SwingUpPlanner:
         return Plan(forces, states, gains, cost, up_time(states, self.control_period))
 
     def replan(
-        self, state: np.ndarray, forces: np.ndarray, iterations: int = 1, compiled: bool = True
+        self,
+        state: np.ndarray,
+        forces: np.ndarray,
+        iterations: int = 1,
+        compiled: bool = True,
+        first_step: np.ndarray | None = None,
     ) -> Plan:
         """The receding-horizon step from each row of ``state (n, 4)``: ``iterations`` of
         iLQR warm-started from ``forces (n, N)`` (the last plan, shifted to start now), its
-        feedback the last backward pass's (a step at the force limit has none)."""
+        feedback the last backward pass's (a step at the force limit has none). The line
+        search starts at ``first_step (n,)`` (in ``(0, 1]``; ``None``: 1), and halves it
+        until the cost falls; the step it accepted is the plan's ``step``."""
         s0, q, c, terminal = self._rows(state)
         forces = np.array(forces, dtype=np.float64, order="C")
         if forces.shape != (s0.shape[0], self.periods):
@@ -240,12 +249,18 @@ class SwingUpPlanner:
                 f"got {forces.shape}"
             )
         iterations = check_whole(iterations, "replan iterations", low=1, high=self.max_iter)
+        n = s0.shape[0]
+        if first_step is None:
+            step = np.ones(n)
+        else:
+            step = np.array(np.broadcast_to(first_step, (n,)), dtype=np.float64)
+            check_range(step, "first_step", low=0.0, low_open=True, high=1.0)
         if not compiled:
-            us, states, cost, _, gains = ilqr(
-                s0, forces, q, c, self.nsub, self.physics_step, terminal, iterations, 0.0
+            us, states, cost, _, gains, step = ilqr(
+                s0, forces, q, c, self.nsub, self.physics_step, terminal, iterations, 0.0, step
             )
-            return Plan(us, states, gains, cost, up_time(states, self.control_period))
-        n, horizon = forces.shape
+            return Plan(us, states, gains, cost, up_time(states, self.control_period), step)
+        horizon = forces.shape[1]
         states = np.zeros((n, horizon + 1, 4))
         gains = np.zeros((n, horizon, 4))
         cost = np.zeros(n)
@@ -261,8 +276,9 @@ class SwingUpPlanner:
             states,
             gains,
             cost,
+            step,
         )
-        return Plan(forces, states, gains, cost, up_time(states, self.control_period))
+        return Plan(forces, states, gains, cost, up_time(states, self.control_period), step)
 
 
 def up_time(states: np.ndarray, period: float, band: float = 0.1) -> np.ndarray:
@@ -469,11 +485,14 @@ def forward(s0, us, states, feedforward, gain, alpha, q, c, nsub, h, terminal):
     return out_us, out, cost + terminal_cost(s, terminal)
 
 
-def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol):
+def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol, first_step=None):
     """:func:`smcsim.kernels.planning.ilqr` for every run, each with its own
-    regularisation, line search and stop: ``(forces, states, cost, iterations, feedback
-    of the last accepted step (n, N, 4))``."""
+    regularisation, line search (from ``first_step (n,)``, 1 where ``None``) and stop:
+    ``(forces, states, cost, iterations, feedback of the last accepted step (n, N, 4),
+    the last step accepted (n,))``."""
     n = us.shape[0]
+    first = np.ones(n) if first_step is None else np.asarray(first_step, dtype=np.float64)
+    accepted = first.copy()
     us, states, cost = rollout(s0, us, q, c, nsub, h, terminal)
     last_gain = np.zeros((*us.shape, 4))
     mu = np.full(n, kp.MU_START)
@@ -488,7 +507,7 @@ def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol):
         mu[retry] *= 10.0
         going &= ~(retry & (mu > kp.MU_MAX))
         search = going & ok
-        alpha = np.ones(n)
+        alpha = first.copy()
         found = np.zeros(n, dtype=bool)
         trial_us, trial, trial_cost = us.copy(), states.copy(), cost.copy()
         for _ in range(kp.LINE_SEARCH_STEPS):
@@ -514,10 +533,11 @@ def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol):
         last_gain = np.where(found[:, None, None], gain, last_gain)
         states = np.where(found[:, None, None], trial, states)
         cost = np.where(found, trial_cost, cost)
+        accepted = np.where(found, alpha, accepted)
         mu = np.where(found, np.maximum(mu / 3.0, kp.MU_MIN), mu)
         going &= ~(found & (gained < tol))
         going &= iterations < max_iter
-    return us, states, cost, iterations, last_gain
+    return us, states, cost, iterations, last_gain, accepted
 
 
 def bang_bang(starts: np.ndarray, force: np.ndarray, count: int) -> np.ndarray:
@@ -540,7 +560,7 @@ def reference_plan(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, cou
     order = np.argsort(costs.reshape(n, m), axis=1, kind="stable")[:, : min(keep, m)]
     picks = (np.arange(n)[:, None] * m + order).reshape(-1)
     runs = rows[picks]
-    us, _, cost, _, _ = ilqr(
+    us, _, cost, _, _, _ = ilqr(
         s0[runs], guesses[picks], q[runs], c[runs], nsub, h, terminal[runs], max_iter, tol
     )
     best = np.argmin(cost.reshape(n, -1), axis=1)  # the first of equal costs, as compiled

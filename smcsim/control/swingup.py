@@ -76,7 +76,7 @@ PLANNER_SETTINGS = {
     "replan_iterations": ("mpc",),
 }
 # the fields of SwingUpState that hold the plans
-PLAN_FIELDS = ("plan_step", "plan_forces", "plan_states", "plan_gains", "plan_up")
+PLAN_FIELDS = ("plan_step", "plan_forces", "plan_states", "plan_gains", "plan_up", "plan_alpha")
 # SwingUpState.plan_step of a run without a plan yet, and of one that left its plan (it
 # pumps until capture)
 NO_PLAN, PUMPING = -1, -2
@@ -223,12 +223,14 @@ class SwingUpState(NamedTuple):
     twist: np.ndarray  # the balance law's super-twisting state v (0 for the others)
     # swingup_mode plan: each run's plan (forces (n, N), states (n, N + 1, 4), tracking
     # gains (n, N, 4); N = 0 for the energy pump), the plan's period this period tracks
-    # (-1: no plan yet), and the period from which the plan holds the pole up
+    # (-1: no plan yet), the period from which the plan holds the pole up, and the line
+    # search's step the last replan accepted (mpc: the next one starts at twice it)
     plan_step: np.ndarray | None = None
     plan_forces: np.ndarray | None = None
     plan_states: np.ndarray | None = None
     plan_gains: np.ndarray | None = None
     plan_up: np.ndarray | None = None
+    plan_alpha: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -327,6 +329,7 @@ class SwingUpController:
             plan_states=np.zeros((n, count + 1, 4)),
             plan_gains=np.zeros((n, count, 4)),
             plan_up=np.zeros(n, dtype=np.int64),
+            plan_alpha=np.ones(n),
         )
 
     def energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -498,6 +501,7 @@ class SwingUpController:
         step = state.plan_step.copy()
         forces, states = state.plan_forces.copy(), state.plan_states.copy()
         gains, up = state.plan_gains.copy(), state.plan_up.copy()
+        alpha = state.plan_alpha.copy()
 
         def adopt(rows: np.ndarray, plan) -> None:
             """Runs ``rows`` track ``plan`` from its first period."""
@@ -505,6 +509,7 @@ class SwingUpController:
             up_time = np.nan_to_num(plan.up_time, nan=count * self.control_period)
             up[rows] = np.round(up_time / self.control_period).astype(np.int64)
             step[rows] = 0
+            alpha[rows] = 1.0 if plan.step is None else plan.step
 
         swinging = mode == SWING
         fresh = swinging & ((step == NO_PLAN) | (step >= count) | (state.mode != SWING))
@@ -513,7 +518,9 @@ class SwingUpController:
             ahead = np.arange(count)[None, :] + step[due, None]
             shifted = np.take_along_axis(forces[due], np.minimum(ahead, count - 1), axis=1)
             warm = np.where(ahead < count, shifted, 0.0)
-            adopt(due, planner.replan(z[due], warm, self.replan_iterations))
+            # the line search starts where the last one ended, allowed to grow twofold
+            first = np.minimum(2.0 * alpha[due], 1.0)
+            adopt(due, planner.replan(z[due], warm, self.replan_iterations, first_step=first))
         if fresh.any():
             adopt(fresh, planner.plan(z[fresh]))
         force = np.zeros(z.shape[0])
@@ -531,7 +538,7 @@ class SwingUpController:
             if self.track_limit is not None and np.isfinite(self.plan_departure):
                 left |= self._overrun(z[:, 0], z[:, 2], self.gains.track_margin)[runs]
             step[runs[left]] = PUMPING
-        plans = dict(zip(PLAN_FIELDS, (step, forces, states, gains, up), strict=True))
+        plans = dict(zip(PLAN_FIELDS, (step, forces, states, gains, up, alpha), strict=True))
         return force, plans
 
     def _energy(self, state: SwingUpState, theta, theta_dot, mode, rate_sign, x_dot, weight):

@@ -106,11 +106,31 @@ def rollout(s0, us, q, c, nsub, h, terminal, traj):
     return cost + terminal_cost(x, theta, x_dot, theta_dot, terminal)
 
 
+@jit()
+def guess_cost(s0, us, q, c, nsub, h, terminal, bound):
+    """:func:`rollout`'s cost of forces ``us`` without their states, or ``inf`` once the
+    cost so far reaches ``bound``: every term of the cost is >= 0, so such a first guess
+    cannot cost less than ``bound``."""
+    x, theta, x_dot, theta_dot = s0[0], s0[1], s0[2], s0[3]
+    force = c[C_FORCE]
+    dt = nsub * h
+    cost = 0.0
+    for k in range(us.size):
+        u = min(max(us[k], -force), force)
+        cost += stage_cost(x, theta, x_dot, theta_dot, u, c, dt)
+        if cost >= bound:
+            return np.inf
+        x, theta, x_dot, theta_dot = period_step(x, theta, x_dot, theta_dot, u, q, nsub, h)
+    cost += terminal_cost(x, theta, x_dot, theta_dot, terminal)
+    return np.inf if cost >= bound else cost
+
+
 @jit(inline="always")
 def period_jacobian(x, theta, x_dot, theta_dot, u, q, nsub, h, a, b):
     """The Jacobian of :func:`period_step` at ``(x, theta, x', theta')`` and ``u``, by the
     state into ``a (4, 4)`` and by the force into ``b (4,)``: each Euler step's own
-    Jacobian, in closed form, multiplied along the period (forward mode)."""
+    Jacobian, in closed form, multiplied along the period (forward mode). Returns the
+    state after the period, :func:`period_step`'s to the bit."""
     cart, pole, inertia, com = q[0], q[1], q[2], q[3]
     gravity, hinge_damping, slider_damping = q[4], q[5], q[6]
     ml = pole * com
@@ -159,14 +179,16 @@ def period_jacobian(x, theta, x_dot, theta_dot, u, q, nsub, h, a, b):
             new[2, j] = row_v[j]
             new[3, j] = row_w[j]
         phi[:, :] = new
-        x_dot = x_dot + h * acc_x
-        theta_dot = theta_dot + h * acc_t
+        # period_step's own arithmetic, so that a rollout may take its states from here
+        x_dot = x_dot + h * (a22 * f_slider - a12 * f_hinge) / det
+        theta_dot = theta_dot + h * (a11 * f_hinge - a12 * f_slider) / det
         x = x + h * x_dot
         theta = theta + h * theta_dot
     for i in range(4):
         for j in range(4):
             a[i, j] = phi[i, j]
         b[i] = phi[i, 4]
+    return x, theta, x_dot, theta_dot
 
 
 @jit()
@@ -177,6 +199,27 @@ def jacobians(traj, us, q, nsub, h, a, b):
         period_jacobian(
             traj[k, 0], traj[k, 1], traj[k, 2], traj[k, 3], us[k], q, nsub, h, a[k], b[k]
         )
+
+
+@jit()
+def rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b):
+    """:func:`rollout` and :func:`jacobians` in one pass over the horizon (the same
+    states, forces and cost as :func:`rollout`; the dynamics evaluated once)."""
+    x, theta, x_dot, theta_dot = s0[0], s0[1], s0[2], s0[3]
+    force = c[C_FORCE]
+    dt = nsub * h
+    cost = 0.0
+    n = us.size
+    for k in range(n):
+        u = min(max(us[k], -force), force)
+        us[k] = u
+        traj[k, 0], traj[k, 1], traj[k, 2], traj[k, 3] = x, theta, x_dot, theta_dot
+        cost += stage_cost(x, theta, x_dot, theta_dot, u, c, dt)
+        x, theta, x_dot, theta_dot = period_jacobian(
+            x, theta, x_dot, theta_dot, u, q, nsub, h, a[k], b[k]
+        )
+    traj[n, 0], traj[n, 1], traj[n, 2], traj[n, 3] = x, theta, x_dot, theta_dot
+    return cost + terminal_cost(x, theta, x_dot, theta_dot, terminal)
 
 
 @jit()
@@ -275,34 +318,39 @@ def backward(traj, us, a, b, c, dt, terminal, mu, clamp, feedforward, gain):
 
 
 @jit()
-def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol, traj, gain):
+def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol, traj, gain, first_step):
     """Box-constrained iLQR from forces ``us`` (improved in place, ``traj`` their states,
     ``gain (N, 4)`` the feedback of the backward pass the last accepted step came from,
     about which the new plan is that feedback's closed loop): backward pass, then a line
-    search on the step (halved up to :data:`LINE_SEARCH_STEPS` times) that keeps the
-    first improvement; stops when an iteration improves the cost by less than ``tol``
-    relative, after ``max_iter``, or when no step improves it at the largest
-    regularisation. Returns ``(cost, iterations)``."""
+    search on the step (``first_step``, then halved up to :data:`LINE_SEARCH_STEPS`
+    times) that keeps the first improvement; stops when an iteration improves the cost by
+    less than ``tol`` relative, after ``max_iter``, or when no step improves it at the
+    largest regularisation. Returns ``(cost, iterations, the last step accepted)``
+    (``first_step`` where none was)."""
     n = us.size
     dt = nsub * h
-    cost = rollout(s0, us, q, c, nsub, h, terminal, traj)
     a = np.empty((n, 4, 4))
     b = np.empty((n, 4))
+    cost = rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b)
+    stale = False  # the Jacobians are of traj until a step is accepted
     feedforward = np.zeros(n)
     step_gain = np.zeros((n, 4))
     trial = np.empty((n + 1, 4))
     trial_us = np.empty(n)
     mu = MU_START
     iterations = 0
+    accepted = first_step
     while iterations < max_iter:
         iterations += 1
-        jacobians(traj, us, q, nsub, h, a, b)
+        if stale:
+            jacobians(traj, us, q, nsub, h, a, b)
+            stale = False
         if not backward(traj, us, a, b, c, dt, terminal, mu, True, feedforward, step_gain):
             mu *= 10.0
             if mu > MU_MAX:
                 break
             continue
-        alpha = 1.0
+        alpha = first_step
         found = False
         trial_cost = cost
         for _ in range(LINE_SEARCH_STEPS):
@@ -335,10 +383,12 @@ def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol, traj, gain):
         traj[:] = trial
         us[:] = trial_us
         gain[:] = step_gain
+        stale = True
+        accepted = alpha
         mu = max(mu / 3.0, MU_MIN)
         if gain_rel < tol:
             break
-    return cost, iterations
+    return cost, iterations, accepted
 
 
 @jit()
@@ -383,29 +433,39 @@ def bang_bang(start, force, us):
 def plan_one(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, traj, gain):
     """The plan from ``s0``: every first guess of ``starts (S, 4)`` rolled out, iLQR from
     the ``keep`` cheapest (ties to the earlier), the cheapest result kept in ``us``,
-    ``traj``, and its tracking ``gain`` (:func:`backward` unclamped). Returns its cost."""
+    ``traj``, and its tracking ``gain`` (:func:`backward` unclamped). Returns its cost.
+    A guess is rolled out only as long as it could still be among the ``keep`` cheapest
+    so far (:func:`guess_cost`): the same ``keep`` are found."""
     n = us.size
     dt = nsub * h
     count = starts.shape[0]
+    kept = min(keep, count)
     costs = np.empty(count)
+    cheapest = np.full(kept, np.inf)  # the kept cheapest costs so far, ascending
     for j in range(count):
         bang_bang(starts[j], c[C_FORCE], us)
-        costs[j] = rollout(s0, us, q, c, nsub, h, terminal, traj)
+        cost = guess_cost(s0, us, q, c, nsub, h, terminal, cheapest[kept - 1])
+        costs[j] = cost
+        if cost < cheapest[kept - 1]:
+            i = kept - 1
+            while i > 0 and cheapest[i - 1] > cost:
+                cheapest[i] = cheapest[i - 1]
+                i -= 1
+            cheapest[i] = cost
     order = np.argsort(costs, kind="mergesort")
     best = np.inf
     best_us = np.zeros(n)
     trial = np.empty(n)
-    for j in range(min(keep, count)):
+    for j in range(kept):
         bang_bang(starts[order[j]], c[C_FORCE], trial)
-        cost, _ = ilqr(s0, trial, q, c, nsub, h, terminal, max_iter, tol, traj, gain)
+        cost, _, _ = ilqr(s0, trial, q, c, nsub, h, terminal, max_iter, tol, traj, gain, 1.0)
         if cost < best:
             best = cost
             best_us[:] = trial
     us[:] = best_us
-    rollout(s0, us, q, c, nsub, h, terminal, traj)
     a = np.empty((n, 4, 4))
     b = np.empty((n, 4))
-    jacobians(traj, us, q, nsub, h, a, b)
+    rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b)
     feedforward = np.empty(n)
     mu = 0.0
     while not backward(traj, us, a, b, c, dt, terminal, mu, False, feedforward, gain):
@@ -440,11 +500,23 @@ def plan_batch(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, tra
 
 
 @jit()
-def replan_batch(s0, q, c, nsub, h, terminal, iterations, us, traj, gain, cost):
+def replan_batch(s0, q, c, nsub, h, terminal, iterations, us, traj, gain, cost, step):
     """The receding-horizon step of each run: ``iterations`` of :func:`ilqr` from the
-    measured state ``s0[i]``, warm-started from ``us[i]`` (the last plan, shifted); the
-    plan, its states, its feedback (:func:`ilqr`'s ``gain``) and cost written in place."""
+    measured state ``s0[i]``, warm-started from ``us[i]`` (the last plan, shifted) and
+    with the line search started at ``step[i]``; the plan, its states, its feedback
+    (:func:`ilqr`'s ``gain``), cost and the step accepted written in place."""
     for i in range(s0.shape[0]):
-        cost[i], _ = ilqr(
-            s0[i], us[i], q[i], c[i], nsub, h, terminal[i], iterations, 0.0, traj[i], gain[i]
+        cost[i], _, step[i] = ilqr(
+            s0[i],
+            us[i],
+            q[i],
+            c[i],
+            nsub,
+            h,
+            terminal[i],
+            iterations,
+            0.0,
+            traj[i],
+            gain[i],
+            step[i],
         )

@@ -165,6 +165,61 @@ def test_the_compiled_replan_is_the_references():
         planner.replan(state, shifted[:, :10])
 
 
+def test_a_replans_line_search_starts_at_the_step_it_is_given():
+    """From a state off the plan the full step overshoots: started at 1 the line search
+    halves it, and the step it accepts is the plan's ``step``; started lower it accepts no
+    larger step, and compiled and reference agree on it."""
+    planner = SwingUpPlanner(OURS, 10.0, 0.01, 0.001, track_limit=1.5, horizon=2.0)
+    plan = planner.plan(STARTS[1:])
+    shifted = np.concatenate([plan.forces[:, 5:], np.zeros((2, 5))], axis=1)
+    state = plan.states[:, 5] + np.array([0.05, -0.1, 0.1, 0.5])
+    full = planner.replan(state, shifted)
+    assert plan.step is None and np.all(full.step <= 1.0) and np.any(full.step < 1.0)
+    first = np.array([0.25, 1.0 / 64])
+    compiled = planner.replan(state, shifted, first_step=first)
+    reference = planner.replan(state, shifted, compiled=False, first_step=first)
+    np.testing.assert_array_equal(compiled.step, reference.step)
+    np.testing.assert_allclose(compiled.cost, reference.cost, rtol=1e-9)
+    assert np.all(compiled.step <= first)
+    from smcsim.control.planning import rollout
+
+    s0, q, c, terminal = planner._rows(state)
+    _, _, warm = rollout(s0, shifted, q, c, planner.nsub, 0.001, terminal)
+    assert np.all(compiled.cost < warm)  # the accepted step improves on the warm start
+    for bad in (0.0, 1.5, np.nan):
+        with pytest.raises(ValueError, match="first_step"):
+            planner.replan(state, shifted, first_step=bad)
+
+
+def test_the_fused_rollout_is_the_rollout_and_its_jacobians():
+    """One pass for the states, the cost and the Jacobians gives :func:`rollout`'s states
+    and cost to the bit, and :func:`jacobians`' matrices."""
+    from smcsim.kernels import planning as kp
+
+    planner = SwingUpPlanner(OURS, 10.0, 0.01, 0.001, track_limit=1.5, horizon=2.0)
+    s0, q, c, terminal = planner._rows(STARTS[1:2])
+    forces = 12.0 * np.sin(np.linspace(0.0, 20.0, planner.periods))  # clipped to 10 N
+    n = planner.periods
+    us, traj = forces.copy(), np.zeros((n + 1, 4))
+    cost = kp.rollout(s0[0], us, q[0], c[0], planner.nsub, 0.001, terminal[0], traj)
+    a, b = np.empty((n, 4, 4)), np.empty((n, 4))
+    kp.jacobians(traj, us, q[0], planner.nsub, 0.001, a, b)
+    fused_us, fused = forces.copy(), np.zeros((n + 1, 4))
+    fa, fb = np.empty((n, 4, 4)), np.empty((n, 4))
+    args = (q[0], c[0], planner.nsub, 0.001, terminal[0], fused, fa, fb)
+    assert kp.rollout_jacobians(s0[0], fused_us, *args) == cost
+    np.testing.assert_array_equal(fused, traj)
+    np.testing.assert_array_equal(fused_us, us)
+    np.testing.assert_array_equal(fa, a)
+    np.testing.assert_array_equal(fb, b)
+    # a first guess's cost: the rollout's, or inf once it reaches the bound
+    guess = (s0[0], forces.copy(), q[0], c[0], planner.nsub, 0.001, terminal[0])
+    assert kp.guess_cost(*guess, np.inf) == cost
+    assert kp.guess_cost(*guess, np.nextafter(cost, np.inf)) == cost
+    assert kp.guess_cost(*guess, cost) == np.inf
+    assert kp.guess_cost(*guess, 0.5 * cost) == np.inf
+
+
 def test_replanning_or_the_pump_succeeds_where_the_plan_alone_fails():
     """A pole 50 % heavier than the controller's model: tracking the plan made at the
     start, and nothing else, leaves the track; replanning from the measured state swings
