@@ -36,10 +36,10 @@ Every scenario parameter ``overrides`` sets reaches the environment or is refuse
 - ``plant``: an environment steps the MuJoCo model through dm_control, so only
   ``mujoco`` is accepted (the analytic twin, ``twin``, runs in the batched engine);
 - a controller's gains and options (``kp`` ... ``pid_kd``, ``lqr_*``, ``reaching_law``,
-  ``switching``, ``anti_windup``, ``balance_law``, ``delay_comp``, ``swing_*``, the
-  swing-up's ``swingup_mode`` and its planner's settings) are
-  refused: the agent is the controller (:func:`smcsim.make_policy` builds one of ours
-  for the environment).
+  ``switching``, ``anti_windup``, ``balance_law``, ``balance_design``, ``delay_comp``,
+  ``swing_*``, the swing-up's ``swingup_mode`` and its planner's settings) are refused:
+  the agent is the controller (:func:`smcsim.make_policy` builds one of ours for the
+  environment).
 
 Rendering is not needed: unless ``MUJOCO_GL`` is set or a display is present, it is set
 to ``disable`` before dm_control is imported, so nothing opens a window.

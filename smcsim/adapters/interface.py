@@ -44,6 +44,7 @@ ENV_LIMITS = {"cartpole": ("force_limit", 50.0), "vdp": ("u_limit", 50.0)}
 _CONTROLLER_OPTIONS = (
     "anti_windup",
     "balance_law",
+    "balance_design",
     "delay_comp",
     "swingup_mode",
     *PLANNER_SETTINGS,

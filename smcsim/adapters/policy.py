@@ -15,11 +15,16 @@ import numpy as np
 from smcsim._validate import check_kind, check_mapping, check_range, substeps
 from smcsim.control.controllers import (
     CARTPOLE_LQR_KEYS,
+    CHOICE_KEYS,
     CONTROLLERS,
     DEFAULT_GAINS,
     PAPER_GAINS,
+    SLIDING_CONTROLLERS,
     build_controller,
+    check_gains,
+    needed_gains,
 )
+from smcsim.control.lqr import BALANCE_DESIGNS, MODEL_LQR_KEYS, model_weights
 from smcsim.control.prediction import DelayCompensated
 from smcsim.control.swingup import SWINGUP_K, SwingUpController, SwingUpGains
 from smcsim.plants.cartpole import CartPoleNominal, wrap_angle
@@ -136,11 +141,12 @@ def make_policy(
     actuator: str | None = None,
     control_period: float | None = None,
     gains: dict[str, float] | None = None,
-    balance_law: str = "pid-smc",
+    balance_law: str = "lqr",
+    balance_design: str = "model",
     swingup_gains: SwingUpGains | None = None,
     anti_windup: bool = True,
     delay_periods: int = 0,
-    swingup_mode: str = "energy",
+    swingup_mode: str = "plan",
     plan_horizon: float = 2.5,
     replan_every: int = 1,
     replan_iterations: int = 1,
@@ -148,7 +154,12 @@ def make_policy(
     """A policy for any MuJoCo cart-pole with a slide and a hinge joint.
 
     ``controller`` is ``"swingup"`` (with ``balance_law`` after capture) or a balance law
-    (``pid-smc``, ``pid-smc-eq``, ``smc``, ``pid``). ``control_period`` (s) holds each
+    (``pid-smc``, ``pid-smc-eq``, ``smc``, ``pid``, ``lqr``). By default the swing-up
+    tracks a plan made on the model read from ``model`` and balances with the LQR designed
+    from it, so that it is near the model's fastest swing-up and quiet on any pole;
+    ``swingup_mode="energy"`` and ``balance_law="pid-smc"`` give the scenarios' energy
+    pump and the paper's law (with its lean loop, whose gains were chosen on our pole).
+    A gain the chosen law does not read is refused. ``control_period`` (s) holds each
     command for that long and integrates the surface's integral with it; ``None``
     computes on every call and assumes one call per physics step. ``gains`` override the
     paper's (swing-up: ``k = 5``, see :data:`SWINGUP_BALANCE_GAINS`). ``anti_windup``
@@ -157,6 +168,10 @@ def make_policy(
     known delay in whole control periods (needs ``control_period``); the policy then
     predicts the state over it with its nominal model and the commands in flight
     (:class:`smcsim.control.prediction.DelayCompensated`, the scenarios' ``delay_comp=on``).
+    With ``balance_law="lqr"`` after a swing-up, ``balance_design`` ``"model"`` weighs
+    the LQR by Bryson's rule on the model read from ``model`` and its force limit
+    (:func:`smcsim.control.lqr.model_weights`; ``gains`` may then not hold ``lqr_q_*`` or
+    ``lqr_r``), ``"weights"`` by the ``lqr_q_*`` and ``lqr_r`` of ``gains``.
     ``swingup_mode`` ``"plan"`` swings up by tracking a plan made on the model read from
     ``model`` over ``plan_horizon`` s, ``"mpc"`` replans it every ``replan_every``
     periods by ``replan_iterations`` iLQR iterations
@@ -165,6 +180,7 @@ def make_policy(
     for name, value in (("slider", slider), ("hinge", hinge), ("controller", controller)):
         check_kind(value, name, str, "a name (a string)")
     check_kind(balance_law, "balance_law", str, "a controller name (a string)")
+    check_kind(balance_design, "balance_design", str, "model or weights")
     if actuator is not None:
         check_kind(actuator, "actuator", str, "an actuator's name (a string) or None")
     check_kind(anti_windup, "anti_windup", bool, "True or False")
@@ -192,13 +208,37 @@ def make_policy(
     law = balance_law if controller == "swingup" else controller
     if law not in CONTROLLERS:
         raise ValueError(f"balance_law must be one of {', '.join(CONTROLLERS)}, got {law!r}")
+    if balance_design not in BALANCE_DESIGNS:
+        raise ValueError(
+            f"balance_design must be one of {', '.join(BALANCE_DESIGNS)}, got {balance_design!r}"
+        )
     base = SWINGUP_BALANCE_GAINS if controller == "swingup" else {**DEFAULT_GAINS, **LQR_GAINS}
     all_gains = {**base, **(gains or {})}
+    check_gains(gains or {})  # an unknown key is named as such first
+    unread = _unread_gains(law, gains or {}, all_gains)
+    if unread:  # none accepted and then ignored
+        raise ValueError(
+            f"gains {', '.join(unread)}: not read by the {law} law; set balance_law (or "
+            "controller) to the law that reads them, or leave them out"
+        )
     nominal = CartPoleNominal(geometry.params)
     # the actuator's limits: they clip the commands in flight whatever the anti-windup
     limits = None
     if geometry.force_limit is not None:
         limits = (-float(geometry.force_limit), float(geometry.force_limit))
+    limit = geometry.force_limit
+    if limit is None:  # unlimited actuator: pump with at most 1.5 g of cart acceleration
+        limit = (
+            1.5 * geometry.params.gravity * (geometry.params.cart_mass + geometry.params.pole_mass)
+        )
+    if controller == "swingup" and law == "lqr" and balance_design == "model":
+        given = [k for k in MODEL_LQR_KEYS if k in (gains or {})]
+        if given:  # none accepted and then ignored
+            raise ValueError(
+                f"gains {', '.join(given)}: read only with balance_design='weights'; "
+                "balance_design='model' weighs the LQR from the model"
+            )
+        all_gains.update(model_weights(geometry.params, float(limit)))
     balance = build_controller(
         law,
         model=nominal,
@@ -210,11 +250,6 @@ def make_policy(
     if controller != "swingup":
         return Policy(
             geometry, _predicting(balance, nominal, delay_periods, limits), control_period
-        )
-    limit = geometry.force_limit
-    if limit is None:  # unlimited actuator: pump with at most 1.5 g of cart acceleration
-        limit = (
-            1.5 * geometry.params.gravity * (geometry.params.cart_mass + geometry.params.pole_mass)
         )
     swing = SwingUpController(
         params=geometry.params,
@@ -231,6 +266,17 @@ def make_policy(
     )
     bounds = (-float(limit), float(limit))
     return Policy(geometry, _predicting(swing, nominal, delay_periods, bounds), control_period)
+
+
+def _unread_gains(law: str, gains: dict, all_gains: dict) -> list[str]:
+    """The keys of ``gains`` that the cart-pole law ``law`` does not read."""
+    if law == "lqr":
+        read = {*CARTPOLE_LQR_KEYS, "lqr_r", "lqr_q_x_int"}
+    else:
+        read = set(needed_gains(law, all_gains))
+        if law in SLIDING_CONTROLLERS:
+            read |= set(CHOICE_KEYS)
+    return [key for key in gains if key not in read]
 
 
 def _predicting(controller, nominal: CartPoleNominal, periods: int, limits):

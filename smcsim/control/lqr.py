@@ -16,6 +16,11 @@ discrete algebraic Riccati equation solved (:func:`discrete_lqr`, by the compile
 doubling of :mod:`smcsim.kernels.riccati`, scipy's solver where that does not converge;
 the hold of one model and period is computed once). A test checks the gain against a
 DARE solved independently, by iterating the Riccati difference equation.
+
+The balance after a swing-up is designed from the model it is given
+(:func:`model_weights`, ``balance_design=model``): Bryson's rule on what the balance must
+hold and the model's own time scale, so that no weight chosen for one pole makes
+another one limit-cycle.
 """
 
 from __future__ import annotations
@@ -26,11 +31,63 @@ from typing import ClassVar
 import numpy as np
 
 from smcsim._validate import check_range
-from smcsim.control.controllers import ControllerState, ControlOutput, integrate
+from smcsim.control.controllers import (
+    CARTPOLE_LQR_KEYS,
+    ControllerState,
+    ControlOutput,
+    integrate,
+)
 from smcsim.plants.base import NominalModel
 from smcsim.plants.cartpole import CartPoleParams, upright_linearisation, wrap_angle
 
-__all__ = ["CartPoleLQR", "LinearisingLQR", "discrete_lqr", "solve_dare", "zero_order_hold"]
+__all__ = [
+    "BALANCE_BANDS",
+    "BALANCE_DESIGNS",
+    "MODEL_LQR_KEYS",
+    "CartPoleLQR",
+    "LinearisingLQR",
+    "discrete_lqr",
+    "model_weights",
+    "pole_frequency",
+    "solve_dare",
+    "zero_order_hold",
+]
+
+# how the balance LQR after a swing-up gets its weights: from the model (model_weights),
+# or the lqr_q_* and lqr_r given
+BALANCE_DESIGNS = ("model", "weights")
+# the gains that balance_design=model derives
+MODEL_LQR_KEYS = (*CARTPOLE_LQR_KEYS, "lqr_r")
+# what the balance after a swing-up must hold: the swing-up's success bands, |x| < 0.1 m
+# and |theta| < 0.05 rad (ours)
+BALANCE_BANDS = (0.1, 0.05)
+
+
+def pole_frequency(params: CartPoleParams) -> float | np.ndarray:
+    """The pole's natural frequency about its hinge, ``sqrt(m g l / J)`` with ``J = I + m
+    l^2`` (rad/s): the time scale on which it falls from upright and swings when hanging."""
+    return np.sqrt(params.pole_mass * params.gravity * params.pole_com / params.hinge_inertia)
+
+
+def model_weights(
+    params: CartPoleParams, force_limit: float, bands: tuple[float, float] = BALANCE_BANDS
+) -> dict[str, float | np.ndarray]:
+    """The cart-pole LQR's weights by Bryson's rule on the model (ours): each weight is one
+    over the square of what the balance may allow, ``x`` and ``theta`` their ``bands`` (m,
+    rad), their rates the bands times :func:`pole_frequency` (what a band becomes over one
+    radian of the pole's own motion), and ``F`` the actuator's ``force_limit`` (N). The
+    keys are :data:`MODEL_LQR_KEYS`; the values are per run where the model is."""
+    check_range(force_limit, "force_limit", low=0.0, low_open=True)
+    x_band, theta_band = bands
+    check_range(x_band, "x band", low=0.0, low_open=True)
+    check_range(theta_band, "theta band", low=0.0, low_open=True)
+    omega = pole_frequency(params)
+    tolerances = (x_band, theta_band, x_band * omega, theta_band * omega)
+    out: dict[str, float | np.ndarray] = {
+        key: 1.0 / np.square(tol) for key, tol in zip(CARTPOLE_LQR_KEYS, tolerances, strict=True)
+    }
+    out["lqr_r"] = 1.0 / float(force_limit) ** 2
+    return {k: float(v) if np.ndim(v) == 0 else v for k, v in out.items()}
 
 
 def zero_order_hold(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:

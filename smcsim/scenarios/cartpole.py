@@ -22,6 +22,7 @@ from smcsim.control.controllers import (
     PAPER_GAINS,
     build_controller,
 )
+from smcsim.control.lqr import BALANCE_DESIGNS, MODEL_LQR_KEYS, model_weights
 from smcsim.control.swingup import (
     GAIN_RANGES,
     PLAIN_SWINGUP,
@@ -226,6 +227,14 @@ def params() -> dict[str, Param]:
             choices=tuple(CONTROLLERS),
             kind=str,
         ),
+        "balance_design": Param(
+            "model",
+            "balance_law lqr after a swing-up: weights by Bryson's rule on the controller's "
+            "model, the success bands and the force limit (model; ours), or the lqr_q_* "
+            "and lqr_r given (weights)",
+            choices=BALANCE_DESIGNS,
+            kind=str,
+        ),
         "cart_mass": Param(1.0, "controller's model: cart mass (kg)", low=0.0, low_open=True),
         "pole_mass": Param(0.1, "controller's model: pole mass (kg)", low=0.0, low_open=True),
         "pole_inertia": Param(
@@ -395,6 +404,13 @@ def build_spec(v: Values, batch: Batch, n: int, controller: str) -> SimSpec:
     )
 
 
+@functools.cache
+def _lqr_defaults() -> dict[str, float]:
+    """The family's defaults of the weights that balance_design=model derives."""
+    schema = params()
+    return {key: schema[key].default for key in MODEL_LQR_KEYS}
+
+
 def build_swingup(
     v: Values, batch: Batch, n: int, spec: SimSpec, gains: dict[str, Any]
 ) -> SwingUpController:
@@ -402,6 +418,15 @@ def build_swingup(
     ``swing_*`` gains may be per run."""
     if spec.control_limits is None:
         raise ValueError("force_limit must be finite for the swing-up controller")
+    if v["balance_law"] == "lqr" and v["balance_design"] == "model":
+        defaults = _lqr_defaults()
+        given = [k for k in MODEL_LQR_KEYS if k in batch or v[k] != defaults[k]]
+        if given:  # none accepted and then ignored
+            raise ValueError(
+                f"{', '.join(given)}: read only with balance_design=weights; the swing-up's "
+                "balance LQR has its weights from the model with balance_design=model"
+            )
+        gains = {**gains, **model_weights(spec.meta["nominal"], spec.control_limits[1])}
     balance = build_controller(
         v["balance_law"],
         model=spec.nominal,
@@ -549,6 +574,7 @@ register(
             "swing_capture": "law",
             "k": SWINGUP_K,
             "transient": 5.0,
+            "balance_design": "weights",
             **RIG_LQR,
         },
         (10.0, 0.01, 0.001),

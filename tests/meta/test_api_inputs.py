@@ -177,6 +177,16 @@ CASES: dict[str, list[tuple[str, object, str]]] = {
             lambda c: smcsim.make_policy(c["model"], control_period=0.01, delay_periods=-1),
             "delay_periods",
         ),
+        (
+            "balance_design unknown",
+            lambda c: smcsim.make_policy(c["model"], balance_law="lqr", balance_design="x"),
+            "balance_design",
+        ),
+        (
+            "balance_design not a string",
+            lambda c: smcsim.make_policy(c["model"], balance_design=1),
+            "balance_design",
+        ),
     ],
     "smcsim.run_policy": [
         ("model a string", lambda c: smcsim.run_policy("m", c["policy"], duration=0.1), "model"),

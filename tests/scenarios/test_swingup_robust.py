@@ -154,9 +154,17 @@ def test_capture_modes_both_swing_up_the_nominal_model(settings):
 
 def test_swingup_time_on_the_foreign_long_pole():
     # 1 m pole of 0.1 kg on a 1 kg cart, +-10 N through a geared motor, through make_policy
+    # with the scenarios' energy pump and balance, whose gains were chosen on this pole too
     model = foreign_models()["long-geared-rk4"]
     geometry = read_cartpole(model, **NAMES)
-    policy = make_policy(model, "swingup", control_period=0.01, **NAMES)
+    policy = make_policy(
+        model,
+        "swingup",
+        control_period=0.01,
+        swingup_mode="energy",
+        balance_law="pid-smc",
+        **NAMES,
+    )
     times = []
     for seed in range(9):
         qpos, qvel = hanging_state(model, geometry, np.random.default_rng(seed))
