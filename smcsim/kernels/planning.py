@@ -88,9 +88,11 @@ def terminal_cost(x, theta, x_dot, theta_dot, terminal):
 
 
 @jit()
-def rollout(s0, us, q, c, nsub, h, terminal, traj):
+def rollout(s0, us, q, c, nsub, h, terminal, traj, a=None, b=None):
     """The states ``traj (N + 1, 4)`` from ``s0`` under forces ``us (N,)`` (each clipped to
-    the force limit first, in place), and their cost."""
+    the force limit first, in place), and their cost; with ``a (N, 4, 4)`` and ``b (N, 4)``
+    the period map's Jacobians along them too (:func:`jacobians`, in the same pass: the
+    dynamics evaluated once)."""
     x, theta, x_dot, theta_dot = s0[0], s0[1], s0[2], s0[3]
     force = c[C_FORCE]
     dt = nsub * h
@@ -101,7 +103,12 @@ def rollout(s0, us, q, c, nsub, h, terminal, traj):
         us[k] = u
         traj[k, 0], traj[k, 1], traj[k, 2], traj[k, 3] = x, theta, x_dot, theta_dot
         cost += stage_cost(x, theta, x_dot, theta_dot, u, c, dt)
-        x, theta, x_dot, theta_dot = period_step(x, theta, x_dot, theta_dot, u, q, nsub, h)
+        if a is None:
+            x, theta, x_dot, theta_dot = period_step(x, theta, x_dot, theta_dot, u, q, nsub, h)
+        else:
+            x, theta, x_dot, theta_dot = period_jacobian(
+                x, theta, x_dot, theta_dot, u, q, nsub, h, a[k], b[k]
+            )
     traj[n, 0], traj[n, 1], traj[n, 2], traj[n, 3] = x, theta, x_dot, theta_dot
     return cost + terminal_cost(x, theta, x_dot, theta_dot, terminal)
 
@@ -199,27 +206,6 @@ def jacobians(traj, us, q, nsub, h, a, b):
         period_jacobian(
             traj[k, 0], traj[k, 1], traj[k, 2], traj[k, 3], us[k], q, nsub, h, a[k], b[k]
         )
-
-
-@jit()
-def rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b):
-    """:func:`rollout` and :func:`jacobians` in one pass over the horizon (the same
-    states, forces and cost as :func:`rollout`; the dynamics evaluated once)."""
-    x, theta, x_dot, theta_dot = s0[0], s0[1], s0[2], s0[3]
-    force = c[C_FORCE]
-    dt = nsub * h
-    cost = 0.0
-    n = us.size
-    for k in range(n):
-        u = min(max(us[k], -force), force)
-        us[k] = u
-        traj[k, 0], traj[k, 1], traj[k, 2], traj[k, 3] = x, theta, x_dot, theta_dot
-        cost += stage_cost(x, theta, x_dot, theta_dot, u, c, dt)
-        x, theta, x_dot, theta_dot = period_jacobian(
-            x, theta, x_dot, theta_dot, u, q, nsub, h, a[k], b[k]
-        )
-    traj[n, 0], traj[n, 1], traj[n, 2], traj[n, 3] = x, theta, x_dot, theta_dot
-    return cost + terminal_cost(x, theta, x_dot, theta_dot, terminal)
 
 
 @jit()
@@ -331,7 +317,7 @@ def ilqr(s0, us, q, c, nsub, h, terminal, max_iter, tol, traj, gain, first_step)
     dt = nsub * h
     a = np.empty((n, 4, 4))
     b = np.empty((n, 4))
-    cost = rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b)
+    cost = rollout(s0, us, q, c, nsub, h, terminal, traj, a, b)
     stale = False  # the Jacobians are of traj until a step is accepted
     feedforward = np.zeros(n)
     step_gain = np.zeros((n, 4))
@@ -465,7 +451,7 @@ def plan_one(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, traj,
     us[:] = best_us
     a = np.empty((n, 4, 4))
     b = np.empty((n, 4))
-    rollout_jacobians(s0, us, q, c, nsub, h, terminal, traj, a, b)
+    rollout(s0, us, q, c, nsub, h, terminal, traj, a, b)
     feedforward = np.empty(n)
     mu = 0.0
     while not backward(traj, us, a, b, c, dt, terminal, mu, False, feedforward, gain):

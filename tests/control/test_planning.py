@@ -207,7 +207,7 @@ def test_the_fused_rollout_is_the_rollout_and_its_jacobians():
     fused_us, fused = forces.copy(), np.zeros((n + 1, 4))
     fa, fb = np.empty((n, 4, 4)), np.empty((n, 4))
     args = (q[0], c[0], planner.nsub, 0.001, terminal[0], fused, fa, fb)
-    assert kp.rollout_jacobians(s0[0], fused_us, *args) == cost
+    assert kp.rollout(s0[0], fused_us, *args) == cost
     np.testing.assert_array_equal(fused, traj)
     np.testing.assert_array_equal(fused_us, us)
     np.testing.assert_array_equal(fa, a)
