@@ -5,13 +5,15 @@
   ``d = 10 sin t`` only PID-SMC balances at all) and our super-twisting and discrete
   reaching laws with their default gains, without and with ``delay_comp=on``;
   "balances" is the scenario's success, checked at every delay up to it.
-- ``quiet``: a 10 s swing-up from hanging through ``make_policy`` (default settings, seed
-  0's perturbed start) on our model and every model of ``smcsim.models.foreign``, with
-  the default balance law (pid-smc), our reaching laws on it, and the LQR kept after
-  capture (``balance_law=lqr``, with the capture's weights and with a ten times
-  stiffer cart, ``lqr_q_x = 30``): over the last 3 s, the mean ``|F|`` in % of the
-  actuator's limit and ``theta``'s peak-to-peak (targets: at most 1 % and 0.005 rad),
-  and whether the swing-up's success criterion holds.
+- ``quiet``: a 10 s swing-up from hanging through ``make_policy`` (seed 0's perturbed
+  start) on our model and every model of ``smcsim.models.foreign``: the energy pump
+  (``swingup_mode=energy``) with the scenarios' balance law (pid-smc), our reaching laws
+  on it, and the LQR kept after capture (``balance_law=lqr``, with the capture's weights
+  and with a ten times stiffer cart, ``lqr_q_x = 30``, ``balance_design=weights``, and
+  designed from the model, ``balance_design=model``), then ``make_policy``'s defaults
+  (the plan, the LQR designed from the model): over the last 3 s, the mean ``|F|`` in %
+  of the actuator's limit and ``theta``'s peak-to-peak (targets: at most 1 % and
+  0.005 rad), and whether the swing-up's success criterion holds.
 - ``long-pole``: each of those balances' swing-up time on the foreign 1 m pole over nine
   perturbed starts (seeds 0 - 8; the time target is a median of at most 2.5 s) and on how
   many of them the quiet target holds.
@@ -44,13 +46,26 @@ DELAY_LAWS = [
     *((law, law, {}) for law in CONTROLLERS),
     *((f"{law} ({reaching})", law, {"reaching_law": reaching}) for law, reaching in LAW_VARIANTS),
 ]
-# (label, balance law, gains) of the quiet tables
+# (label, make_policy's settings) of the quiet tables: each balance after the energy
+# pump, then make_policy's defaults (the plan, the LQR designed from the model)
+PUMP = {"swingup_mode": "energy"}
 BALANCES = [
-    ("pid-smc (default)", "pid-smc", {}),
-    ("pid-smc (super-twisting)", "pid-smc", {"reaching_law": "super-twisting"}),
-    ("pid-smc (discrete)", "pid-smc", {"reaching_law": "discrete"}),
-    ("lqr", "lqr", {}),
-    ("lqr, lqr_q_x = 30", "lqr", {"lqr_q_x": 30.0}),
+    ("pid-smc (the scenarios')", {**PUMP, "balance_law": "pid-smc"}),
+    (
+        "pid-smc (super-twisting)",
+        {**PUMP, "balance_law": "pid-smc", "gains": {"reaching_law": "super-twisting"}},
+    ),
+    (
+        "pid-smc (discrete)",
+        {**PUMP, "balance_law": "pid-smc", "gains": {"reaching_law": "discrete"}},
+    ),
+    ("lqr, the capture's weights", {**PUMP, "balance_law": "lqr", "balance_design": "weights"}),
+    (
+        "lqr, lqr_q_x = 30",
+        {**PUMP, "balance_law": "lqr", "balance_design": "weights", "gains": {"lqr_q_x": 30.0}},
+    ),
+    ("lqr, designed from the model", {**PUMP, "balance_law": "lqr"}),
+    ("plan, then lqr designed from the model (make_policy's defaults)", {}),
 ]
 
 
@@ -68,13 +83,11 @@ def survives(law: str, overrides: dict, compensate: bool) -> str:
     return best
 
 
-def swing_up(model, law: str, gains: dict, names: dict, seed: int) -> dict:
-    """One 10 s swing-up through ``make_policy``: success, time, and over the last 3 s
-    the mean ``|F|`` (% of the limit) and ``theta``'s peak-to-peak."""
+def swing_up(model, settings: dict, names: dict, seed: int) -> dict:
+    """One 10 s swing-up through ``make_policy`` with ``settings``: success, time, and over
+    the last 3 s the mean ``|F|`` (% of the limit) and ``theta``'s peak-to-peak."""
     geometry = read_cartpole(model, **names)
-    policy = make_policy(
-        model, "swingup", control_period=0.01, balance_law=law, gains=gains or None, **names
-    )
+    policy = make_policy(model, "swingup", control_period=0.01, **settings, **names)
     qpos, qvel = hanging_state(model, geometry, np.random.default_rng(seed))
     out = run_policy(model, policy, duration=10.0, qpos0=qpos, qvel0=qvel)
     up, success = swingup_outcome(out, geometry.track_limit)
@@ -86,8 +99,8 @@ def swing_up(model, law: str, gains: dict, names: dict, seed: int) -> dict:
 
 
 def quiet_row(model, label: str, balance: tuple, names: dict) -> list[str]:
-    name, law, gains = balance
-    r = swing_up(model, law, gains, names, 0)
+    name, settings = balance
+    r = swing_up(model, settings, names, 0)
     return [
         label,
         name,
@@ -100,8 +113,8 @@ def quiet_row(model, label: str, balance: tuple, names: dict) -> list[str]:
 
 
 def long_pole_row(model, balance: tuple) -> list[str]:
-    name, law, gains = balance
-    runs = [swing_up(model, law, gains, NAMES, seed) for seed in range(9)]
+    name, settings = balance
+    runs = [swing_up(model, settings, NAMES, seed) for seed in range(9)]
     times = [r["up"] if r["up"] is not None else np.inf for r in runs]
     median = float(np.median(times))
     return [

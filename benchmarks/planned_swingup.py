@@ -3,25 +3,28 @@ model through ``smcsim run cartpole-swingup`` (MuJoCo) and on each foreign model
 ``smcsim.models.foreign`` through ``make_policy``, from hanging at rest and from perturbed
 hanging starts (``hanging_state``, seeds 0 ..).
 
-Per model and mode (the balance after capture the shipped PID-SMC, or the LQR kept,
-``balance_law=lqr``, designed on the same model, with its default weights or a cart
-weight of 30, ``lqr_q_x=30``): successes; the swing-up time's median
+Per model and mode (the balance after capture the scenario's PID-SMC, or the LQR kept,
+``balance_law=lqr``, designed on the same model: with the capture's weights or a cart
+weight of 30, ``lqr_q_x=30``, both ``balance_design=weights``, or with the weights of
+Bryson's rule on the model, ``balance_design=model``): successes; the swing-up time's median
 and worst; for ``plan`` the planner's own optimum from the same start (the time its plan
 on the controller's model keeps ``|theta| < 0.1 rad`` from) and the worst ratio of the
 tracked time to it; how quiet the balance is over the last 3 s of a 10 s run (mean
 ``|F|`` in % of the force limit, the peak to peak of ``theta``, the worst over the
 starts); and the planner's cost, the mean wall time of one plan (ms, one core; measured
-in this run).
+in this run), and the cost of one receding-horizon step per run, timed on every replan
+of these runs (one run at a time).
 
 Then, on MuJoCo, the energy pump, the plan and the replanning, each with either balance
 law, over three envelope draws
 of ``--samples`` plants (the wide envelope's held-out draw of ``docs/robustness.md``, the
 standard envelope's seeds 10 and 11): success with its 95 % Wilson interval, the median
 swing-up time, and each study's wall time against the energy pump's in the same run;
-and the replanning's cost, one receding-horizon step per run (ms, one core).
+and the replanning's cost per run there, timed on every replan of the studies (one
+core, the runs of a study's task replanned in one call).
 
 Usage: ``python benchmarks/planned_swingup.py [--seeds 5] [--samples 200] [--json PATH]``
-(about 40 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
+(about 50 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import numpy as np
 
 from smcsim import scenarios as sc
 from smcsim.adapters.policy import make_policy, run_policy
+from smcsim.control.planning import SwingUpPlanner
 from smcsim.io import atomic_write_json
 from smcsim.models.foreign import NAMES, foreign_models, hanging_state, swingup_outcome
 from smcsim.plants.cartpole import wrap_angle
@@ -46,23 +50,29 @@ from smcsim.study.envelopes import (
 )
 
 COMMAND = "python benchmarks/planned_swingup.py --json docs/results/planned_swingup.json"
-# the balance laws after capture, by label: (balance_law, its gains). "lqr q_x=30" is the
-# LQR kept with a stiffer cart weight (30 instead of 3), a candidate for a balance that is
-# quiet on every model and loses no plants (ours, not the paper's)
+# the balance laws after capture, by label: (balance_law, balance_design, its gains).
+# "lqr" is the LQR kept with the capture's weights, "lqr q_x=30" with a stiffer cart
+# weight (30 instead of 3, chosen by hand on our pole), "lqr model" weighed by Bryson's
+# rule on each model (balance_design=model; ours, not the paper's)
 BALANCES = {
-    "pid-smc": ("pid-smc", {}),
-    "lqr": ("lqr", {}),
-    "lqr q_x=30": ("lqr", {"lqr_q_x": 30.0}),
+    "pid-smc": ("pid-smc", "model", {}),
+    "lqr": ("lqr", "weights", {}),
+    "lqr q_x=30": ("lqr", "weights", {"lqr_q_x": 30.0}),
+    "lqr model": ("lqr", "model", {}),
 }
-# (swingup_mode, balance): the shipped defaults, the pump with the stiffer LQR, the plan,
-# the plan and the replanning with the LQR kept
+# (swingup_mode, balance): the scenario's defaults (energy, pid-smc), the pump with the
+# stiffer LQR, make_policy's defaults (energy, lqr model), the plan and the replanning
+# with each LQR kept
 MODES = (
     ("energy", "pid-smc"),
     ("energy", "lqr q_x=30"),
+    ("energy", "lqr model"),
     ("plan", "pid-smc"),
     ("plan", "lqr"),
     ("plan", "lqr q_x=30"),
+    ("plan", "lqr model"),
     ("mpc", "lqr"),
+    ("mpc", "lqr model"),
 )
 # the envelopes' draws: docs/robustness.md's wide held-out draw, the standard envelope's
 # seeds 10 and 11 (never used to choose the energy pump's gains)
@@ -79,6 +89,9 @@ ENVELOPE_MODES = (
     *((mode, law) for mode in ("energy", "plan", "mpc") for law in ("pid-smc", "lqr")),
     ("energy", "lqr q_x=30"),
     ("plan", "lqr q_x=30"),
+    ("energy", "lqr model"),
+    ("plan", "lqr model"),
+    ("mpc", "lqr model"),
 )
 ENVELOPE_COLUMNS = [
     "draw",
@@ -131,8 +144,8 @@ def _row(model: str, mode: tuple[str, str], outcomes: list[dict]) -> list[str]:
 
 def _overrides(mode: tuple[str, str]) -> dict:
     """The scenario parameters of a (swingup_mode, balance) pair."""
-    law, gains = BALANCES[mode[1]]
-    return {"swingup_mode": mode[0], "balance_law": law, **gains}
+    law, design, gains = BALANCES[mode[1]]
+    return {"swingup_mode": mode[0], "balance_law": law, "balance_design": design, **gains}
 
 
 def ours(mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> list[dict]:
@@ -183,7 +196,8 @@ def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> l
             control_period=0.01,
             swingup_mode=mode[0],
             balance_law=BALANCES[mode[1]][0],
-            gains=BALANCES[mode[1]][1] or None,
+            balance_design=BALANCES[mode[1]][1],
+            gains=BALANCES[mode[1]][2] or None,
             **NAMES,
         )
         qpos, qvel = hanging_state(model, geo, np.random.default_rng(max(seed, 0)), noise=seed >= 0)
@@ -202,23 +216,34 @@ def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> l
     return out
 
 
-def replan_cost(runs: int, repeats: int) -> float:
-    """The mean wall time of one receding-horizon step of ``swingup_mode=mpc`` as shipped,
-    per run (ms): one period's replan of ``runs`` runs on our model, in one call."""
-    config = sc.load("cartpole-swingup", {"swingup_mode": "mpc"})
-    controller = sc.build(config, "swingup").controller
-    planner = controller.planner
-    plan = planner.plan(np.array([[0.0, np.pi, 0.0, 0.0]]))
-    state = np.repeat(plan.states[:, 1] + np.array([0.001, -0.002, 0.01, 0.02]), runs, axis=0)
-    shifted = np.repeat(np.concatenate([plan.forces[:, 1:], np.zeros((1, 1))], axis=1), runs, 0)
-    planner.replan(state, shifted, controller.replan_iterations)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        planner.replan(state, shifted, controller.replan_iterations)
-    return 1e3 * (time.perf_counter() - t0) / (repeats * runs)
+class ReplanClock:
+    """Times every receding-horizon step of ``swingup_mode=mpc`` made in this process (the
+    studies here run in it): the wall time of each :meth:`SwingUpPlanner.replan` call and
+    the runs it replanned, by label, as the runs meet the plants and states they meet."""
+
+    def __init__(self) -> None:
+        self.label = "alone"
+        self.seconds: dict[str, float] = {}
+        self.runs: dict[str, int] = {}
+        replan = SwingUpPlanner.replan
+
+        def timed(planner, state, *args, **kwargs):
+            t0 = time.perf_counter()
+            plan = replan(planner, state, *args, **kwargs)
+            self.seconds[self.label] = self.seconds.get(self.label, 0.0) + (
+                time.perf_counter() - t0
+            )
+            self.runs[self.label] = self.runs.get(self.label, 0) + len(state)
+            return plan
+
+        SwingUpPlanner.replan = timed
+
+    def ms(self, label: str) -> str:
+        """The mean cost of one replan per run (ms) under ``label``."""
+        return f"{1e3 * self.seconds[label] / self.runs[label]:.2f} ms"
 
 
-def envelopes(samples: int) -> tuple[list[list[str]], dict[str, str]]:
+def envelopes(samples: int, clock: ReplanClock) -> tuple[list[list[str]], dict[str, str]]:
     """Each draw's study (MuJoCo) for each mode of :data:`ENVELOPE_MODES`: success with
     its Wilson interval, the median swing-up time, the study's wall time and its ratio to
     the energy pump's."""
@@ -228,6 +253,7 @@ def envelopes(samples: int) -> tuple[list[list[str]], dict[str, str]]:
         for mode, law in ENVELOPE_MODES:
             overrides = {**noise, **_overrides((mode, law))}
             study = Study("cartpole-swingup", overrides, ("swingup",), envelope, samples, seed)
+            clock.label = "study"
             t0 = time.perf_counter()
             out = run_study(study)
             wall = time.perf_counter() - t0
@@ -264,24 +290,20 @@ def main() -> None:
     if not 0 <= args.samples <= 100_000:
         parser.error(f"--samples must be in [0, 100000], got {args.samples}")
     rows, plan_ms = [], []
+    clock = ReplanClock()
     for mode in MODES:
         rows.append(_row("ours (MuJoCo, smcsim run)", mode, ours(mode, args.seeds, plan_ms)))
         for name, model in foreign_models().items():
             rows.append(_row(name, mode, foreign(model, mode, args.seeds, plan_ms)))
-    values = {
-        "plan_ms": f"{np.mean(plan_ms):.0f} ms",
-        "replan_ms_1": f"{replan_cost(1, 200):.2f} ms",
-        "replan_ms_100": f"{replan_cost(100, 5):.2f} ms",
-    }
+    values = {"plan_ms": f"{np.mean(plan_ms):.0f} ms", "replan_ms_1": clock.ms("alone")}
     print(f"one plan: {values['plan_ms']} on average over {len(plan_ms)} plans")
-    print(
-        f"one replan (swingup_mode=mpc as shipped), per run: {values['replan_ms_1']} alone, "
-        f"{values['replan_ms_100']} in a batch of 100"
-    )
+    print(f"one replan per run, the models' runs one at a time: {values['replan_ms_1']}")
     tables = {"modes": {"columns": COLUMNS, "rows": rows}}
     if args.samples:
-        drawn, _ = envelopes(args.samples)
+        drawn, _ = envelopes(args.samples, clock)
         tables["envelopes"] = {"columns": ENVELOPE_COLUMNS, "rows": drawn}
+        values["replan_ms_study"] = clock.ms("study")
+        print(f"one replan per run, in the envelope studies' batches: {values['replan_ms_study']}")
     if args.json:
         atomic_write_json(args.json, {"command": COMMAND, "tables": tables, "values": values})
         print(f"wrote {args.json}")

@@ -1,5 +1,6 @@
 """Swing-up figures: our model from rest and over perturbed hanging starts, the plain
-swing-up beside it, and the foreign MuJoCo cart-poles through ``make_policy``.
+swing-up beside it, and the foreign MuJoCo cart-poles through ``make_policy`` (its
+defaults: the plan made on each model, then the LQR designed from it).
 
 Each perturbed start moves theta = pi, x, and both rates by N(0, 0.05 rad), N(0, 0.05 m),
 N(0, 0.1 rad/s), N(0, 0.05 m/s). Prints success count and swing-up time min/median/max;
@@ -101,7 +102,8 @@ def main() -> None:
             up, success = swingup_outcome(out, geo.track_limit)
             times.append(up)
             ok += success
-        rows.append(summary(f"{label}, {n} perturbed starts (`make_policy`)", times, ok, n))
+        case = f"{label}, {n} perturbed starts (`make_policy`: plan, LQR from the model)"
+        rows.append(summary(case, times, ok, n))
     if args.json:
         table = {"columns": COLUMNS, "rows": rows}
         atomic_write_json(args.json, {"command": COMMAND, "tables": {"swingup": table}})
