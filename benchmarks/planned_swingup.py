@@ -61,8 +61,8 @@ BALANCES = {
     "lqr model": ("lqr", "model", {}),
 }
 # (swingup_mode, balance): the scenario's defaults (energy, pid-smc), the pump with the
-# stiffer LQR, make_policy's defaults (energy, lqr model), the plan and the replanning
-# with each LQR kept
+# stiffer LQR, the pump with the LQR designed from the model, the plan and the replanning
+# with each LQR kept (plan with lqr model: make_policy's defaults)
 MODES = (
     ("energy", "pid-smc"),
     ("energy", "lqr q_x=30"),
@@ -243,11 +243,11 @@ class ReplanClock:
         return f"{1e3 * self.seconds[label] / self.runs[label]:.2f} ms"
 
 
-def envelopes(samples: int, clock: ReplanClock) -> tuple[list[list[str]], dict[str, str]]:
+def envelopes(samples: int, clock: ReplanClock) -> list[list[str]]:
     """Each draw's study (MuJoCo) for each mode of :data:`ENVELOPE_MODES`: success with
     its Wilson interval, the median swing-up time, the study's wall time and its ratio to
     the energy pump's."""
-    rows, values = [], {}
+    rows = []
     for label, (envelope, noise, seed) in DRAWS.items():
         base = None
         for mode, law in ENVELOPE_MODES:
@@ -274,7 +274,7 @@ def envelopes(samples: int, clock: ReplanClock) -> tuple[list[list[str]], dict[s
                 ]
             )
             print(" | ".join(rows[-1]), flush=True)
-    return rows, values
+    return rows
 
 
 def main() -> None:
@@ -300,7 +300,7 @@ def main() -> None:
     print(f"one replan per run, the models' runs one at a time: {values['replan_ms_1']}")
     tables = {"modes": {"columns": COLUMNS, "rows": rows}}
     if args.samples:
-        drawn, _ = envelopes(args.samples, clock)
+        drawn = envelopes(args.samples, clock)
         tables["envelopes"] = {"columns": ENVELOPE_COLUMNS, "rows": drawn}
         values["replan_ms_study"] = clock.ms("study")
         print(f"one replan per run, in the envelope studies' batches: {values['replan_ms_study']}")
