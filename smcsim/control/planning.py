@@ -11,6 +11,11 @@ constraint is exact by clamping; its backward pass gives the feedback that track
 plan; it needs no solver beyond this module, and it compiles
 (:mod:`smcsim.kernels.planning`), which a per-period replanner needs.
 
+Near hanging at rest at the track's centre (within :data:`WARM_BAND`), where a swing-up
+starts, iLQR starts instead from the planner's own plan from there and from that plan's
+mirror image (the start's mirror is itself): a few tens of iterations, not the grid's
+thousands of rollouts, and a plan at least as cheap on the starts the tests draw.
+
 The plan is ``N`` forces held over control periods, on the frictionless cart-pole of the
 controller's parameters stepped as MuJoCo's Euler integrator steps it (``nsub`` steps of
 the physics step a period, joint damping implicit). Its cost is :class:`PlanCost`.
@@ -34,7 +39,15 @@ from smcsim.control.lqr import solve_dare
 from smcsim.kernels import planning as kp
 from smcsim.plants.cartpole import CartPoleParams, wrap_angle
 
-__all__ = ["Plan", "PlanCost", "SwingUpPlanner", "reference_plan"]
+__all__ = [
+    "REST",
+    "WARM_BAND",
+    "Plan",
+    "PlanCost",
+    "SwingUpPlanner",
+    "reference_plan",
+    "reference_warm",
+]
 
 
 @dataclass(frozen=True)
@@ -70,6 +83,11 @@ class PlanCost:
 FIRST_PUSH = np.arange(0.05, 0.56, 0.05)
 PUSH_BACK = np.arange(0.1, 0.95, 0.06)
 LAST_PUSH = np.arange(0.0, 0.55, 0.06)
+# hanging at rest at the centre, and how far off it (m, rad, m/s, rad/s; twice the
+# spread of the foreign models' perturbed hanging starts) a plan starts from the plan
+# made there
+REST = np.array([0.0, np.pi, 0.0, 0.0])
+WARM_BAND = (0.1, 0.1, 0.1, 0.2)
 
 
 class Plan(NamedTuple):
@@ -94,7 +112,9 @@ class SwingUpPlanner:
     period and physics step (s), the slider's viscous damping (N s/m), over ``horizon``
     s, by :class:`PlanCost` ``cost``; iLQR runs from the ``keep`` cheapest bang-bang
     guesses, each for at most ``max_iter`` iterations or until an iteration gains less
-    than ``tol`` of the cost."""
+    than ``tol`` of the cost. From within ``warm_band`` of :data:`REST` (``|x|``,
+    ``|theta - pi|``, ``|x'|``, ``|theta'|``; ``None``: never) iLQR starts from the plan
+    from :data:`REST` and from its mirror image instead, the cheaper kept."""
 
     params: CartPoleParams
     force_limit: float
@@ -107,6 +127,7 @@ class SwingUpPlanner:
     keep: int = 3
     max_iter: int = 300
     tol: float = 1e-9
+    warm_band: tuple[float, float, float, float] | None = WARM_BAND
 
     def __post_init__(self) -> None:
         check_range(self.force_limit, "force_limit", low=0.0, low_open=True)
@@ -125,6 +146,13 @@ class SwingUpPlanner:
         check_whole(self.keep, "plan keep", low=1, high=100)
         check_whole(self.max_iter, "plan max_iter", low=1, high=10_000)
         check_range(self.tol, "plan tol", low=0.0)
+        if self.warm_band is not None:
+            band = np.asarray(self.warm_band, dtype=np.float64)
+            if band.shape != (4,):
+                raise ValueError(
+                    f"plan warm_band must be 4 values (x, theta, x', theta'), got {band.shape}"
+                )
+            check_range(band, "plan warm_band", low=0.0)
         for name in ("cart_mass", "pole_mass", "pole_inertia", "pole_com", "gravity"):
             if np.ndim(getattr(self.params, name)):
                 raise ValueError(f"the planner's model needs a scalar {name}")
@@ -211,21 +239,65 @@ class SwingUpPlanner:
             np.repeat(terminal[None], n, axis=0),
         )
 
+    def near_rest(self, state: np.ndarray) -> np.ndarray:
+        """Which rows of ``state (n, 4)`` are within ``warm_band`` of :data:`REST`."""
+        s = np.atleast_2d(np.asarray(state, dtype=np.float64))
+        if self.warm_band is None:
+            return np.zeros(s.shape[0], dtype=bool)
+        off = np.abs(np.stack([s[:, 0], wrap_angle(s[:, 1] - np.pi), s[:, 2], s[:, 3]], 1))
+        return np.all(off <= np.asarray(self.warm_band), axis=1)
+
     def plan(self, state: np.ndarray, compiled: bool = True) -> Plan:
         """Plans from each row of ``state (n, 4)`` (``(x, theta, x', theta')``), compiled
-        (or by the numpy reference, :func:`reference_plan`)."""
+        (or by the numpy reference, :func:`reference_plan` and :func:`reference_warm`):
+        from the grid of first guesses, or from the plan from :data:`REST` for the rows
+        :meth:`near_rest`."""
         s0, q, c, terminal = self._rows(state)
+        near = self.near_rest(s0)
+        if near.all() or not near.any():
+            return self._plan(s0, q, c, terminal, warm=near.any(), compiled=compiled)
+        far, warm = (
+            self._plan(s0[rows], q[rows], c[rows], terminal[rows], warm=w, compiled=compiled)
+            for rows, w in ((~near, False), (near, True))
+        )
+        merged = []
+        for a, b in zip(far[:-1], warm[:-1], strict=True):  # the fields but step (None)
+            out = np.empty((s0.shape[0], *a.shape[1:]), dtype=a.dtype)
+            out[~near], out[near] = a, b
+            merged.append(out)
+        return Plan(*merged)
+
+    def rest_plan(self, compiled: bool = True) -> Plan:
+        """The plan from :data:`REST` by the grid of first guesses, compiled or by the
+        reference (each made once, when first asked for)."""
+        return self._rest_compiled if compiled else self._rest_reference
+
+    @functools.cached_property
+    def _rest_compiled(self) -> Plan:
+        return self._plan(*self._rows(REST), warm=False, compiled=True)
+
+    @functools.cached_property
+    def _rest_reference(self) -> Plan:
+        return self._plan(*self._rows(REST), warm=False, compiled=False)
+
+    def _plan(self, s0, q, c, terminal, *, warm: bool, compiled: bool) -> Plan:
+        """Plans from every row of ``s0``, all from the grid or all warm-started."""
         n, horizon = s0.shape[0], self.periods
         # the planner's arguments, in the compiled planner's order
-        args = (s0, q, c, self.nsub, self.physics_step, terminal, self._tables[3], self.keep)
-        args = (*args, self.max_iter, self.tol)
-        if not compiled:
-            return reference_plan(*args, horizon)
+        args = (s0, q, c, self.nsub, self.physics_step, terminal)
+        if warm:
+            args = (*args, self.rest_plan(compiled).forces[0], self.max_iter, self.tol)
+            if not compiled:
+                return reference_warm(*args)
+        else:
+            args = (*args, self._tables[3], self.keep, self.max_iter, self.tol)
+            if not compiled:
+                return reference_plan(*args, horizon)
         forces = np.zeros((n, horizon))
         states = np.zeros((n, horizon + 1, 4))
         gains = np.zeros((n, horizon, 4))
         cost = np.zeros(n)
-        kp.plan_batch(*args, forces, states, gains, cost)
+        (kp.warm_batch if warm else kp.plan_batch)(*args, forces, states, gains, cost)
         return Plan(forces, states, gains, cost, up_time(states, self.control_period))
 
     def replan(
@@ -564,8 +636,27 @@ def reference_plan(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, cou
         s0[runs], guesses[picks], q[runs], c[runs], nsub, h, terminal[runs], max_iter, tol
     )
     best = np.argmin(cost.reshape(n, -1), axis=1)  # the first of equal costs, as compiled
-    chosen = np.arange(n) * order.shape[1] + best
-    us, states, cost = rollout(s0, us[chosen], q, c, nsub, h, terminal)
+    return tracking(s0, us[np.arange(n) * order.shape[1] + best], q, c, nsub, h, terminal)
+
+
+def reference_warm(s0, q, c, nsub, h, terminal, warm, max_iter, tol) -> Plan:
+    """:func:`smcsim.kernels.planning.warm_batch` in numpy: iLQR from ``warm (N,)`` and
+    from ``-warm`` for each run, the cheaper plan and its tracking gain."""
+    n = s0.shape[0]
+    runs = np.repeat(np.arange(n), 2)
+    guesses = np.tile(np.stack([warm, -warm]), (n, 1))
+    us, _, cost, _, _, _ = ilqr(
+        s0[runs], guesses, q[runs], c[runs], nsub, h, terminal[runs], max_iter, tol
+    )
+    best = np.argmin(cost.reshape(n, 2), axis=1)  # warm where equal, as compiled
+    return tracking(s0, us[2 * np.arange(n) + best], q, c, nsub, h, terminal)
+
+
+def tracking(s0, us, q, c, nsub, h, terminal) -> Plan:
+    """:func:`smcsim.kernels.planning.tracking` for every run: the plans ``us (n, N)``
+    with their states, cost, tracking gains and up time."""
+    n = s0.shape[0]
+    us, states, cost = rollout(s0, us, q, c, nsub, h, terminal)
     a, b = jacobians(states, us, q, nsub, h)
     mu = np.zeros(n)
     ok, _, gain = backward(states, us, a, b, c, nsub * h, terminal, mu, False)

@@ -1,6 +1,7 @@
 """The swing-up planner compiled: box-constrained iLQR on the controller's cart-pole model
-from a grid of bang-bang first guesses, and the time-varying LQR that tracks its plan
-(the Python reference, batched over runs, is :mod:`smcsim.control.planning`).
+from a grid of bang-bang first guesses (or, near hanging at rest, from the plan made
+there), and the time-varying LQR that tracks its plan (the Python reference, batched
+over runs, is :mod:`smcsim.control.planning`).
 
 A plan is ``N`` forces held over control periods; the model steps each period as
 ``nsub`` steps of MuJoCo's Euler integrator on the frictionless cart-pole (the twin's
@@ -423,7 +424,6 @@ def plan_one(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, traj,
     A guess is rolled out only as long as it could still be among the ``keep`` cheapest
     so far (:func:`guess_cost`): the same ``keep`` are found."""
     n = us.size
-    dt = nsub * h
     count = starts.shape[0]
     kept = min(keep, count)
     costs = np.empty(count)
@@ -449,17 +449,45 @@ def plan_one(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, traj,
             best = cost
             best_us[:] = trial
     us[:] = best_us
+    tracking(s0, us, q, c, nsub, h, terminal, traj, gain)
+    return best
+
+
+@jit()
+def warm_one(s0, q, c, nsub, h, terminal, warm, max_iter, tol, us, traj, gain):
+    """The plan from ``s0`` near the start that ``warm (N,)`` was planned from, that
+    start's mirror image its own (hanging at rest at the centre): iLQR from ``warm`` and
+    from ``-warm``, the cheaper result (ties to ``warm``) kept in ``us``, ``traj``, and
+    its tracking ``gain``. Returns its cost."""
+    n = us.size
+    best = np.inf
+    trial = np.empty(n)
+    for sign in (1.0, -1.0):
+        for k in range(n):
+            trial[k] = sign * warm[k]
+        cost, _, _ = ilqr(s0, trial, q, c, nsub, h, terminal, max_iter, tol, traj, gain, 1.0)
+        if cost < best:
+            best = cost
+            us[:] = trial
+    tracking(s0, us, q, c, nsub, h, terminal, traj, gain)
+    return best
+
+
+@jit()
+def tracking(s0, us, q, c, nsub, h, terminal, traj, gain):
+    """The states ``traj`` of the plan ``us`` from ``s0`` and the feedback ``gain`` that
+    tracks it (:func:`backward` unclamped, regularised only as far as it must be)."""
+    n = us.size
     a = np.empty((n, 4, 4))
     b = np.empty((n, 4))
     rollout(s0, us, q, c, nsub, h, terminal, traj, a, b)
     feedforward = np.empty(n)
     mu = 0.0
-    while not backward(traj, us, a, b, c, dt, terminal, mu, False, feedforward, gain):
+    while not backward(traj, us, a, b, c, nsub * h, terminal, mu, False, feedforward, gain):
         mu = MU_START if mu == 0.0 else 10.0 * mu
         if mu > MU_MAX:  # no positive curvature (a non-finite plan): track open loop
             gain[:] = 0.0
             break
-    return best
 
 
 @jit()
@@ -482,6 +510,16 @@ def plan_batch(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, tra
             us[i],
             traj[i],
             gain[i],
+        )
+
+
+@jit()
+def warm_batch(s0, q, c, nsub, h, terminal, warm, max_iter, tol, us, traj, gain, cost):
+    """:func:`warm_one` for each run from the same ``warm (N,)``; arrays as
+    :func:`plan_batch`'s."""
+    for i in range(s0.shape[0]):
+        cost[i] = warm_one(
+            s0[i], q[i], c[i], nsub, h, terminal[i], warm, max_iter, tol, us[i], traj[i], gain[i]
         )
 
 

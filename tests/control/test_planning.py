@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from smcsim import scenarios as sc
-from smcsim.control.planning import PlanCost, SwingUpPlanner
+from smcsim.control.planning import REST, WARM_BAND, PlanCost, SwingUpPlanner
 from smcsim.control.swingup import SwingUpController
 from smcsim.plants.cartpole import TRACK_MARGIN_M, CartPoleParams, wrap_angle
 
@@ -24,6 +24,8 @@ STARTS = np.array(
         [-0.1, np.pi - 0.1, 0.0, -0.2],
     ]
 )
+# a start the grid of first guesses plans from: off hanging at rest by more than WARM_BAND
+FAR = np.array([0.3, np.pi - 0.4, 0.2, -0.5])
 
 
 @pytest.mark.parametrize(("params", "track"), [(OURS, 1.5), (LONG, 1.8)], ids=["ours", "long"])
@@ -50,9 +52,13 @@ def test_a_plan_keeps_its_limits_and_ends_upright_on_its_way_to_rest(params, tra
 
 
 def test_the_compiled_planner_makes_the_references_plans():
+    """From the grid of first guesses (a start off rest) and from the plan from rest (a
+    start near it), in one call."""
     planner = SwingUpPlanner(OURS, 10.0, 0.01, 0.001, track_limit=1.5, horizon=2.0, max_iter=30)
-    compiled = planner.plan(STARTS[1:])
-    reference = planner.plan(STARTS[1:], compiled=False)
+    starts = np.array([FAR, STARTS[1]])
+    np.testing.assert_array_equal(planner.near_rest(starts), [False, True])
+    compiled = planner.plan(starts)
+    reference = planner.plan(starts, compiled=False)
     # the same plans; numpy's and numba's sin and cos may differ in their last bit
     np.testing.assert_allclose(compiled.cost, reference.cost, rtol=1e-9)
     np.testing.assert_allclose(compiled.forces, reference.forces, atol=1e-3)
@@ -221,20 +227,63 @@ def test_the_fused_rollout_is_the_rollout_and_its_jacobians():
 
 
 def test_replanning_or_the_pump_succeeds_where_the_plan_alone_fails():
-    """A pole 50 % heavier than the controller's model: tracking the plan made at the
-    start, and nothing else, leaves the track; replanning from the measured state swings
-    it up, and so does the plan that hands over to the energy pump once the pole leaves
-    it by more than plan_departure."""
-    base = {"plant": "twin", "true_pole_mass": 0.15}
-    alone = sc.load("cartpole-swingup", {**base, "swingup_mode": "plan", "plan_departure": inf})
-    mpc = sc.load("cartpole-swingup", {**base, "swingup_mode": "mpc", "plan_departure": inf})
-    handed = sc.load("cartpole-swingup", {**base, "swingup_mode": "plan"})
-    planned = sc.run(alone, "swingup")
-    assert planned.status[0].value == "left_track"
-    assert not sc.scenario_metrics(alone, planned)["success"]
-    assert sc.scenario_metrics(mpc, sc.run(mpc, "swingup"))["success"]
-    pumped = sc.run(handed, "swingup")
-    assert sc.scenario_metrics(handed, pumped)["success"]
-    # it tracked the plan first and pumped after (the pump's force is not the plan's)
-    np.testing.assert_array_equal(pumped.applied[0, :5], planned.applied[0, :5])
-    assert np.any(pumped.applied[0] != planned.applied[0])
+    """Poles 40 to 70 % heavier than the controller's model: tracking the plan made at
+    the start, and nothing else, leaves the track on each; replanning from the measured
+    state swings up at least three of the four (one iteration a period is not reliable:
+    on one of them it catches the pole with the cart running and leaves the track), and
+    the plan that hands over to the energy pump once the pole leaves it by more than
+    plan_departure swings up all four."""
+    batch = {"true_pole_mass": np.array([0.14, 0.15, 0.16, 0.17])}
+    alone = sc.load(
+        "cartpole-swingup", {"plant": "twin", "swingup_mode": "plan", "plan_departure": inf}
+    )
+    mpc = sc.load(
+        "cartpole-swingup", {"plant": "twin", "swingup_mode": "mpc", "plan_departure": inf}
+    )
+    handed = sc.load("cartpole-swingup", {"plant": "twin", "swingup_mode": "plan"})
+
+    def outcomes(config):
+        result = sc.run(config, "swingup", n=4, batch=batch)
+        return result, [sc.scenario_metrics(config, result, i)["success"] for i in range(4)]
+
+    planned, planned_ok = outcomes(alone)
+    assert not any(planned_ok)
+    assert all(status.value == "left_track" for status in planned.status)
+    assert sum(outcomes(mpc)[1]) >= 3
+    pumped, pumped_ok = outcomes(handed)
+    assert all(pumped_ok)
+    # each tracked the plan first and pumped after (the pump's force is not the plan's)
+    np.testing.assert_array_equal(pumped.applied[:, :5], planned.applied[:, :5])
+    assert all(np.any(pumped.applied[i] != planned.applied[i]) for i in range(4))
+
+
+@pytest.mark.parametrize(("params", "track"), [(OURS, 1.5), (LONG, 1.8)], ids=["ours", "long"])
+def test_a_plan_near_rest_from_the_plan_made_there_is_as_cheap_as_the_grids(params, track):
+    """From perturbed hanging starts within WARM_BAND (the foreign models' perturbation,
+    hanging_state's), iLQR from the plan from rest and its mirror finds a plan no dearer
+    than the full grid of first guesses, up as soon, within the limits; with no band
+    every start is planned from the grid."""
+    planner = SwingUpPlanner(params, 10.0, 0.01, 0.001, track_limit=track)
+    grid = SwingUpPlanner(params, 10.0, 0.01, 0.001, track_limit=track, warm_band=None)
+    rng = np.random.default_rng(3)
+    starts = REST + rng.normal(0.0, [0.05, 0.05, 0.05, 0.1], (40, 4))
+    starts = starts[planner.near_rest(starts)][:6]
+    assert starts.shape[0] == 6 and not grid.near_rest(starts).any()
+    warm, full = planner.plan(starts), grid.plan(starts)
+    assert np.all(warm.cost <= full.cost * (1.0 + 1e-6))
+    assert np.all(warm.up_time <= full.up_time + planner.control_period)
+    assert np.abs(warm.forces).max() <= 10.0
+    assert np.abs(warm.states[:, :, 0]).max() < track - PlanCost().track_margin
+    # both mirror images are tried: a start to one side is planned by a push to the other
+    mirrored = planner.plan(np.array([[0.05, np.pi + 0.05, 0.0, 0.0], [-0.05, np.pi - 0.05, 0, 0]]))
+    assert mirrored.forces[0, 0] == -mirrored.forces[1, 0] != 0.0
+    # the band is a box about hanging, theta wrapped: -pi is pi
+    edge = np.array([WARM_BAND[0], -np.pi + WARM_BAND[1], -WARM_BAND[2], WARM_BAND[3]])
+    assert planner.near_rest(np.array([edge, 1.01 * edge])).tolist() == [True, False]
+
+
+def test_bad_warm_bands_are_refused():
+    with pytest.raises(ValueError, match=r"plan warm_band must be 4 values"):
+        SwingUpPlanner(OURS, 10.0, 0.01, 0.001, warm_band=(0.1, 0.1))
+    with pytest.raises(ValueError, match="plan warm_band"):
+        SwingUpPlanner(OURS, 10.0, 0.01, 0.001, warm_band=(0.1, -0.1, 0.1, 0.1))
