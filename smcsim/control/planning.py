@@ -34,6 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from smcsim import threads
 from smcsim._validate import check_range, check_whole
 from smcsim.control.lqr import solve_dare
 from smcsim.kernels import planning as kp
@@ -281,23 +282,29 @@ class SwingUpPlanner:
         return self._plan(*self._rows(REST), warm=False, compiled=False)
 
     def _plan(self, s0, q, c, terminal, *, warm: bool, compiled: bool) -> Plan:
-        """Plans from every row of ``s0``, all from the grid or all warm-started."""
-        n, horizon = s0.shape[0], self.periods
-        # the planner's arguments, in the compiled planner's order
-        args = (s0, q, c, self.nsub, self.physics_step, terminal)
-        if warm:
-            args = (*args, self.rest_plan(compiled).forces[0], self.max_iter, self.tol)
-            if not compiled:
-                return reference_warm(*args)
-        else:
-            args = (*args, self._tables[3], self.keep, self.max_iter, self.tol)
-            if not compiled:
-                return reference_plan(*args, horizon)
+        """Plans from every row of ``s0``, all from the grid or all warm-started; compiled,
+        the runs in blocks on the threads :func:`smcsim.threads.available`."""
+        n, horizon, nsub, h = s0.shape[0], self.periods, self.nsub, self.physics_step
+        first = self.rest_plan(compiled).forces[0] if warm else None
+        starts, keep, max_iter, tol = self._tables[3], self.keep, self.max_iter, self.tol
+        if not compiled and warm:
+            return reference_warm(s0, q, c, nsub, h, terminal, first, max_iter, tol)
+        if not compiled:
+            return reference_plan(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, horizon)
         forces = np.zeros((n, horizon))
         states = np.zeros((n, horizon + 1, 4))
         gains = np.zeros((n, horizon, 4))
         cost = np.zeros(n)
-        (kp.warm_batch if warm else kp.plan_batch)(*args, forces, states, gains, cost)
+
+        def work(a: int, b: int) -> None:
+            rows = (s0[a:b], q[a:b], c[a:b], nsub, h, terminal[a:b])
+            out = (forces[a:b], states[a:b], gains[a:b], cost[a:b])
+            if warm:
+                kp.warm_batch(*rows, first, max_iter, tol, *out)
+            else:
+                kp.plan_batch(*rows, starts, keep, max_iter, tol, *out)
+
+        threads.run_blocks(work, threads.blocks(n))
         return Plan(forces, states, gains, cost, up_time(states, self.control_period))
 
     def replan(
@@ -332,24 +339,16 @@ class SwingUpPlanner:
                 s0, forces, q, c, self.nsub, self.physics_step, terminal, iterations, 0.0, step
             )
             return Plan(us, states, gains, cost, up_time(states, self.control_period), step)
-        horizon = forces.shape[1]
+        horizon, nsub, h = forces.shape[1], self.nsub, self.physics_step
         states = np.zeros((n, horizon + 1, 4))
         gains = np.zeros((n, horizon, 4))
         cost = np.zeros(n)
-        kp.replan_batch(
-            s0,
-            q,
-            c,
-            self.nsub,
-            self.physics_step,
-            terminal,
-            iterations,
-            forces,
-            states,
-            gains,
-            cost,
-            step,
-        )
+
+        def work(a: int, b: int) -> None:
+            rows = (s0[a:b], q[a:b], c[a:b], nsub, h, terminal[a:b], iterations)
+            kp.replan_batch(*rows, forces[a:b], states[a:b], gains[a:b], cost[a:b], step[a:b])
+
+        threads.run_blocks(work, threads.blocks(n))
         return Plan(forces, states, gains, cost, up_time(states, self.control_period), step)
 
 

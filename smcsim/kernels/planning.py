@@ -490,7 +490,7 @@ def tracking(s0, us, q, c, nsub, h, terminal, traj, gain):
             break
 
 
-@jit()
+@jit(nogil=True)
 def plan_batch(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, traj, gain, cost):
     """:func:`plan_one` for each run: ``s0 (n, 4)``, ``q (n, len(PLAN_MODEL))``, ``c (n,
     len(PLAN_COST))``, ``terminal (n, 4, 4)``; ``us (n, N)``, ``traj (n, N + 1, 4)``,
@@ -513,7 +513,7 @@ def plan_batch(s0, q, c, nsub, h, terminal, starts, keep, max_iter, tol, us, tra
         )
 
 
-@jit()
+@jit(nogil=True)
 def warm_batch(s0, q, c, nsub, h, terminal, warm, max_iter, tol, us, traj, gain, cost):
     """:func:`warm_one` for each run from the same ``warm (N,)``; arrays as
     :func:`plan_batch`'s."""
@@ -523,7 +523,7 @@ def warm_batch(s0, q, c, nsub, h, terminal, warm, max_iter, tol, us, traj, gain,
         )
 
 
-@jit()
+@jit(nogil=True)
 def replan_batch(s0, q, c, nsub, h, terminal, iterations, us, traj, gain, cost, step):
     """The receding-horizon step of each run: ``iterations`` of :func:`ilqr` from the
     measured state ``s0[i]``, warm-started from ``us[i]`` (the last plan, shifted) and

@@ -7,9 +7,8 @@ controller), and an analytic plant's whole loop compiled, blocks of runs on thre
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor, wait
+from concurrent.futures import wait
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any, Protocol, runtime_checkable
@@ -22,6 +21,7 @@ from smcsim.sim import disturbances, fused, references
 from smcsim.sim.disturbances import Disturbance
 from smcsim.sim.references import Reference
 from smcsim.sim.sums import SumWindows, finish
+from smcsim.threads import pool as threads_pool
 
 __all__ = [
     "Delay",
@@ -213,7 +213,7 @@ def run_compiled(loop: Loop) -> None:
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 
-    pool = _pool(len(blocks) - 1) if len(blocks) > 1 else None
+    pool = threads_pool(len(blocks) - 1) if len(blocks) > 1 else None
     # the whole run's disturbance table at once where it fits (the same sub-step means,
     # one call instead of one per chunk), else chunk by chunk
     whole = None
@@ -271,29 +271,6 @@ def default_threads(n: int, substeps: int, nthread: int = 0) -> int:
     if n * substeps < MIN_THREADED_SUBSTEPS:
         return 1
     return min(os.cpu_count() or 1, -(-n // 8))
-
-
-_POOLS: dict[int, ThreadPoolExecutor] = {}
-_POOLS_LOCK = threading.Lock()
-
-
-def _forget_pools() -> None:
-    """In a forked child, which has none of its parent's threads: start afresh."""
-    global _POOLS_LOCK
-    _POOLS_LOCK = threading.Lock()
-    _POOLS.clear()
-
-
-os.register_at_fork(after_in_child=_forget_pools)
-
-
-def _pool(workers: int) -> ThreadPoolExecutor:
-    """A process-wide pool of ``workers`` threads, kept for the next call (starting
-    threads for each call of a tuning run cost more than its short runs)."""
-    with _POOLS_LOCK:
-        if workers not in _POOLS:
-            _POOLS[workers] = ThreadPoolExecutor(workers, thread_name_prefix="smcsim-loop")
-        return _POOLS[workers]
 
 
 def apply_stop(

@@ -26,6 +26,7 @@ from smcsim._validate import check_size
 from smcsim.adapters.external import POLICY, check_policy, policy_setup
 from smcsim.sim.engine import simulate
 from smcsim.study.vary import Design, design, parse_variation, plain
+from smcsim.threads import budget as threads_budget
 
 __all__ = [
     "MAX_STUDY_ROWS",
@@ -148,7 +149,8 @@ def run_task(
 ) -> list[dict[str, Any]]:
     """The rows of one task: per sample its values, status, every metric and ``success``.
 
-    ``threads``: engine threads of the batch (MuJoCo or compiled loop; 0: all CPUs).
+    ``threads``: engine threads of the batch (MuJoCo or compiled loop; 0: all CPUs), and
+    the threads of the controller's own compiled work (the swing-up planner's).
     """
     if not isinstance(study, Study):
         study = Study.from_json(study)
@@ -163,7 +165,8 @@ def run_task(
         spec = setup.spec
         if threads and hasattr(spec.plant, "nthread"):
             spec = dataclasses.replace(spec, plant=dataclasses.replace(spec.plant, nthread=threads))
-        result = simulate(spec, setup.controller)
+        with threads_budget(threads):  # the controller's compiled work shares them
+            result = simulate(spec, setup.controller)
         for j, i in enumerate(sel):
             metrics = sc.scenario_metrics(group, result, j)
             end = result.time[max(int(result.valid_samples[j]) - 1, 0)]
