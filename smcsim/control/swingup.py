@@ -494,8 +494,14 @@ class SwingUpController:
         self, state: SwingUpState, mode: np.ndarray, z: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """The plan's force of this period for each run swinging up, planning first where a
-        run has no plan, its plan ran out or it was just released; with the plans after
-        this period (the :data:`PLAN_FIELDS` of :class:`SwingUpState`)."""
+        run has no plan or its plan ran out; with the plans after this period (the
+        :data:`PLAN_FIELDS` of :class:`SwingUpState`).
+
+        A run released from a capture or the balance pumps energy until the next capture,
+        as a run that left its plan does: a capture fails where the plant is not the
+        model, and a new plan on the same model fares no better than the pump there (the
+        same successes over the envelopes' draws, for a fraction of the work). With
+        ``plan_departure=inf`` (the pump never takes over) it plans afresh."""
         planner = self.planner
         count = planner.periods
         step = state.plan_step.copy()
@@ -512,7 +518,11 @@ class SwingUpController:
             alpha[rows] = 1.0 if plan.step is None else plan.step
 
         swinging = mode == SWING
-        fresh = swinging & ((step == NO_PLAN) | (step >= count) | (state.mode != SWING))
+        released = swinging & (state.mode != SWING)
+        if np.isfinite(self.plan_departure):  # the pump takes a released run over
+            step[released] = PUMPING
+            released[:] = False
+        fresh = swinging & ((step == NO_PLAN) | (step >= count) | released)
         due = swinging & ~fresh & (step >= self.replan_every)
         if self.swingup_mode == "mpc" and due.any():  # the plan shifted to now, improved
             ahead = np.arange(count)[None, :] + step[due, None]

@@ -215,8 +215,9 @@ def params() -> dict[str, Param]:
         ),
         "plan_departure": Param(
             PLANNER_DEFAULTS["plan_departure"],
-            "swingup_mode plan and mpc: a run whose angle leaves its plan by more than this "
-            "pumps energy until capture (rad; inf: never)",
+            "swingup_mode plan and mpc: a run whose angle leaves its plan by more than this, "
+            "or released from a capture, pumps energy until capture (rad; inf: never, and a "
+            "released run plans afresh)",
             low=0.0,
             low_open=True,
             allow_inf=True,

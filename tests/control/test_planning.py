@@ -287,3 +287,38 @@ def test_bad_warm_bands_are_refused():
         SwingUpPlanner(OURS, 10.0, 0.01, 0.001, warm_band=(0.1, 0.1))
     with pytest.raises(ValueError, match="plan warm_band"):
         SwingUpPlanner(OURS, 10.0, 0.01, 0.001, warm_band=(0.1, -0.1, 0.1, 0.1))
+
+
+@pytest.mark.parametrize("departure", [0.3, inf], ids=["pumps", "never-pumps"])
+def test_a_run_released_from_a_capture_pumps_or_plans_afresh(departure, monkeypatch):
+    """Released from a capture (the pole past release_angle): with a finite
+    plan_departure the pump takes the run over and no plan is made; with
+    plan_departure=inf (the pump never does) a new plan is made from the measured state."""
+    from smcsim.control.swingup import CAPTURE, PUMPING, SWING
+
+    balance = sc.build(sc.load("cartpole-swingup"), "swingup").controller.balance
+    law = SwingUpController(
+        OURS,
+        balance,
+        10.0,
+        track_limit=1.5,
+        swingup_mode="plan",
+        physics_step=0.001,
+        plan_departure=departure,
+    )
+    planned = []
+    plan = SwingUpPlanner.plan
+    monkeypatch.setattr(
+        SwingUpPlanner, "plan", lambda self, s, *a, **k: planned.append(s) or plan(self, s, *a, **k)
+    )
+    state = law.init(2)
+    state = state._replace(mode=np.array([CAPTURE, SWING], dtype=state.mode.dtype))
+    z = np.array([[0.2, 1.2, 0.5, -2.0], [0.0, np.pi, 0.0, 0.0]])  # falling; hanging
+    out, after = law.step(state, 0.0, z[:, 1], z[:, 3], (0.0, 0.0, 0.0), z)
+    assert np.all(out.mode == SWING)
+    if np.isfinite(departure):
+        assert after.plan_step.tolist() == [PUMPING, 1]
+        assert len(planned) == 1 and planned[0].shape[0] == 1  # the hanging run's plan
+    else:
+        assert after.plan_step.tolist() == [1, 1]
+        assert sum(s.shape[0] for s in planned) == 2
