@@ -11,30 +11,33 @@ and worst; for ``plan`` the planner's own optimum from the same start (the time 
 on the controller's model keeps ``|theta| < 0.1 rad`` from) and the worst ratio of the
 tracked time to it; how quiet the balance is over the last 3 s of a 10 s run (mean
 ``|F|`` in % of the force limit, the peak to peak of ``theta``, the worst over the
-starts); and the planner's cost, the mean wall time of one plan (ms, one core; measured
-in this run), and the cost of one receding-horizon step per run, timed on every replan
-of these runs (one run at a time).
+starts); and the planner's cost: the mean wall time of one plan from these starts (ms,
+one thread; measured in this run), from the planner's plan from rest as it plans them and
+from the grid of first guesses for comparison, and the CPU time of one receding-horizon
+step per run, timed on every replan of these runs (one run at a time).
 
 Then, on MuJoCo, the energy pump, the plan and the replanning, each with either balance
 law, over three envelope draws
 of ``--samples`` plants (the wide envelope's held-out draw of ``docs/robustness.md``, the
 standard envelope's seeds 10 and 11): success with its 95 % Wilson interval, the median
 swing-up time, and each study's wall time against the energy pump's in the same run;
-and the replanning's cost per run there, timed on every replan of the studies (one
-core, the runs of a study's task replanned in one call).
+and the replanning's cost per run there, timed on every replan of the studies (CPU
+time, one core's work; the runs of a study's task replanned in one call, on its threads).
 
 Usage: ``python benchmarks/planned_swingup.py [--seeds 5] [--samples 200] [--json PATH]``
-(about 50 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
+(about 30 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
 from smcsim import scenarios as sc
+from smcsim import threads
 from smcsim.adapters.policy import make_policy, run_policy
 from smcsim.control.planning import SwingUpPlanner
 from smcsim.io import atomic_write_json
@@ -148,7 +151,24 @@ def _overrides(mode: tuple[str, str]) -> dict:
     return {"swingup_mode": mode[0], "balance_law": law, "balance_design": design, **gains}
 
 
-def ours(mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> list[dict]:
+def _timed_plan(planner: SwingUpPlanner, state: np.ndarray, plan_ms: dict) -> float:
+    """The planner's own up time from ``state`` (s), timing its plan (``"warm"``: from
+    its plan from rest, as from these hanging starts) and the grid's plan from the same
+    start (``"grid"``: ``warm_band=None``, as after a release with ``plan_departure=inf``)
+    on one thread (ms)."""
+    grid = dataclasses.replace(planner, warm_band=None)
+    planner.rest_plan()  # made once per planner, before the clock starts
+    up = None
+    with threads.budget(1):
+        for label, one in (("warm", planner), ("grid", grid)):
+            t0 = time.perf_counter()
+            plan = one.plan(state)
+            plan_ms.setdefault(label, []).append(1e3 * (time.perf_counter() - t0))
+            up = float(plan.up_time[0]) if up is None else up
+    return up
+
+
+def ours(mode: tuple[str, str], seeds: int, plan_ms: dict) -> list[dict]:
     """Our model on MuJoCo (``smcsim run cartpole-swingup``): from rest, then ``seeds``
     perturbed hanging starts."""
     config = sc.load("cartpole-swingup", _overrides(mode))
@@ -177,14 +197,12 @@ def ours(mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> list[dict]:
             "theta_ptp": ptp,
         }
         if mode[0] != "energy":
-            t0 = time.perf_counter()
-            outcome["plan"] = float(setup.controller.planner.plan(setup.spec.x0).up_time[0])
-            plan_ms.append(1e3 * (time.perf_counter() - t0))
+            outcome["plan"] = _timed_plan(setup.controller.planner, setup.spec.x0, plan_ms)
         out.append(outcome)
     return out
 
 
-def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> list[dict]:
+def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: dict) -> list[dict]:
     """A foreign model through ``make_policy`` (10 ms control): from rest, then ``seeds``
     perturbed hanging starts."""
     geo = read_cartpole(model, **NAMES)
@@ -209,17 +227,16 @@ def foreign(model, mode: tuple[str, str], seeds: int, plan_ms: list[float]) -> l
         if mode[0] != "energy":
             state = geo.to_state(qpos[None], qvel[None])
             state[:, 1] = wrap_angle(state[:, 1])
-            t0 = time.perf_counter()
-            outcome["plan"] = float(policy.controller.planner.plan(state).up_time[0])
-            plan_ms.append(1e3 * (time.perf_counter() - t0))
+            outcome["plan"] = _timed_plan(policy.controller.planner, state, plan_ms)
         out.append(outcome)
     return out
 
 
 class ReplanClock:
     """Times every receding-horizon step of ``swingup_mode=mpc`` made in this process (the
-    studies here run in it): the wall time of each :meth:`SwingUpPlanner.replan` call and
-    the runs it replanned, by label, as the runs meet the plants and states they meet."""
+    studies here run in it): the CPU time of each :meth:`SwingUpPlanner.replan` call (of
+    all its threads: one core's work) and the runs it replanned, by label, as the runs
+    meet the plants and states they meet."""
 
     def __init__(self) -> None:
         self.label = "alone"
@@ -228,10 +245,10 @@ class ReplanClock:
         replan = SwingUpPlanner.replan
 
         def timed(planner, state, *args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             plan = replan(planner, state, *args, **kwargs)
             self.seconds[self.label] = self.seconds.get(self.label, 0.0) + (
-                time.perf_counter() - t0
+                time.process_time() - t0
             )
             self.runs[self.label] = self.runs.get(self.label, 0) + len(state)
             return plan
@@ -289,14 +306,21 @@ def main() -> None:
         parser.error(f"--seeds must be in [0, 1000], got {args.seeds}")
     if not 0 <= args.samples <= 100_000:
         parser.error(f"--samples must be in [0, 100000], got {args.samples}")
-    rows, plan_ms = [], []
+    rows, plan_ms = [], {}
     clock = ReplanClock()
     for mode in MODES:
         rows.append(_row("ours (MuJoCo, smcsim run)", mode, ours(mode, args.seeds, plan_ms)))
         for name, model in foreign_models().items():
             rows.append(_row(name, mode, foreign(model, mode, args.seeds, plan_ms)))
-    values = {"plan_ms": f"{np.mean(plan_ms):.0f} ms", "replan_ms_1": clock.ms("alone")}
-    print(f"one plan: {values['plan_ms']} on average over {len(plan_ms)} plans")
+    values = {
+        "plan_ms": f"{np.mean(plan_ms['warm']):.0f} ms",
+        "grid_plan_ms": f"{np.mean(plan_ms['grid']):.0f} ms",
+        "replan_ms_1": clock.ms("alone"),
+    }
+    print(
+        f"one plan from a hanging start: {values['plan_ms']} (from the grid: "
+        f"{values['grid_plan_ms']}) on average over {len(plan_ms['warm'])} starts"
+    )
     print(f"one replan per run, the models' runs one at a time: {values['replan_ms_1']}")
     tables = {"modes": {"columns": COLUMNS, "rows": rows}}
     if args.samples:
