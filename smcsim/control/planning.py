@@ -88,6 +88,7 @@ LAST_PUSH = np.arange(0.0, 0.55, 0.06)
 # spread of the foreign models' perturbed hanging starts) a plan starts from the plan
 # made there
 REST = np.array([0.0, np.pi, 0.0, 0.0])
+REST.setflags(write=False)
 WARM_BAND = (0.1, 0.1, 0.1, 0.2)
 
 
