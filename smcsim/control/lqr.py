@@ -58,9 +58,11 @@ __all__ = [
 BALANCE_DESIGNS = ("model", "weights")
 # the gains that balance_design=model derives
 MODEL_LQR_KEYS = (*CARTPOLE_LQR_KEYS, "lqr_r")
-# what the balance after a swing-up must hold: the swing-up's success bands, |x| < 0.1 m
-# and |theta| < 0.05 rad (ours)
-BALANCE_BANDS = (0.1, 0.05)
+# what the balance after a swing-up may allow (ours): the pole the swing-up's success
+# band, |theta| < 0.05 rad; the cart 0.15 m, chosen from 0.1 to 0.4 m over the standard
+# envelope's seeds 0 to 2 behind the plan (its success band, 0.1 m, weighs the cart so
+# heavily that a capture left far out and fast saturates the motor and leaves the track)
+BALANCE_BANDS = (0.15, 0.05)
 
 
 def pole_frequency(params: CartPoleParams) -> float | np.ndarray:

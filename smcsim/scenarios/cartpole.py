@@ -231,7 +231,7 @@ def params() -> dict[str, Param]:
         "balance_design": Param(
             "model",
             "balance_law lqr after a swing-up: weights by Bryson's rule on the controller's "
-            "model, the success bands and the force limit (model; ours), or the lqr_q_* "
+            "model, the bands BALANCE_BANDS and the force limit (model; ours), or the lqr_q_* "
             "and lqr_r given (weights)",
             choices=BALANCE_DESIGNS,
             kind=str,
