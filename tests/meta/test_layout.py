@@ -62,7 +62,7 @@ LAYERS = [
     ["plants.tank", "plants.vdp"],
     ["plants.cartpole", "plants.base", "plants.mjlog"],
     ["kernels"],
-    ["result", "io", "network", "_validate", "processes", "interrupt"],
+    ["result", "io", "network", "_validate", "processes", "interrupt", "threads"],
 ]
 
 
