@@ -69,12 +69,17 @@ def blocks(n: int, threads: int | None = None) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
-def run_blocks(work: Callable[[int, int], None], spans: list[tuple[int, int]]) -> None:
+def run_blocks(
+    work: Callable[[int, int], None], spans: list[tuple[int, int]], workers: int | None = None
+) -> None:
     """``work(start, stop)`` for each block, the calling thread running the first and the
-    pool the others; returns once every block is done, raising the first error."""
+    :func:`pool` of ``workers`` threads (default: one per other block) the others; returns
+    once every block is done, raising the first error."""
     if not spans:
         return
-    jobs = [pool(len(spans) - 1).submit(work, a, b) for a, b in spans[1:]] if spans[1:] else []
+    others = spans[1:]
+    size = workers or len(others)
+    jobs = [pool(size).submit(work, a, b) for a, b in others] if others else []
     try:
         work(*spans[0])
     finally:

@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping
-from concurrent.futures import wait
 from dataclasses import dataclass
-from itertools import pairwise
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -21,7 +19,8 @@ from smcsim.sim import disturbances, fused, references
 from smcsim.sim.disturbances import Disturbance
 from smcsim.sim.references import Reference
 from smcsim.sim.sums import SumWindows, finish
-from smcsim.threads import pool as threads_pool
+from smcsim.threads import blocks as thread_blocks
+from smcsim.threads import run_blocks
 
 __all__ = [
     "Delay",
@@ -143,7 +142,6 @@ def run_compiled(loop: Loop) -> None:
     window = nt if loop.progress is None and rule is None else -(-nt // 20)
     chunk = max(1, min(window, MAX_DIST_VALUES // max(1, n * nsub)))
     threads = default_threads(n, chunk * nsub, getattr(plant, "nthread", 0))
-    edges = np.linspace(0, n, min(threads, n) + 1).astype(int)
     # each block's own carried slots: its runs' indices and number still going, their
     # state columns, error integrals, super-twisting states, held commands and plant
     # parameters (new C-ordered writable arrays: one compiled signature whatever the
@@ -158,7 +156,7 @@ def run_compiled(loop: Loop) -> None:
             np.zeros(b - a),
             truth[a:b].T.copy(),
         ]
-        for a, b in pairwise(edges)
+        for a, b in thread_blocks(n, threads)
     ]
 
     def run(k0: int, k1: int, dist: np.ndarray, block: list) -> None:
@@ -213,7 +211,6 @@ def run_compiled(loop: Loop) -> None:
         )
         block[1] = kernels.RUN_CHUNK[plant.kernel](args)
 
-    pool = threads_pool(len(blocks) - 1) if len(blocks) > 1 else None
     # the whole run's disturbance table at once where it fits (the same sub-step means,
     # one call instead of one per chunk), else chunk by chunk
     whole = None
@@ -228,16 +225,12 @@ def run_compiled(loop: Loop) -> None:
             dist = whole[k0 * nsub : k1 * nsub]
         else:
             dist = disturbances.columns(loop.disturbance, k0 * nsub, h, (k1 - k0) * nsub, n)
-        # the calling thread runs the first block, the pool the others (there is no pool
-        # for a single block)
-        jobs = [] if pool is None else [pool.submit(run, k0, k1, dist, b) for b in going[1:]]
-        try:
-            run(k0, k1, dist, going[0])
-        finally:
-            if jobs:
-                wait(jobs)  # no block outlives the call
-        for job in jobs:
-            job.result()
+        # the calling thread runs the first block, one pool for the run the others
+        run_blocks(
+            lambda i, _: run(k0, k1, dist, going[i]),
+            [(i, i + 1) for i in range(len(going))],
+            workers=len(blocks) - 1,
+        )
 
     for w0 in range(0, nt, window):
         w1 = min(nt, w0 + window)
