@@ -25,7 +25,7 @@ and the replanning's cost per run there, timed on every replan of the studies (C
 time, one core's work; the runs of a study's task replanned in one call, on its threads).
 
 Usage: ``python benchmarks/planned_swingup.py [--seeds 5] [--samples 200] [--json PATH]``
-(about 30 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
+(about 10 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
 """
 
 from __future__ import annotations
