@@ -55,6 +55,24 @@ def test_samples_are_reproducible_and_independent_of_the_study_size():
     assert not np.array_equal(other.values["true_pole_mass"], masses[:10])
 
 
+def test_a_parameter_held_as_lo_lo_leaves_every_other_draw_as_it_was():
+    # how a study holds one factor of an envelope at its nominal value and keeps the plants
+    # otherwise the same (benchmarks/planned_swingup.py's factors); removing its spec
+    # instead would shift the draws of the specs after it
+    specs = ("true_pole_mass=*0.5:1.5", "true_hinge_damping=0:0.02", "delay_periods=0:2")
+
+    def design(*entries):
+        return Study("cartpole-balance", SHORT, ("pid-smc",), entries, 20, 3).design().values
+
+    drawn = design(*specs)
+    held = design(specs[0], "true_hinge_damping=0:0", specs[2])
+    np.testing.assert_array_equal(held["true_hinge_damping"], np.zeros(20))
+    for name in ("true_pole_mass", "delay_periods"):
+        np.testing.assert_array_equal(held[name], drawn[name])
+    removed = design(specs[0], specs[2])
+    assert not np.array_equal(removed["delay_periods"], drawn["delay_periods"])
+
+
 def test_grid_and_list_axes_form_a_product_with_draws_per_cell():
     d = Study(
         "cartpole-balance",
