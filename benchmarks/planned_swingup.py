@@ -23,6 +23,10 @@ standard envelope's seeds 10 and 11): success with its 95 % Wilson interval, the
 swing-up time, and each study's wall time against the energy pump's in the same run;
 and the replanning's cost per run there, timed on every replan of the studies (CPU
 time, one core's work; the runs of a study's task replanned in one call, on its threads).
+Last, what the wide envelope's failures come from: the held-out draw again, for the
+scenarios' default and make_policy's, with each factor of the envelope held at its
+nominal value in turn (its spec drawn as ``lo:lo``, so the other values are the draw's),
+without sensor noise, and with every factor but the hinge damping held.
 
 Usage: ``python benchmarks/planned_swingup.py [--seeds 5] [--samples 200] [--json PATH]``
 (about 10 minutes on 2 cores; ``--samples 0`` leaves the envelopes out)
@@ -104,6 +108,26 @@ ENVELOPE_COLUMNS = [
     "swing-up time median (s)",
     "study wall time (s)",
     "against energy",
+]
+# the wide envelope's factors, each held at its nominal value in turn (its spec drawn as
+# ``lo:lo``, so every other value is drawn as before): the labels, and the specs by name
+FACTORS = {
+    "pole mass, centre of mass and inertia": {
+        "true_pole_mass": "*1:1",
+        "true_pole_com": "*1:1",
+        "true_pole_inertia": "*1:1",
+    },
+    "cart mass": {"true_cart_mass": "*1:1"},
+    "hinge damping (0)": {"true_hinge_damping": "0:0"},
+    "slider friction (0)": {"true_slider_friction": "0:0"},
+    "motor gain (1)": {"true_motor_gain": "1:1"},
+    "delay (0 periods)": {"delay_periods": "0:0"},
+}
+# the modes the factors are read by: the scenarios' default and make_policy's
+FACTOR_MODES = (("energy", "pid-smc"), ("plan", "lqr model"))
+FACTOR_COLUMNS = [
+    "held at its nominal value (the rest as drawn)",
+    *(f"{mode} + {law}: success" for mode, law in FACTOR_MODES),
 ]
 COLUMNS = [
     "model",
@@ -294,6 +318,40 @@ def envelopes(samples: int, clock: ReplanClock) -> list[list[str]]:
     return rows
 
 
+def _held(envelope: tuple[str, ...], specs: dict[str, str]) -> tuple[str, ...]:
+    """``envelope`` with the parameters of ``specs`` drawn from those specs instead."""
+    out = []
+    for entry in envelope:
+        name = entry.split("=", 1)[0]
+        out.append(f"{name}={specs[name]}" if name in specs else entry)
+    return tuple(out)
+
+
+def factors(samples: int) -> list[list[str]]:
+    """Success on the wide envelope's held-out draw for :data:`FACTOR_MODES`, as drawn, with
+    each of :data:`FACTORS` held at its nominal value in turn, without sensor noise, and
+    with every factor but the hinge damping held."""
+    envelope, noise, seed = DRAWS["wide envelope, held-out draw (seed 1000003)"]
+    every = {name: spec for specs in FACTORS.values() for name, spec in specs.items()}
+    damping = {k: v for k, v in every.items() if k != "true_hinge_damping"}
+    cases = {
+        "none (as drawn)": (envelope, noise),
+        **{label: (_held(envelope, specs), noise) for label, specs in FACTORS.items()},
+        "sensor noise (0)": (envelope, {}),
+        "all but the hinge damping, and no noise": (_held(envelope, damping), {}),
+    }
+    rows = []
+    for label, (held, sensed) in cases.items():
+        row = [label]
+        for mode in FACTOR_MODES:
+            overrides = {**sensed, **_overrides(mode)}
+            out = run_study(Study("cartpole-swingup", overrides, ("swingup",), held, samples, seed))
+            row.append(f"{100 * np.mean([r['success'] for r in out.rows]):.1f} %")
+        rows.append(row)
+        print(" | ".join(row), flush=True)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5, help="perturbed starts per model")
@@ -328,6 +386,7 @@ def main() -> None:
         tables["envelopes"] = {"columns": ENVELOPE_COLUMNS, "rows": drawn}
         values["replan_ms_study"] = clock.ms("study")
         print(f"one replan per run, in the envelope studies' batches: {values['replan_ms_study']}")
+        tables["factors"] = {"columns": FACTOR_COLUMNS, "rows": factors(args.samples)}
     if args.json:
         atomic_write_json(args.json, {"command": COMMAND, "tables": tables, "values": values})
         print(f"wrote {args.json}")
