@@ -109,6 +109,7 @@ ENVELOPE_COLUMNS = [
     "study wall time (s)",
     "against energy",
 ]
+AS_DRAWN, DAMPING_HELD = "none (as drawn)", "hinge damping (0)"
 # the wide envelope's factors, each held at its nominal value in turn (its spec drawn as
 # ``lo:lo``, so every other value is drawn as before): the labels, and the specs by name
 FACTORS = {
@@ -118,7 +119,7 @@ FACTORS = {
         "true_pole_inertia": "*1:1",
     },
     "cart mass": {"true_cart_mass": "*1:1"},
-    "hinge damping (0)": {"true_hinge_damping": "0:0"},
+    DAMPING_HELD: {"true_hinge_damping": "0:0"},
     "slider friction (0)": {"true_slider_friction": "0:0"},
     "motor gain (1)": {"true_motor_gain": "1:1"},
     "delay (0 periods)": {"delay_periods": "0:0"},
@@ -327,15 +328,17 @@ def _held(envelope: tuple[str, ...], specs: dict[str, str]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def factors(samples: int) -> list[list[str]]:
+def factors(samples: int, values: dict[str, str]) -> list[list[str]]:
     """Success on the wide envelope's held-out draw for :data:`FACTOR_MODES`, as drawn, with
     each of :data:`FACTORS` held at its nominal value in turn, without sensor noise, and
-    with every factor but the hinge damping held."""
+    with every factor but the hinge damping held; each mode's success with the hinge
+    damping held at 0 and as drawn also as ``values["damping_held_MODE"]`` and
+    ``values["drawn_MODE"]``."""
     envelope, noise, seed = DRAWS["wide envelope, held-out draw (seed 1000003)"]
     every = {name: spec for specs in FACTORS.values() for name, spec in specs.items()}
     damping = {k: v for k, v in every.items() if k != "true_hinge_damping"}
     cases = {
-        "none (as drawn)": (envelope, noise),
+        AS_DRAWN: (envelope, noise),
         **{label: (_held(envelope, specs), noise) for label, specs in FACTORS.items()},
         "sensor noise (0)": (envelope, {}),
         "all but the hinge damping, and no noise": (_held(envelope, damping), {}),
@@ -347,6 +350,8 @@ def factors(samples: int) -> list[list[str]]:
             overrides = {**sensed, **_overrides(mode)}
             out = run_study(Study("cartpole-swingup", overrides, ("swingup",), held, samples, seed))
             row.append(f"{100 * np.mean([r['success'] for r in out.rows]):.1f} %")
+            if label in (AS_DRAWN, DAMPING_HELD):
+                values[f"{'drawn' if label == AS_DRAWN else 'damping_held'}_{mode[0]}"] = row[-1]
         rows.append(row)
         print(" | ".join(row), flush=True)
     return rows
@@ -386,7 +391,7 @@ def main() -> None:
         tables["envelopes"] = {"columns": ENVELOPE_COLUMNS, "rows": drawn}
         values["replan_ms_study"] = clock.ms("study")
         print(f"one replan per run, in the envelope studies' batches: {values['replan_ms_study']}")
-        tables["factors"] = {"columns": FACTOR_COLUMNS, "rows": factors(args.samples)}
+        tables["factors"] = {"columns": FACTOR_COLUMNS, "rows": factors(args.samples, values)}
     if args.json:
         atomic_write_json(args.json, {"command": COMMAND, "tables": tables, "values": values})
         print(f"wrote {args.json}")
