@@ -118,6 +118,7 @@ def _print_success_note(config: sc.ScenarioConfig) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     _, controller = sc.resolve_controller(sc.load(args.scenario), args.controller)
     config, controller = sc.resolve_controller(_load(args, [controller]), args.controller)
+    sc.check_gains_read([(config, controller)], sc.overrides_of(config))
     check_outputs(args, "json", "rrd")
     with Trace(args, config.scenario.family.view) as trace:
         setup, result, metrics = _run_one(config, controller, controller)
@@ -186,13 +187,15 @@ def _table_keys(config: sc.ScenarioConfig) -> tuple[str, ...]:
 def cmd_compare(args: argparse.Namespace) -> int:
     nominal = sc.load(args.scenario)
     config = _load(args, [controller for _, _, controller in compare_runs(nominal)])
+    runs = compare_runs(config)
+    sc.check_gains_read([(c, name) for _, c, name in runs], sc.overrides_of(config))
     paper = config.scenario.paper_table or {}
     keys = _table_keys(config)
     check_outputs(args, "json", "rrd")
     rows: dict[str, dict[str, Any]] = {}
     with Trace(args, config.scenario.family.view) as trace:
         last = None
-        for label, run_config, controller in compare_runs(config):
+        for label, run_config, controller in runs:
             setup, result, metrics = _run_one(run_config, controller, label)
             rows[label] = {
                 "status": result.status[0].value,

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from types import MappingProxyType
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from smcsim._validate import check_kind, check_mapping, substeps
-from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller
+from smcsim.control.controllers import CONTROLLERS, GAIN_KEYS, build_controller, needed_gains
 from smcsim.control.prediction import DelayCompensated
 from smcsim.result import SimResult
 from smcsim.scenarios.params import Param, common_params
@@ -52,6 +52,7 @@ __all__ = [
     "View",
     "build",
     "check_config",
+    "check_gains_read",
     "delay_of",
     "disturbance_of",
     "load",
@@ -382,6 +383,43 @@ def resolve_controller(
     if name not in config.scenario.controllers:
         raise ValueError(_unknown_controller(config, name))
     return config, name
+
+
+def gains_read(config: ScenarioConfig, controller: str) -> frozenset[str] | None:
+    """The law gains (:data:`GAIN_KEYS`, and ``balance_design``) that ``controller`` reads
+    under ``config``: the balance law's after a swing-up; ``None`` for a controller this
+    cannot tell (a user's policy, a family's own controller), which may read any."""
+    v = config.values
+    law = v["balance_law"] if controller == "swingup" else controller
+    if law not in CONTROLLERS:
+        return None
+    if law == "lqr":
+        read = {key for key in GAIN_KEYS if key.startswith("lqr_")}
+        return frozenset(read | ({"balance_design"} if controller == "swingup" else set()))
+    return frozenset(needed_gains(law, v))
+
+
+def check_gains_read(runs: Sequence[tuple[ScenarioConfig, str]], given: Iterable[str]) -> None:
+    """``ValueError`` for a law gain in ``given`` (the values set, or varied) that none of
+    ``runs`` (``(config, controller)`` pairs, as resolved) reads, naming it and the
+    controllers: nothing is accepted and then ignored."""
+    read: set[str] = set()
+    for config, controller in runs:
+        gains = gains_read(config, controller)
+        if gains is None:
+            return
+        read |= gains
+    unread = sorted({key for key in given if key in (*GAIN_KEYS, "balance_design")} - read)
+    if unread:
+        names = ", ".join(
+            f"swingup with balance_law={config['balance_law']}" if c == "swingup" else c
+            for config, c in runs
+        )
+        it = "it" if len(unread) == 1 else "them"
+        raise ValueError(
+            f"{', '.join(unread)}: read by none of the controllers run ({names}); leave "
+            f"{it} out, or run a controller that reads {it}"
+        )
 
 
 def build(

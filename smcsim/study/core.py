@@ -82,6 +82,10 @@ class Study:
             else:
                 controller_config(config, name)  # checks the name
         variations = tuple(parse_variation(text, config) for text in self.vary)
+        sc.check_gains_read(
+            [controller_config(config, name) for name in self.controllers],
+            [*sc.overrides_of(config), *(v.name for v in variations)],
+        )
         plan = design(variations, self.samples, self.seed)
         rows = plan.size * len(self.controllers)
         if rows > MAX_STUDY_ROWS:

@@ -50,6 +50,59 @@ def test_gains_of_the_same_scenario_and_controller_apply(tuned, tmp_path, capsys
     assert all(used[k] == pytest.approx(v) for k, v in best.items())
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["run", "cartpole-swingup", "--set", "balance_law=lqr", "kp=50"],
+            "kp: read by none of the controllers run (swingup with balance_law=lqr)",
+        ),
+        (
+            ["run", "cartpole-swingup", "--set", "balance_design=weights"],
+            "balance_design: read by none of the controllers run (swingup with "
+            "balance_law=pid-smc)",
+        ),
+        (
+            ["run", "cartpole-balance", "--controller", "lqr", "--set", "k=3", "phi=0.1"],
+            "k, phi: read by none of the controllers run (lqr); leave them out",
+        ),
+        (
+            ["run", "vdp-track", "--controller", "pid", "--set", "st_k1=3"],
+            "st_k1: read by none of the controllers run (pid)",
+        ),
+        (
+            ["robust", "cartpole-balance", "--controller", "pid", "lqr", "--vary", "kp=50:60"],
+            "kp: read by none of the controllers run (pid, lqr)",
+        ),
+        (
+            ["tune", "vdp-track", "--controller", "smc", "--set", "kd=3"],
+            "kd: read by none of the controllers run (smc)",
+        ),
+    ],
+)
+def test_a_gain_no_controller_run_reads_is_refused_before_any_run(argv, message, tmp_path, capsys):
+    # set or varied, a gain the controllers run do not read would be accepted and ignored
+    out = tmp_path / "out.json"
+    assert cli.main([*argv, "--json", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert captured.out == "" and not out.exists()
+
+
+def test_a_gain_read_by_one_of_the_controllers_run_is_taken(tmp_path, capsys):
+    # compare runs every law: the paper's law reads kp; the balance-law names too
+    out = tmp_path / "compare.json"
+    args = ["compare", "vdp-track", "--set", "duration=1", "kp=50", "--json", str(out)]
+    assert cli.main(args) == 0
+    assert json.loads(out.read_text())["parameters"]["kp"] == 50
+    capsys.readouterr()
+    out = tmp_path / "run.json"
+    args = ["run", "cartpole-swingup", "--set", "balance_law=lqr", "lqr_q_x_int=0.5"]
+    args += ["--set", "duration=1", "transient=0.5", "--json", str(out)]
+    assert cli.main(args) in (0, 1), capsys.readouterr().err
+    assert json.loads(out.read_text())["parameters"]["lqr_q_x_int"] == 0.5
+
+
 def test_a_bind_address_not_of_this_machine_is_not_called_a_port_in_use(capsys):
     # 192.0.2.0/24 is reserved for documentation: never an address of this machine
     code = cli.main(["run", "vdp-track", "--set", "duration=1", "--serve", "--bind", "192.0.2.7"])
