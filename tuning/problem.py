@@ -42,6 +42,7 @@ from smcsim._validate import (
 from smcsim.control.controllers import (
     CARTPOLE_LQR_KEYS,
     ERROR_LQR_KEYS,
+    GAIN_KEYS,
     LAW_GAINS,
     SLIDING_CONTROLLERS,
     reaching_law_of,
@@ -123,9 +124,10 @@ CONTROLLER_PARAMS = {
 
 
 def default_params(controller: str, config: sc.ScenarioConfig | None = None) -> tuple[str, ...]:
-    """The gains of ``controller`` tuned by default (on ``config``, those it has; under its
-    ``reaching_law``, that law's gains in place of the controller's own, ``alpha`` left
-    out as in the default)."""
+    """The gains of ``controller`` tuned by default (on ``config``, those it has and reads,
+    :func:`smcsim.scenarios.gains_read`: the swing-up tunes ``k`` only behind a balance
+    law that reads it; under its ``reaching_law``, that law's gains in place of the
+    controller's own, ``alpha`` left out as in the default)."""
     names = CONTROLLER_PARAMS[controller]
     if config is None:
         return names
@@ -134,7 +136,10 @@ def default_params(controller: str, config: sc.ScenarioConfig | None = None) -> 
         own = LAW_GAINS[reaching_law_of(controller, {})[0]]
         law = tuple(k for k in LAW_GAINS[law_name] if k != "alpha")
         names = (*(k for k in names if k not in own), *law)
-    return tuple(k for k in names if k in config.values)
+    read = sc.gains_read(config, controller)
+    return tuple(
+        k for k in names if k in config.values and (read is None or k not in GAIN_KEYS or k in read)
+    )
 
 
 @dataclass(frozen=True)

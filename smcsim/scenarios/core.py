@@ -55,6 +55,7 @@ __all__ = [
     "check_gains_read",
     "delay_of",
     "disturbance_of",
+    "gains_read",
     "load",
     "register",
     "resolve_controller",

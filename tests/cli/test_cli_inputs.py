@@ -78,6 +78,10 @@ def test_gains_of_the_same_scenario_and_controller_apply(tuned, tmp_path, capsys
             ["tune", "vdp-track", "--controller", "smc", "--set", "kd=3"],
             "kd: read by none of the controllers run (smc)",
         ),
+        (
+            ["tune", "cartpole-swingup", "--set", "balance_law=lqr", "--params", "k"],
+            "k: read by none of the controllers run (swingup with balance_law=lqr)",
+        ),
     ],
 )
 def test_a_gain_no_controller_run_reads_is_refused_before_any_run(argv, message, tmp_path, capsys):

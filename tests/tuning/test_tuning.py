@@ -417,3 +417,21 @@ def test_no_summary_skips_the_runs_after_the_search_and_finds_the_same_gains(mon
     # set on the nominal plant: three runs of one
     assert full_calls[: len(calls)] == calls
     assert full_calls[len(calls) :] == [1, 1, 1]
+
+
+def test_the_default_search_space_holds_only_gains_the_controller_reads():
+    # the swing-up's k is the PID-SMC's reaching gain after capture: behind the LQR it
+    # would be a dimension of the search that changes nothing
+    from smcsim.tuning.problem import default_params
+
+    swingup = smcsim.load("cartpole-swingup")
+    assert "k" in default_params("swingup", swingup)
+    behind_lqr = default_params("swingup", swingup.with_overrides({"balance_law": "lqr"}))
+    assert "k" not in behind_lqr and "swing_energy_gain" in behind_lqr
+    assert default_params("pid-smc", smcsim.load("cartpole-balance")) == (
+        "kp",
+        "ki",
+        "kd",
+        "k",
+        "ksc",
+    )
