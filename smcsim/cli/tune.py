@@ -284,7 +284,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     config = sc.load(args.scenario, {**sets, **plant_override(args.plant, args.scenario, sets)})
     config, controller = sc.resolve_controller(config, args.controller)
     params = args.params.split(",") if args.params else list(default_params(controller, config))
-    sc.check_gains_read([(config, controller)], [*sets, *params])
+    sc.check_gains_read([(config, controller)], [*sc.overrides_of(config), *params])
     log = args.log.split(",") if args.log else None
     cost = args.cost or ("swingup" if config.scenario.swingup_criteria else "ise")
     cases = [parse_pairs(group, "--case") for group in args.case] or [{}]
