@@ -23,7 +23,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from smcsim.interrupt import Interrupt
+from smcsim.interrupt import Interrupt, from_interrupt
 
 __all__ = ["main"]
 
@@ -41,18 +41,6 @@ def _late_interrupt(signum: int, frame: object) -> None:
     """A Ctrl-C while the interpreter shuts down, after the command has returned."""
     sys.stderr.write("smcsim: interrupted\n")
     _leave_interrupted()
-
-
-def _from_interrupt(err: BaseException) -> bool:
-    """Whether ``err`` is a Ctrl-C, or was raised by one: an extension module interrupted
-    while it initialises fails with an ``ImportError`` caused by the KeyboardInterrupt."""
-    seen: set[int] = set()
-    while err is not None and id(err) not in seen:
-        if isinstance(err, KeyboardInterrupt):
-            return True
-        seen.add(id(err))
-        err = err.__cause__ or err.__context__
-    return False
 
 
 def _on_sigint(signum: int, frame: object) -> None:
@@ -85,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BaseException as err:
         # after a Ctrl-C, whatever its unwinding raised is the interrupt: C code that meets
         # one (numpy's import of datetime) may raise its own ImportError in its place
-        if not (_from_interrupt(err) or Interrupt.seen):
+        if not (from_interrupt(err) or Interrupt.seen):
             raise
         print("smcsim: interrupted", file=sys.stderr)
         code = INTERRUPTED

@@ -6,7 +6,7 @@ installs its SIGINT handler, so that handler is in place within milliseconds of 
 
 from __future__ import annotations
 
-__all__ = ["Interrupt", "check_interrupt"]
+__all__ = ["Interrupt", "check_interrupt", "from_interrupt"]
 
 
 class Interrupt:
@@ -21,3 +21,17 @@ def check_interrupt() -> None:
     without its module and without the interrupt. Called where a command starts its work."""
     if Interrupt.seen:
         raise KeyboardInterrupt
+
+
+def from_interrupt(err: BaseException | None) -> bool:
+    """Whether ``err`` is a Ctrl-C, or was raised while one unwound: C code or a library
+    that meets a KeyboardInterrupt may raise an error of its own in its place (an
+    extension module's ``ImportError``; ``zipfile``'s "Can't close the ZIP file" when a
+    Ctrl-C lands inside ``numpy.savez``), with the interrupt as its cause or context."""
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False

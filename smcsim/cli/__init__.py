@@ -26,7 +26,7 @@ from smcsim.cli import run as commands
 from smcsim.cli.common import add_set_option
 from smcsim.cli.trace import add_trace_options
 from smcsim.control.controllers import CONTROLLERS
-from smcsim.interrupt import Interrupt, check_interrupt
+from smcsim.interrupt import Interrupt, check_interrupt, from_interrupt
 from smcsim.io import discard_pending
 
 __all__ = ["build_parser", "main"]
@@ -96,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as a shell reports it
     except (ValueError, OSError) as err:
-        if Interrupt.seen:  # raised where a Ctrl-C was turned into another error
+        if Interrupt.seen or from_interrupt(err):  # a Ctrl-C turned into another error
             print("smcsim: interrupted", file=sys.stderr)
             return 130
         print(f"smcsim: error: {err}", file=sys.stderr)

@@ -127,3 +127,23 @@ def test_a_killed_tuning_run_leftover_is_gone_after_resume(tmp_path):
     )
     subprocess.run([*argv, "--resume"], cwd=tmp_path, check=True, capture_output=True)
     assert ck.exists() and _temporaries(tmp_path) == []
+
+
+def test_an_error_raised_while_a_ctrl_c_unwinds_is_the_interrupt(monkeypatch, capsys):
+    # zipfile meeting a Ctrl-C inside numpy.savez (a tuning checkpoint) raises "Can't close
+    # the ZIP file while there is an open writing handle" with the interrupt as its
+    # context; a handler other than the command's (a library's, Python's default) may
+    # have raised that interrupt, so the chain says so, not the record of one
+    from smcsim import cli
+    from smcsim.interrupt import Interrupt
+
+    def interrupted_inside_a_write(args):
+        try:
+            raise KeyboardInterrupt
+        finally:
+            raise ValueError("Can't close the ZIP file while there is an open writing handle")
+
+    monkeypatch.setattr(cli.commands, "cmd_run", interrupted_inside_a_write)
+    monkeypatch.setattr(Interrupt, "seen", False)
+    assert cli.main(["run", "vdp-track"]) == 130
+    assert capsys.readouterr().err == "smcsim: interrupted\n"
