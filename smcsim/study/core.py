@@ -76,16 +76,13 @@ class Study:
         if not self.controllers:
             raise ValueError("a study needs at least one --controller")
         sc.check_judged(config, "a study measures success")
+        runs = []
         for name in self.controllers:
             if name.startswith(POLICY):  # loaded, built and asked for an action
                 check_policy(config, name.removeprefix(POLICY))
-            else:
-                controller_config(config, name)  # checks the name
+            runs.append(controller_config(config, name))  # checks a library name
         variations = tuple(parse_variation(text, config) for text in self.vary)
-        sc.check_gains_read(
-            [controller_config(config, name) for name in self.controllers],
-            [*sc.overrides_of(config), *(v.name for v in variations)],
-        )
+        sc.check_gains_read(runs, [*sc.overrides_of(config), *(v.name for v in variations)])
         plan = design(variations, self.samples, self.seed)
         rows = plan.size * len(self.controllers)
         if rows > MAX_STUDY_ROWS:
