@@ -400,6 +400,10 @@ def gains_read(config: ScenarioConfig, controller: str) -> frozenset[str] | None
     return frozenset(needed_gains(law, v))
 
 
+# what check_gains_read checks: the law gains, and the swing-up's balance design
+CHECKED_GAINS = frozenset({*GAIN_KEYS, "balance_design"})
+
+
 def check_gains_read(runs: Sequence[tuple[ScenarioConfig, str]], given: Iterable[str]) -> None:
     """``ValueError`` for a law gain in ``given`` (the values set, or varied) that none of
     ``runs`` (``(config, controller)`` pairs, as resolved) reads, naming it and the
@@ -410,7 +414,7 @@ def check_gains_read(runs: Sequence[tuple[ScenarioConfig, str]], given: Iterable
         if gains is None:
             return
         read |= gains
-    unread = sorted({key for key in given if key in (*GAIN_KEYS, "balance_design")} - read)
+    unread = sorted(CHECKED_GAINS.intersection(given) - read)
     if unread:
         names = ", ".join(
             f"swingup with balance_law={config['balance_law']}" if c == "swingup" else c
