@@ -110,6 +110,8 @@ ENVELOPE_COLUMNS = [
     "against energy",
 ]
 AS_DRAWN, DAMPING_HELD = "none (as drawn)", "hinge damping (0)"
+# the factors' rows also given as values (the docs' prose quotes them), by value name
+FACTOR_VALUES = {AS_DRAWN: "drawn", DAMPING_HELD: "damping_held"}
 # the wide envelope's factors, each held at its nominal value in turn (its spec drawn as
 # ``lo:lo``, so every other value is drawn as before): the labels, and the specs by name
 FACTORS = {
@@ -350,8 +352,8 @@ def factors(samples: int, values: dict[str, str]) -> list[list[str]]:
             overrides = {**sensed, **_overrides(mode)}
             out = run_study(Study("cartpole-swingup", overrides, ("swingup",), held, samples, seed))
             row.append(f"{100 * np.mean([r['success'] for r in out.rows]):.1f} %")
-            if label in (AS_DRAWN, DAMPING_HELD):
-                values[f"{'drawn' if label == AS_DRAWN else 'damping_held'}_{mode[0]}"] = row[-1]
+            if label in FACTOR_VALUES:
+                values[f"{FACTOR_VALUES[label]}_{mode[0]}"] = row[-1]
         rows.append(row)
         print(" | ".join(row), flush=True)
     return rows
